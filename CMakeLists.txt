@@ -1,0 +1,66 @@
+cmake_minimum_required(VERSION 3.18)
+
+# deal.II's configuration sets compiler flags and targets; find it before project() as the
+# deal.II manual recommends, so its compiler (with MPI) is used.
+find_package(deal.II 9.4 REQUIRED HINTS ${DEAL_II_DIR} $ENV{DEAL_II_DIR})
+deal_ii_initialize_cached_variables()
+
+project(shard VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SHARD_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(SHARD_BUILD_TESTS "Build the test suite" ON)
+option(SHARD_BUILD_BENCH "Build the benchmarks" ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
+find_package(MPI REQUIRED COMPONENTS CXX)
+
+# Git revision for --version.
+execute_process(COMMAND git rev-parse --short HEAD
+  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
+  OUTPUT_VARIABLE SHARD_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
+if(NOT SHARD_GIT_REVISION)
+  set(SHARD_GIT_REVISION "unknown")
+endif()
+configure_file(include/shard/base/version.h.in ${CMAKE_BINARY_DIR}/generated/shard/base/version.h @ONLY)
+
+# The default example is compiled in, so `shard run` with no input always has it.
+file(READ ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm SHARD_DEFAULT_EXAMPLE)
+configure_file(src/app/default_example.cc.in ${CMAKE_BINARY_DIR}/generated/default_example.cc @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm)
+
+file(GLOB_RECURSE SHARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cc)
+list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cc$")
+
+add_library(shard_lib ${SHARD_SOURCES} ${CMAKE_BINARY_DIR}/generated/default_example.cc)
+target_include_directories(shard_lib PUBLIC
+  ${CMAKE_SOURCE_DIR}/include ${CMAKE_BINARY_DIR}/generated)
+deal_ii_setup_target(shard_lib)
+target_link_libraries(shard_lib Eigen3::Eigen MPI::MPI_CXX ${VTK_LIBRARIES})
+target_compile_options(shard_lib PRIVATE -Wall -Wextra -Wpedantic)
+set_target_properties(shard_lib PROPERTIES OUTPUT_NAME shard)
+
+if(SHARD_SANITIZE)
+  target_compile_options(shard_lib PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
+  target_link_options(shard_lib PUBLIC -fsanitize=address,undefined)
+endif()
+
+add_executable(shard src/app/main.cc)
+deal_ii_setup_target(shard)
+target_link_libraries(shard shard_lib)
+
+if(SHARD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(SHARD_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,157 @@
+// The elastic finite-element far field: small-strain linear elasticity on FE_Q(p)^dim
+// (p = 1, 2; plane strain in 2D) with the mass lumped by QGaussLobatto(p+1) quadrature
+// (diagonal because the Gauss-Lobatto points are the nodes), advanced by the shared explicit
+// integrator through the ExplicitSystem interface. Boundary conditions by boundary id: fixed,
+// prescribed velocity or displacement per component (muParser in x, y, z, t), traction, free,
+// and the Lysmer-Kuhlemeyer (1969) dashpot t = -rho c_p (v.n) n - rho c_s (v - (v.n) n).
+// Distributed over MPI by p4est (parallel::distributed::Triangulation) with ghosted
+// LinearAlgebra::distributed vectors.
+#pragma once
+
+#include <shard/fem/elastic_operator.h>
+#include <shard/io/input.h>
+#include <shard/time/explicit_system.h>
+
+#include <deal.II/base/function_parser.h>
+#include <deal.II/distributed/tria.h>
+#include <deal.II/dofs/dof_handler.h>
+#include <deal.II/fe/fe_system.h>
+#include <deal.II/fe/mapping_q.h>
+#include <deal.II/lac/affine_constraints.h>
+#include <deal.II/matrix_free/matrix_free.h>
+
+#include <array>
+#include <map>
+#include <memory>
+#include <vector>
+
+namespace shard::fem
+{
+  /// Elastic constants of a material id, derived once.
+  struct ElasticMaterial
+  {
+    double density = 0, lambda = 0, mu = 0;
+    double p_wave_speed() const { return std::sqrt((lambda + 2 * mu) / density); }
+    double s_wave_speed() const { return std::sqrt(mu / density); }
+  };
+
+  /// Values recorded at a probe: u, v (3 components, zero beyond dim) and the Cauchy stress
+  /// in the order xx, yy, zz, xy, yz, xz.
+  struct ProbeValues
+  {
+    std::array<double, 3> u{}, v{};
+    std::array<double, 6> stress{};
+  };
+
+  template <int dim>
+  class ElasticFarField : public time::ExplicitSystem
+  {
+  public:
+    /// Sets up dofs, mass, operator, boundary conditions and initial velocity.
+    /// Throws InputError for bad expressions or probes outside the mesh.
+    ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria);
+    ~ElasticFarField() override;
+
+    // ExplicitSystem
+    double stable_time_step() const override { return stable_dt; }
+    void   kick(double h) override;
+    void   apply_kinematic_conditions(double t, double dt) override;
+    void   drift(double dt) override;
+    void   update_ghosts() override;
+    void   compute_accelerations(double t) override;
+    void   finish_step(double t, double dt) override;
+    bool   state_is_finite() const override;
+    time::Energies energies() const override { return current_energies; }
+
+    /// Write the current fields (displacement, velocity, stress, von Mises, pressure, material
+    /// id, rank) as VTU (one rank) or VTU pieces and a PVTU record (several ranks), each file
+    /// written under a temporary name and renamed. Returns the file name to list in the PVD.
+    std::string write_vtu(const std::string &folder, unsigned int counter, double t) const;
+
+    /// Probe values, valid on rank 0 (collective call).
+    std::vector<ProbeValues> probe_values() const;
+
+    /// Sum over ranks of the lumped mass of component 0 (equals the body's mass) [kg].
+    double total_mass() const;
+    /// Smallest cell diameter over ranks [m].
+    double minimum_cell_size() const { return h_min; }
+
+    dealii::types::global_dof_index n_dofs() const { return dof_handler.n_dofs(); }
+    const dealii::DoFHandler<dim>  &get_dof_handler() const { return dof_handler; }
+    const ElasticOperator          &get_operator() const { return *op; }
+    const dealii::MatrixFree<dim, double> &get_matrix_free() const { return matrix_free; }
+
+    VectorType       &displacement() { return u; }
+    VectorType       &velocity() { return v; }
+    const VectorType &displacement() const { return u; }
+    const VectorType &velocity() const { return v; }
+    const VectorType &lumped_mass() const { return mass; }
+
+    /// Cauchy stress (xx, yy, zz, xy, yz, xz) from a displacement gradient at a cell.
+    static std::array<double, 6> stress(const ElasticMaterial &m, const dealii::Tensor<2, dim> &grad_u);
+
+  private:
+    struct KinematicDof
+    {
+      dealii::types::global_dof_index index; // global index (locally owned)
+      io::BoundaryType                type;
+      unsigned int                    component;
+      dealii::Point<dim>              location;
+      dealii::FunctionParser<dim>    *function; // nullptr for fixed
+    };
+    struct DashpotNode
+    {
+      std::array<dealii::types::global_dof_index, dim> dofs;
+      dealii::Tensor<2, dim>                           coefficient; // [N s / m]
+    };
+    struct TractionFace
+    {
+      std::vector<dealii::types::global_dof_index> dofs;      // of the cell
+      std::vector<unsigned int>                    component; // per cell dof
+      std::vector<dealii::Point<dim>>              points;    // quadrature points
+      dealii::FullMatrix<double>                   shape_JxW; // [q][i]
+      dealii::FunctionParser<dim>                 *function;
+    };
+    struct Probe
+    {
+      std::string                                    name;
+      bool                                           owned = false;
+      typename dealii::DoFHandler<dim>::active_cell_iterator cell;
+      dealii::Point<dim>                             reference_point;
+    };
+
+    const io::Input                                          &input;
+    const dealii::parallel::distributed::Triangulation<dim>  &tria;
+    MPI_Comm                                                  comm;
+    dealii::FESystem<dim>                                     fe;
+    dealii::MappingQ<dim>                                     mapping;
+    dealii::DoFHandler<dim>                                   dof_handler;
+    dealii::AffineConstraints<double>                         hanging_constraints;
+    dealii::MatrixFree<dim, double>                           matrix_free;
+    std::unique_ptr<ElasticOperator>                          op;
+    std::map<unsigned int, ElasticMaterial>                   materials;
+
+    VectorType u, v, a, du, mass, inverse_mass, f_internal, f_applied, f_applied_old, f_total;
+
+    std::vector<std::unique_ptr<dealii::FunctionParser<dim>>> functions;
+    std::vector<KinematicDof>                                 kinematic_dofs;
+    std::vector<DashpotNode>                                  dashpot_nodes;
+    std::vector<TractionFace>                                 traction_faces;
+    std::vector<Probe>                                        probes;
+
+    double         stable_dt = 0;
+    double         h_min     = 0;
+    double         external_work = 0;
+    time::Energies current_energies;
+
+    const ElasticMaterial &material(unsigned int id) const { return materials.at(id); }
+    dealii::FunctionParser<dim> *make_function(const std::string &expressions, const std::string &key,
+                                               bool time_dependent);
+    void setup_mass();
+    void setup_boundary_conditions();
+    void setup_initial_velocity();
+    void setup_probes();
+    void compute_stable_time_step();
+    void assemble_traction(double t, VectorType &f);
+  };
+} // namespace shard::fem

@@ -1,0 +1,68 @@
+// The small-strain linear-elastic internal force f_int = K u of the FE far field, by deal.II
+// MatrixFree (sum factorisation, vectorised over cells) or by an assembled Trilinos matrix.
+// sigma = lambda tr(eps) I + 2 mu eps with eps = sym grad u (plane strain in 2D).
+// Both operators act on vectors laid out by the far field's MatrixFree object and return zero
+// at hanging-node-constrained dofs. bench/fe_operator measures the two against each other.
+#pragma once
+
+#include <deal.II/base/aligned_vector.h>
+#include <deal.II/base/vectorization.h>
+#include <deal.II/lac/affine_constraints.h>
+#include <deal.II/lac/full_matrix.h>
+#include <deal.II/lac/la_parallel_vector.h>
+
+#include <functional>
+#include <memory>
+#include <string>
+
+namespace dealii
+{
+  template <int dim, typename Number, typename VectorizedArrayType>
+  class MatrixFree;
+  template <int dim, int spacedim>
+  class FEValues;
+} // namespace dealii
+
+namespace shard::fem
+{
+  using VectorType = dealii::LinearAlgebra::distributed::Vector<double>;
+
+  /// Lame constants of one cell (from its material id).
+  struct Lame
+  {
+    double lambda = 0;
+    double mu     = 0;
+  };
+
+  class ElasticOperator
+  {
+  public:
+    virtual ~ElasticOperator() = default;
+    /// dst = K src
+    virtual void apply(VectorType &dst, const VectorType &src) const = 0;
+    virtual std::string name() const = 0;
+  };
+
+  /// Lame constants of a cell, looked up by the operators.
+  template <int dim>
+  using LameOfCell = std::function<Lame(unsigned int material_id)>;
+
+  /// MatrixFree operator for FE_Q(degree)^dim, degree 1 or 2, quadrature QGauss(degree+1).
+  template <int dim>
+  std::unique_ptr<ElasticOperator>
+  make_matrix_free_operator(const dealii::MatrixFree<dim, double, dealii::VectorizedArray<double>> &mf,
+                            const LameOfCell<dim> &lame);
+
+  /// Assembled Trilinos operator on the same dofs and quadrature as the MatrixFree object.
+  template <int dim>
+  std::unique_ptr<ElasticOperator>
+  make_assembled_operator(const dealii::MatrixFree<dim, double, dealii::VectorizedArray<double>> &mf,
+                          const dealii::AffineConstraints<double> &constraints,
+                          const LameOfCell<dim> &lame);
+
+  /// Element stiffness K_e of an FEValues object reinitialised on a cell (update_gradients,
+  /// update_JxW_values).
+  template <int dim>
+  void cell_stiffness(const dealii::FEValues<dim, dim> &fe_values, const Lame &lame,
+                      dealii::FullMatrix<double> &K_e);
+} // namespace shard::fem

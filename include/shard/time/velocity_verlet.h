@@ -1,0 +1,30 @@
+// The explicit integrator: velocity Verlet (kick-drift-kick, the central-difference method of
+// LS-DYNA with a diagonal mass), second order in dt, with the step order written once, here.
+// Reference: Belytschko, Liu & Moran, "Nonlinear Finite Elements for Continua and Structures",
+// 2000, Box 6.1.
+#pragma once
+
+#include <shard/time/explicit_system.h>
+
+namespace shard::time
+{
+  class VelocityVerlet
+  {
+  public:
+    explicit VelocityVerlet(ExplicitSystem &system);
+
+    /// Compute the initial accelerations at time t0 (call once before the first step).
+    void initialise(double t0);
+
+    /// Advance by dt from the current time; throws NumericalError on a non-finite state.
+    void step(double dt);
+
+    double        time() const { return current_time; }
+    unsigned long n_steps() const { return steps; }
+
+  private:
+    ExplicitSystem &system;
+    double          current_time = 0;
+    unsigned long   steps        = 0;
+  };
+} // namespace shard::time

@@ -1,0 +1,117 @@
+// The shard command: run, check, material (later), print-parameters, --version, --help.
+#include <shard/app/simulation.h>
+#include <shard/base/errors.h>
+#include <shard/base/version.h>
+#include <shard/io/input.h>
+
+#include <deal.II/base/mpi.h>
+
+#include <iostream>
+#include <string>
+#include <vector>
+
+namespace
+{
+  const char *usage = R"(usage: shard <command> [options]
+
+commands:
+  run [INPUT]             run a simulation from INPUT (.prm or .json); without INPUT, the
+                          embedded default example (examples/wave_bar/wave_bar.prm)
+  check INPUT             parse and validate INPUT, load the mesh, report the problem size and
+                          the stable time step; runs nothing
+  print-parameters [--format prm|json|markdown]
+                          every input key with its default, allowed values, unit and help
+  --version               version and git revision
+  --help                  this text
+
+exit codes: 0 success, 1 internal failure, 2 bad input, 3 numerical blow-up
+)";
+
+  bool
+  is_root(const MPI_Comm comm)
+  {
+    return dealii::Utilities::MPI::this_mpi_process(comm) == 0;
+  }
+
+  int
+  dispatch(const std::vector<std::string> &args, const MPI_Comm comm)
+  {
+    const bool root = is_root(comm);
+    if (args.empty() || args[0] == "--help" || args[0] == "-h" || args[0] == "help")
+      {
+        if (root)
+          std::cout << usage;
+        return args.empty() ? shard::exit_code::bad_input : shard::exit_code::success;
+      }
+    const std::string &command = args[0];
+    if (command == "--version")
+      {
+        if (root)
+          std::cout << "shard " << shard::version_string << " (git " << shard::git_revision << ")\n";
+        return shard::exit_code::success;
+      }
+    if (command == "print-parameters")
+      {
+        std::string format = "prm";
+        for (std::size_t i = 1; i < args.size(); ++i)
+          if (args[i] == "--format" && i + 1 < args.size())
+            format = args[++i];
+          else if (args[i].rfind("--format=", 0) == 0)
+            format = args[i].substr(9);
+          else
+            throw shard::InputError("", args[i], "unknown option of print-parameters");
+        const std::string text = shard::io::parameter_reference(format);
+        if (root)
+          std::cout << text;
+        return shard::exit_code::success;
+      }
+    if (command == "run" || command == "check")
+      {
+        if (args.size() > 2)
+          throw shard::InputError("", args[2], "unexpected argument; usage: shard " + command + " INPUT");
+        if (command == "check" && args.size() < 2)
+          throw shard::InputError("", "", "usage: shard check INPUT");
+        const shard::io::Input input =
+          args.size() == 2 ? shard::io::read_input(args[1]) :
+                             shard::io::read_input_from_string(shard::app::default_example(), "wave_bar.prm");
+        std::ostream null_stream(nullptr);
+        std::ostream &log = root ? std::cout : null_stream;
+        if (command == "check")
+          shard::app::check(input, comm, log);
+        else
+          shard::app::run(input, comm, log);
+        return shard::exit_code::success;
+      }
+    throw shard::InputError("", "", "unknown command '" + command + "'; see shard --help");
+  }
+} // namespace
+
+int
+main(int argc, char **argv)
+{
+  // One thread per rank: MPI provides the parallelism (see docs/performance.md).
+  dealii::Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
+  const MPI_Comm comm = MPI_COMM_WORLD;
+  const bool     root = is_root(comm);
+  try
+    {
+      return dispatch(std::vector<std::string>(argv + 1, argv + argc), comm);
+    }
+  catch (const shard::InputError &e)
+    {
+      if (root)
+        std::cerr << "shard: input error: " << e.what() << std::endl;
+      return shard::exit_code::bad_input;
+    }
+  catch (const shard::NumericalError &e)
+    {
+      if (root)
+        std::cerr << "shard: " << e.what() << std::endl;
+      return shard::exit_code::blow_up;
+    }
+  catch (const std::exception &e)
+    {
+      std::cerr << "shard: internal error: " << e.what() << std::endl;
+      return shard::exit_code::runtime_failure;
+    }
+}

@@ -1,0 +1,326 @@
+#include <shard/app/simulation.h>
+#include <shard/base/atomic_file.h>
+#include <shard/base/errors.h>
+#include <shard/base/progress.h>
+#include <shard/base/version.h>
+#include <shard/fem/elastic_far_field.h>
+#include <shard/io/mesh.h>
+#include <shard/io/output.h>
+#include <shard/time/velocity_verlet.h>
+
+#include <deal.II/base/mpi.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <sstream>
+
+namespace shard::app
+{
+  using namespace dealii;
+
+  namespace
+  {
+    using Clock = std::chrono::steady_clock;
+    double
+    seconds_since(const Clock::time_point start)
+    {
+      return std::chrono::duration<double>(Clock::now() - start).count();
+    }
+
+    struct Plan
+    {
+      double        dt    = 0;
+      unsigned long steps = 0;
+    };
+
+    /// dt = end_time / n with the smallest n that keeps dt <= safety x stable step, so the
+    /// run ends exactly at the end time; a fixed step above the stable step is an input error.
+    Plan
+    plan_steps(const io::Input &input, const double stable_dt)
+    {
+      Plan plan;
+      if (input.time_step > 0)
+        {
+          if (input.time_step > stable_dt)
+            {
+              std::ostringstream msg;
+              msg << "the fixed time step " << input.time_step << " s exceeds the stable step "
+                  << stable_dt << " s of the mesh";
+              throw InputError(input.file, "Time/time step", msg.str());
+            }
+          plan.steps = static_cast<unsigned long>(std::ceil(input.end_time / input.time_step - 1e-9));
+          plan.dt    = input.time_step;
+        }
+      else
+        {
+          const double safe = input.safety_factor * stable_dt;
+          plan.steps        = static_cast<unsigned long>(std::ceil(input.end_time / safe - 1e-9));
+          plan.steps        = std::max(plan.steps, 1ul);
+          plan.dt           = input.end_time / plan.steps;
+        }
+      if (input.max_steps > 0)
+        plan.steps = std::min(plan.steps, input.max_steps);
+      return plan;
+    }
+
+    void
+    prepare_output_folder(const io::Input &input, const MPI_Comm comm)
+    {
+      std::string error;
+      if (Utilities::MPI::this_mpi_process(comm) == 0)
+        {
+          std::error_code ec;
+          std::filesystem::create_directories(input.output_folder, ec);
+          if (ec)
+            error = "cannot create the output folder '" + input.output_folder + "': " + ec.message();
+          else
+            {
+              const std::string probe = input.output_folder + "/.shard_write_test";
+              std::ofstream     out(probe);
+              if (!out)
+                error = "the output folder '" + input.output_folder + "' is not writable";
+              out.close();
+              std::remove(probe.c_str());
+            }
+        }
+      error = Utilities::MPI::broadcast(comm, error, 0);
+      if (!error.empty())
+        throw InputError(input.file, "Output/folder", error);
+    }
+
+    std::string
+    json_escape(const std::string &s)
+    {
+      std::string out;
+      for (const char c : s)
+        {
+          if (c == '"' || c == '\\')
+            out += '\\';
+          out += c;
+        }
+      return out;
+    }
+
+    template <int dim>
+    class Driver
+    {
+    public:
+      Driver(const io::Input &input_, const MPI_Comm comm_, std::ostream &log_)
+        : input(input_)
+        , comm(comm_)
+        , rank(Utilities::MPI::this_mpi_process(comm_))
+        , log(log_)
+        , tria(comm_)
+      {
+        const auto start = Clock::now();
+        io::create_mesh(input, tria);
+        field = std::make_unique<fem::ElasticFarField<dim>>(input, tria);
+        plan  = plan_steps(input, field->stable_time_step());
+        summary.dimension     = dim;
+        summary.cells         = tria.n_global_active_cells();
+        summary.dofs          = field->n_dofs();
+        summary.mass          = field->total_mass();
+        summary.h_min         = field->minimum_cell_size();
+        summary.stable_dt     = field->stable_time_step();
+        summary.dt            = plan.dt;
+        summary.steps         = plan.steps;
+        summary.end_time      = input.end_time;
+        summary.output_folder = input.output_folder;
+        wall_setup            = seconds_since(start);
+      }
+
+      void
+      report()
+      {
+        if (rank != 0)
+          return;
+        log << "input       " << input.file << "\n"
+            << "mesh        " << summary.cells << " cells, " << dim << "D, FE_Q(" << input.fe_degree << "), "
+            << summary.dofs << " dofs, " << Utilities::MPI::n_mpi_processes(comm) << " rank(s)\n"
+            << "mass        " << summary.mass << " kg, smallest cell " << summary.h_min << " m\n"
+            << "time step   stable " << summary.stable_dt << " s, used " << summary.dt << " s (safety "
+            << summary.dt / summary.stable_dt << "), " << summary.steps << " steps to t = "
+            << summary.steps * summary.dt << " s\n"
+            << "operator    " << field->get_operator().name() << "\n";
+      }
+
+      RunSummary
+      run()
+      {
+        prepare_output_folder(input, comm);
+        const std::string folder = input.output_folder;
+        if (rank == 0)
+          write_file_atomically(folder + "/parameters.prm", input.parameters_prm);
+
+        io::PvdSeries series(folder + "/solution.pvd");
+        io::CsvTable  history(folder + "/history.csv",
+                             {"step", "time", "dt", "kinetic_energy", "strain_energy", "external_work",
+                              "total_energy"});
+        io::CsvTable  probes(folder + "/probes.csv",
+                            {"probe", "time", "x", "y", "z", "ux", "uy", "uz", "vx", "vy", "vz", "sxx", "syy",
+                             "szz", "sxy", "syz", "sxz"});
+
+        time::VelocityVerlet integrator(*field);
+        const auto           start_stepping = Clock::now();
+        integrator.initialise(0.0);
+        summary.initial = field->energies();
+
+        unsigned int counter       = 0;
+        double       next_output   = 0;
+        double       next_history  = 0;
+        const double tolerance     = 1e-6 * plan.dt;
+        Progress     progress(log, plan.steps * plan.dt, rank == 0);
+
+        auto record_history = [&]() {
+          const auto e = field->energies();
+          history.add_row({static_cast<double>(integrator.n_steps()), integrator.time(), plan.dt, e.kinetic,
+                           e.strain, e.external_work, e.total()});
+          const auto values = field->probe_values();
+          for (unsigned int p = 0; p < values.size(); ++p)
+            {
+              std::vector<double> row{integrator.time()};
+              row.insert(row.end(), input.probes[p].location.begin(), input.probes[p].location.end());
+              row.insert(row.end(), values[p].u.begin(), values[p].u.end());
+              row.insert(row.end(), values[p].v.begin(), values[p].v.end());
+              row.insert(row.end(), values[p].stress.begin(), values[p].stress.end());
+              probes.add_row(input.probes[p].name, row);
+            }
+        };
+        auto flush_tables = [&]() {
+          if (rank != 0)
+            return;
+          history.flush();
+          if (!input.probes.empty())
+            probes.flush();
+        };
+        auto write_output = [&]() {
+          const auto start = Clock::now();
+          if (input.write_vtu)
+            {
+              const std::string name = field->write_vtu(folder, counter++, integrator.time());
+              if (rank == 0)
+                series.add(integrator.time(), name);
+            }
+          flush_tables();
+          wall_output += seconds_since(start);
+        };
+
+        record_history();
+        next_history += input.history_interval;
+        write_output();
+        next_output += input.output_interval;
+        try
+          {
+            while (integrator.n_steps() < plan.steps)
+              {
+                integrator.step(plan.dt);
+                const bool last = integrator.n_steps() == plan.steps;
+                if (integrator.time() >= next_history - tolerance || last)
+                  {
+                    record_history();
+                    while (next_history <= integrator.time() + tolerance)
+                      next_history += std::max(input.history_interval, plan.dt);
+                  }
+                if ((input.output_interval > 0 && integrator.time() >= next_output - tolerance) || last)
+                  {
+                    write_output();
+                    while (next_output <= integrator.time() + tolerance)
+                      next_output += std::max(input.output_interval, plan.dt);
+                  }
+                progress.update(integrator.n_steps(), integrator.time());
+              }
+          }
+        catch (const NumericalError &)
+          {
+            // Keep the complete rows written so far; the non-finite state is not written.
+            flush_tables();
+            wall_stepping = seconds_since(start_stepping) - wall_output;
+            write_run_json(integrator.n_steps(), "blow-up");
+            throw;
+          }
+        progress.finish(integrator.n_steps(), integrator.time());
+        wall_stepping = seconds_since(start_stepping) - wall_output;
+        summary.steps = integrator.n_steps();
+        summary.final = field->energies();
+        write_run_json(integrator.n_steps(), "completed");
+        if (rank == 0)
+          {
+            const double drift = summary.final.total() - summary.initial.total();
+            const double scale = std::max({std::abs(summary.initial.total()), summary.final.kinetic + summary.final.strain,
+                                           std::abs(summary.final.external_work), 1e-300});
+            log << "energy      kinetic " << summary.final.kinetic << " J, strain " << summary.final.strain
+                << " J, external work " << summary.final.external_work << " J, balance error "
+                << drift / scale << " (relative)\n"
+                << "output      " << folder << "/solution.pvd (open in ParaView), history.csv"
+                << (input.probes.empty() ? "" : ", probes.csv") << ", run.json\n";
+          }
+        return summary;
+      }
+
+      RunSummary summary;
+
+    private:
+      const io::Input                           &input;
+      MPI_Comm                                   comm;
+      unsigned int                               rank;
+      std::ostream                              &log;
+      parallel::distributed::Triangulation<dim>  tria;
+      std::unique_ptr<fem::ElasticFarField<dim>> field;
+      Plan                                       plan;
+      double wall_setup = 0, wall_stepping = 0, wall_output = 0;
+
+      void
+      write_run_json(const unsigned long steps, const std::string &status) const
+      {
+        if (rank != 0)
+          return;
+        std::ostringstream j;
+        j << std::setprecision(12) << "{\n"
+          << "  \"program\": \"shard\",\n"
+          << "  \"version\": \"" << version_string << "\",\n"
+          << "  \"git_revision\": \"" << git_revision << "\",\n"
+          << "  \"input\": \"" << json_escape(input.file) << "\",\n"
+          << "  \"status\": \"" << status << "\",\n"
+          << "  \"ranks\": " << Utilities::MPI::n_mpi_processes(comm) << ",\n"
+          << "  \"dimension\": " << dim << ",\n"
+          << "  \"fe_degree\": " << input.fe_degree << ",\n"
+          << "  \"operator\": \"" << field->get_operator().name() << "\",\n"
+          << "  \"cells\": " << summary.cells << ",\n"
+          << "  \"dofs\": " << summary.dofs << ",\n"
+          << "  \"dt\": " << plan.dt << ",\n"
+          << "  \"stable_dt\": " << summary.stable_dt << ",\n"
+          << "  \"steps\": " << steps << ",\n"
+          << "  \"wall_time\": {\"setup\": " << wall_setup << ", \"time_stepping\": " << wall_stepping
+          << ", \"output\": " << wall_output << ", \"total\": " << wall_setup + wall_stepping + wall_output
+          << "}\n}\n";
+        write_file_atomically(input.output_folder + "/run.json", j.str());
+      }
+    };
+
+    template <int dim>
+    RunSummary
+    execute(const io::Input &input, const MPI_Comm comm, std::ostream &log, const bool check_only)
+    {
+      Driver<dim> driver(input, comm, log);
+      driver.report();
+      if (check_only)
+        return driver.summary;
+      return driver.run();
+    }
+  } // namespace
+
+  RunSummary
+  check(const io::Input &input, const MPI_Comm comm, std::ostream &log)
+  {
+    return input.dimension == 2 ? execute<2>(input, comm, log, true) : execute<3>(input, comm, log, true);
+  }
+
+  RunSummary
+  run(const io::Input &input, const MPI_Comm comm, std::ostream &log)
+  {
+    return input.dimension == 2 ? execute<2>(input, comm, log, false) : execute<3>(input, comm, log, false);
+  }
+} // namespace shard::app

@@ -1,0 +1,713 @@
+#include <shard/base/atomic_file.h>
+#include <shard/base/errors.h>
+#include <shard/fem/elastic_far_field.h>
+
+#include <deal.II/base/quadrature_lib.h>
+#include <deal.II/dofs/dof_tools.h>
+#include <deal.II/fe/fe_q.h>
+#include <deal.II/fe/fe_values.h>
+#include <deal.II/grid/grid_tools.h>
+#include <deal.II/numerics/data_out.h>
+#include <deal.II/numerics/data_postprocessor.h>
+
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <sstream>
+
+namespace shard::fem
+{
+  using namespace dealii;
+
+  namespace
+  {
+    /// Stress, von Mises stress and pressure from the displacement gradient, per cell material.
+    template <int dim>
+    class StressPostprocessor : public DataPostprocessor<dim>
+    {
+    public:
+      explicit StressPostprocessor(const std::map<unsigned int, ElasticMaterial> &materials_)
+        : materials(materials_)
+      {}
+
+      void
+      evaluate_vector_field(const DataPostprocessorInputs::Vector<dim> &inputs,
+                            std::vector<Vector<double>> &computed) const override
+      {
+        const auto            cell = inputs.template get_cell<dim>();
+        const ElasticMaterial &m   = materials.at(cell->material_id());
+        for (unsigned int q = 0; q < computed.size(); ++q)
+          {
+            Tensor<2, dim> grad;
+            for (unsigned int i = 0; i < dim; ++i)
+              grad[i] = inputs.solution_gradients[q][i];
+            const auto s = ElasticFarField<dim>::stress(m, grad);
+            // tensor components, row major
+            const unsigned int voigt[3][3] = {{0, 3, 5}, {3, 1, 4}, {5, 4, 2}};
+            for (unsigned int i = 0; i < dim; ++i)
+              for (unsigned int j = 0; j < dim; ++j)
+                computed[q][i * dim + j] = s[voigt[i][j]];
+            const double p  = -(s[0] + s[1] + s[2]) / 3.0;
+            const double vm = std::sqrt(0.5 * ((s[0] - s[1]) * (s[0] - s[1]) + (s[1] - s[2]) * (s[1] - s[2]) +
+                                               (s[2] - s[0]) * (s[2] - s[0])) +
+                                        3.0 * (s[3] * s[3] + s[4] * s[4] + s[5] * s[5]));
+            computed[q][dim * dim]     = vm;
+            computed[q][dim * dim + 1] = p;
+            if (dim == 2)
+              computed[q][dim * dim + 2] = s[2];
+          }
+      }
+
+      std::vector<std::string>
+      get_names() const override
+      {
+        std::vector<std::string> names(dim * dim, "stress");
+        names.emplace_back("von_mises");
+        names.emplace_back("pressure");
+        if (dim == 2)
+          names.emplace_back("stress_zz");
+        return names;
+      }
+
+      std::vector<DataComponentInterpretation::DataComponentInterpretation>
+      get_data_component_interpretation() const override
+      {
+        std::vector<DataComponentInterpretation::DataComponentInterpretation> kinds(
+          dim * dim, DataComponentInterpretation::component_is_part_of_tensor);
+        kinds.push_back(DataComponentInterpretation::component_is_scalar);
+        kinds.push_back(DataComponentInterpretation::component_is_scalar);
+        if (dim == 2)
+          kinds.push_back(DataComponentInterpretation::component_is_scalar);
+        return kinds;
+      }
+
+      UpdateFlags
+      get_needed_update_flags() const override
+      {
+        return update_gradients;
+      }
+
+    private:
+      const std::map<unsigned int, ElasticMaterial> &materials;
+    };
+
+    std::string
+    variable_names(const int dim, const bool with_time)
+    {
+      std::string vars = dim == 2 ? "x,y" : "x,y,z";
+      return with_time ? vars + ",t" : vars;
+    }
+  } // namespace
+
+  template <int dim>
+  ElasticFarField<dim>::ElasticFarField(const io::Input &input_,
+                                        const parallel::distributed::Triangulation<dim> &tria_)
+    : input(input_)
+    , tria(tria_)
+    , comm(tria_.get_communicator())
+    , fe(FE_Q<dim>(input_.fe_degree), dim)
+    , mapping(1)
+    , dof_handler(tria_)
+  {
+    for (const auto &m : input.materials)
+      {
+        ElasticMaterial e;
+        e.density = m.density;
+        e.mu      = m.shear_modulus;
+        e.lambda  = m.bulk_modulus - 2.0 * m.shear_modulus / 3.0;
+        materials[m.id] = e;
+      }
+
+    dof_handler.distribute_dofs(fe);
+    const IndexSet relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+    hanging_constraints.reinit(relevant);
+    DoFTools::make_hanging_node_constraints(dof_handler, hanging_constraints);
+    hanging_constraints.close();
+
+    typename MatrixFree<dim, double>::AdditionalData data;
+    data.tasks_parallel_scheme = MatrixFree<dim, double>::AdditionalData::none;
+    data.mapping_update_flags  = update_gradients | update_JxW_values;
+    matrix_free.reinit(mapping, dof_handler, hanging_constraints, QGauss<1>(fe.degree + 1), data);
+
+    for (VectorType *vec : {&u, &v, &a, &du, &mass, &inverse_mass, &f_internal, &f_applied, &f_applied_old, &f_total})
+      matrix_free.initialize_dof_vector(*vec);
+
+    const LameOfCell<dim> lame = [this](const unsigned int id) {
+      const ElasticMaterial &m = material(id);
+      return Lame{m.lambda, m.mu};
+    };
+    if (input.fe_operator == "assembled")
+      op = make_assembled_operator<dim>(matrix_free, hanging_constraints, lame);
+    else
+      op = make_matrix_free_operator<dim>(matrix_free, lame);
+
+    setup_mass();
+    setup_boundary_conditions();
+    setup_initial_velocity();
+    setup_probes();
+    compute_stable_time_step();
+  }
+
+  template <int dim>
+  ElasticFarField<dim>::~ElasticFarField() = default;
+
+  template <int dim>
+  FunctionParser<dim> *
+  ElasticFarField<dim>::make_function(const std::string &expressions, const std::string &key,
+                                      const bool time_dependent)
+  {
+    auto function = std::make_unique<FunctionParser<dim>>(dim);
+    try
+      {
+        function->initialize(variable_names(dim, time_dependent), io::split_expressions(expressions),
+                             {{"pi", numbers::PI}}, time_dependent);
+        // muParser compiles lazily: evaluate once so a syntax error is reported now.
+        Vector<double> probe(dim);
+        function->vector_value(Point<dim>(), probe);
+      }
+    catch (const ExceptionBase &e)
+      {
+        std::ostringstream info;
+        e.print_info(info);
+        throw InputError(input.file, key,
+                         "cannot parse '" + expressions + "' as " + std::to_string(dim) +
+                           " muParser expressions in " + variable_names(dim, time_dependent) + ": " +
+                           info.str());
+      }
+    functions.push_back(std::move(function));
+    return functions.back().get();
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::setup_mass()
+  {
+    // Row-sum of the mass matrix integrated with QGaussLobatto(p+1): the nodal quadrature
+    // makes the element mass diagonal, so this is the Gauss-Lobatto lumped mass.
+    FEValues<dim> fe_values(mapping, fe, QGaussLobatto<dim>(fe.degree + 1), update_values | update_JxW_values);
+    Vector<double>                       local(fe.n_dofs_per_cell());
+    std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          fe_values.reinit(cell);
+          const double rho = material(cell->material_id()).density;
+          local            = 0;
+          for (const unsigned int q : fe_values.quadrature_point_indices())
+            for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
+              {
+                const unsigned int c = fe.system_to_component_index(i).first;
+                const double       phi = fe_values.shape_value_component(i, q, c);
+                local(i) += rho * phi * phi * fe_values.JxW(q);
+              }
+          cell->get_dof_indices(dofs);
+          hanging_constraints.distribute_local_to_global(local, dofs, mass);
+        }
+    mass.compress(VectorOperation::add);
+    for (const auto i : mass.locally_owned_elements())
+      inverse_mass[i] = mass[i] > 0 ? 1.0 / mass[i] : 0.0;
+    for (const auto i : mass.locally_owned_elements())
+      if (hanging_constraints.is_constrained(i))
+        inverse_mass[i] = 0.0;
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::setup_boundary_conditions()
+  {
+    const IndexSet &owned = dof_handler.locally_owned_dofs();
+    std::map<types::global_dof_index, KinematicDof> kinematic;
+    std::map<std::array<types::global_dof_index, dim>, Tensor<2, dim>> dashpot;
+
+    const QGaussLobatto<dim - 1> lobatto(fe.degree + 1);
+    const QGauss<dim - 1>        gauss(fe.degree + 1);
+    FEFaceValues<dim> lobatto_values(mapping, fe, lobatto,
+                                     update_values | update_JxW_values | update_normal_vectors |
+                                       update_quadrature_points);
+    FEFaceValues<dim> gauss_values(mapping, fe, gauss, update_values | update_JxW_values | update_quadrature_points);
+    FEValues<dim> support_values(mapping, fe, Quadrature<dim>(fe.get_unit_support_points()),
+                                 update_quadrature_points);
+    std::vector<types::global_dof_index> cell_dofs(fe.n_dofs_per_cell());
+
+    for (const auto &b : input.boundaries)
+      {
+        const std::string key = "Boundary " + std::to_string(b.id) + "/value";
+        const bool kinematic_type = b.type == io::BoundaryType::fixed || b.type == io::BoundaryType::velocity ||
+                                    b.type == io::BoundaryType::displacement;
+        FunctionParser<dim> *function = nullptr;
+        if (b.type == io::BoundaryType::velocity || b.type == io::BoundaryType::displacement ||
+            b.type == io::BoundaryType::traction)
+          function = make_function(b.value, key, true);
+
+        for (const auto &cell : dof_handler.active_cell_iterators())
+          {
+            if (cell->is_artificial())
+              continue;
+            for (const auto f : cell->face_indices())
+              {
+                if (!cell->face(f)->at_boundary() || cell->face(f)->boundary_id() != b.id)
+                  continue;
+                if (kinematic_type)
+                  {
+                    support_values.reinit(cell);
+                    cell->get_dof_indices(cell_dofs);
+                    for (unsigned int i = 0; i < cell_dofs.size(); ++i)
+                      {
+                        const unsigned int component = fe.system_to_component_index(i).first;
+                        const auto         dof       = cell_dofs[i];
+                        if (!fe.has_support_on_face(i, f) || !b.components[component] || !owned.is_element(dof) ||
+                            hanging_constraints.is_constrained(dof))
+                          continue;
+                        kinematic[dof] =
+                          KinematicDof{dof, b.type, component, support_values.quadrature_point(i), function};
+                      }
+                  }
+                else if (b.type == io::BoundaryType::non_reflecting)
+                  {
+                    // Lumped dashpot: node k gets int N_k dA * (rho c_p n n + rho c_s (I - n n)).
+                    const ElasticMaterial &m = material(cell->material_id());
+                    lobatto_values.reinit(cell, f);
+                    cell->get_dof_indices(cell_dofs);
+                    std::map<unsigned int, std::array<types::global_dof_index, dim>> node_dofs;
+                    std::map<unsigned int, Tensor<2, dim>>                           node_coefficient;
+                    for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
+                      {
+                        const auto [component, node] = fe.system_to_component_index(i);
+                        node_dofs[node][component]   = cell_dofs[i];
+                        if (component != 0)
+                          continue;
+                        for (const unsigned int q : lobatto_values.quadrature_point_indices())
+                          {
+                            const double w = lobatto_values.shape_value_component(i, q, 0) * lobatto_values.JxW(q);
+                            if (w == 0.0)
+                              continue;
+                            const Tensor<1, dim> &n  = lobatto_values.normal_vector(q);
+                            const Tensor<2, dim>  nn = outer_product(n, n);
+                            node_coefficient[node] += w * m.density *
+                                                      (m.p_wave_speed() * nn +
+                                                       m.s_wave_speed() * (unit_symmetric_tensor<dim>() - nn));
+                          }
+                      }
+                    for (const auto &[node, coefficient] : node_coefficient)
+                      if (owned.is_element(node_dofs[node][0]) &&
+                          !hanging_constraints.is_constrained(node_dofs[node][0]))
+                        dashpot[node_dofs[node]] += coefficient;
+                  }
+                else if (b.type == io::BoundaryType::traction && cell->is_locally_owned())
+                  {
+                    gauss_values.reinit(cell, f);
+                    TractionFace face;
+                    face.function = function;
+                    cell->get_dof_indices(cell_dofs);
+                    face.dofs = cell_dofs;
+                    face.component.resize(cell_dofs.size());
+                    for (unsigned int i = 0; i < cell_dofs.size(); ++i)
+                      face.component[i] = fe.system_to_component_index(i).first;
+                    face.points = gauss_values.get_quadrature_points();
+                    face.shape_JxW.reinit(gauss.size(), cell_dofs.size());
+                    for (unsigned int q = 0; q < gauss.size(); ++q)
+                      for (unsigned int i = 0; i < cell_dofs.size(); ++i)
+                        face.shape_JxW(q, i) = gauss_values.shape_value_component(i, q, face.component[i]) *
+                                               gauss_values.JxW(q);
+                    traction_faces.push_back(std::move(face));
+                  }
+              }
+          }
+      }
+    for (const auto &[index, k] : kinematic)
+      {
+        kinematic_dofs.push_back(k);
+        inverse_mass[index] = 0.0; // the support carries whatever force the motion needs
+      }
+    for (const auto &[dofs, coefficient] : dashpot)
+      dashpot_nodes.push_back(DashpotNode{dofs, coefficient});
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::setup_initial_velocity()
+  {
+    std::map<unsigned int, FunctionParser<dim> *> by_material;
+    for (const auto &m : input.materials)
+      by_material[m.id] = make_function(m.initial_velocity, "Material " + std::to_string(m.id) + "/initial velocity", false);
+
+    const Quadrature<dim> support(fe.base_element(0).get_unit_support_points());
+    FEValues<dim>         fe_values(mapping, fe, support, update_quadrature_points);
+    std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+    const IndexSet &owned = dof_handler.locally_owned_dofs();
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (!cell->is_artificial())
+        {
+          fe_values.reinit(cell);
+          cell->get_dof_indices(dofs);
+          const FunctionParser<dim> *function = by_material.at(cell->material_id());
+          for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
+            if (owned.is_element(dofs[i]))
+              {
+                const auto [component, node] = fe.system_to_component_index(i);
+                v[dofs[i]] = function->value(fe_values.quadrature_point(node), component);
+              }
+        }
+    hanging_constraints.distribute(v);
+    for (const auto &k : kinematic_dofs)
+      if (k.type == io::BoundaryType::fixed)
+        v[k.index] = 0.0;
+    v.update_ghost_values();
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::setup_probes()
+  {
+    const unsigned int rank = Utilities::MPI::this_mpi_process(comm);
+    for (const auto &p : input.probes)
+      {
+        Probe probe;
+        probe.name = p.name;
+        Point<dim> x;
+        for (unsigned int d = 0; d < dim; ++d)
+          x[d] = p.location[d];
+        unsigned int found = numbers::invalid_unsigned_int;
+        try
+          {
+            const auto cell_and_point = GridTools::find_active_cell_around_point(mapping, dof_handler, x);
+            if (cell_and_point.first->is_locally_owned())
+              {
+                found                 = rank;
+                probe.cell            = cell_and_point.first;
+                probe.reference_point = GeometryInfo<dim>::project_to_unit_cell(cell_and_point.second);
+              }
+          }
+        catch (const std::exception &)
+          {}
+        const unsigned int owner = Utilities::MPI::min(found, comm);
+        if (owner == numbers::invalid_unsigned_int)
+          throw InputError(input.file, "Probe " + p.name + "/location", "the point lies outside the mesh");
+        probe.owned = owner == rank;
+        probes.push_back(probe);
+      }
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::compute_stable_time_step()
+  {
+    // Largest eigenvalue of M_e^-1 K_e over the elements bounds the global one (Irons 1970;
+    // Belytschko, Liu & Moran 2000, Sec. 6.3.2), so dt_crit = 2 / omega_max,e is a safe
+    // CFL limit for any element shape. Elements of equal shape and material share the solve.
+    FEValues<dim> stiffness_values(mapping, fe, QGauss<dim>(fe.degree + 1), update_gradients | update_JxW_values);
+    FEValues<dim> mass_values(mapping, fe, QGaussLobatto<dim>(fe.degree + 1), update_values | update_JxW_values);
+    const unsigned int n = fe.n_dofs_per_cell();
+    FullMatrix<double> K_e(n, n);
+    std::map<std::vector<long long>, double> cache;
+    double omega_max = 0;
+    double h         = std::numeric_limits<double>::max();
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          h = std::min(h, cell->minimum_vertex_distance());
+          const double scale = cell->diameter();
+          std::vector<long long> key{static_cast<long long>(cell->material_id())};
+          for (const auto vtx : cell->vertex_indices())
+            for (unsigned int d = 0; d < dim; ++d)
+              key.push_back(std::llround((cell->vertex(vtx)[d] - cell->vertex(0)[d]) / scale * 1e9));
+          key.push_back(std::llround(std::log(scale) * 1e9));
+          auto it = cache.find(key);
+          if (it == cache.end())
+            {
+              const ElasticMaterial &m = material(cell->material_id());
+              stiffness_values.reinit(cell);
+              cell_stiffness(stiffness_values, Lame{m.lambda, m.mu}, K_e);
+              mass_values.reinit(cell);
+              Eigen::VectorXd inv_sqrt_m(n);
+              for (unsigned int i = 0; i < n; ++i)
+                {
+                  const unsigned int c = fe.system_to_component_index(i).first;
+                  double             mi = 0;
+                  for (const unsigned int q : mass_values.quadrature_point_indices())
+                    mi += m.density * std::pow(mass_values.shape_value_component(i, q, c), 2) * mass_values.JxW(q);
+                  inv_sqrt_m[i] = 1.0 / std::sqrt(mi);
+                }
+              Eigen::MatrixXd A(n, n);
+              for (unsigned int i = 0; i < n; ++i)
+                for (unsigned int j = 0; j < n; ++j)
+                  A(i, j) = inv_sqrt_m[i] * K_e(i, j) * inv_sqrt_m[j];
+              const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(A, Eigen::EigenvaluesOnly);
+              it = cache.emplace(key, std::sqrt(std::max(0.0, solver.eigenvalues().maxCoeff()))).first;
+            }
+          omega_max = std::max(omega_max, it->second);
+        }
+    omega_max = Utilities::MPI::max(omega_max, comm);
+    h_min     = Utilities::MPI::min(h, comm);
+    stable_dt = omega_max > 0 ? 2.0 / omega_max : std::numeric_limits<double>::max();
+  }
+
+  template <int dim>
+  std::array<double, 6>
+  ElasticFarField<dim>::stress(const ElasticMaterial &m, const Tensor<2, dim> &grad_u)
+  {
+    double eps[3][3] = {};
+    for (unsigned int i = 0; i < dim; ++i)
+      for (unsigned int j = 0; j < dim; ++j)
+        eps[i][j] = 0.5 * (grad_u[i][j] + grad_u[j][i]);
+    const double tr = eps[0][0] + eps[1][1] + eps[2][2];
+    // Plane strain in 2D: eps_zz = 0, sigma_zz = lambda tr(eps).
+    return {{m.lambda * tr + 2 * m.mu * eps[0][0], m.lambda * tr + 2 * m.mu * eps[1][1],
+             m.lambda * tr + 2 * m.mu * eps[2][2], 2 * m.mu * eps[0][1], 2 * m.mu * eps[1][2],
+             2 * m.mu * eps[0][2]}};
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::kick(const double h)
+  {
+    v.add(h, a);
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::apply_kinematic_conditions(const double t, const double dt)
+  {
+    for (const auto &k : kinematic_dofs)
+      {
+        switch (k.type)
+          {
+            case io::BoundaryType::fixed:
+              v[k.index] = 0.0;
+              break;
+            case io::BoundaryType::velocity:
+              k.function->set_time(t + 0.5 * dt);
+              v[k.index] = k.function->value(k.location, k.component);
+              break;
+            case io::BoundaryType::displacement:
+              k.function->set_time(t + dt);
+              v[k.index] = (k.function->value(k.location, k.component) - u[k.index]) / dt;
+              break;
+            default:
+              break;
+          }
+      }
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::drift(const double dt)
+  {
+    du.equ(dt, v);
+    u += du;
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::update_ghosts()
+  {
+    hanging_constraints.distribute(u);
+    u.update_ghost_values();
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::assemble_traction(const double t, VectorType &f)
+  {
+    Vector<double> value(dim);
+    Vector<double> local(fe.n_dofs_per_cell());
+    for (const auto &face : traction_faces)
+      {
+        face.function->set_time(t);
+        local = 0;
+        for (unsigned int q = 0; q < face.points.size(); ++q)
+          {
+            face.function->vector_value(face.points[q], value);
+            for (unsigned int i = 0; i < face.dofs.size(); ++i)
+              local(i) += face.shape_JxW(q, i) * value[face.component[i]];
+          }
+        hanging_constraints.distribute_local_to_global(local, face.dofs, f);
+      }
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::compute_accelerations(const double t)
+  {
+    op->apply(f_internal, u);
+
+    f_applied = 0.0;
+    if (!traction_faces.empty())
+      {
+        assemble_traction(t, f_applied);
+        f_applied.compress(VectorOperation::add);
+      }
+    for (const auto &node : dashpot_nodes)
+      {
+        Tensor<1, dim> velocity;
+        for (unsigned int d = 0; d < dim; ++d)
+          velocity[d] = v[node.dofs[d]];
+        const Tensor<1, dim> force = -(node.coefficient * velocity);
+        for (unsigned int d = 0; d < dim; ++d)
+          f_applied[node.dofs[d]] += force[d];
+      }
+    f_total.equ(1.0, f_applied);
+    f_total -= f_internal;
+    a.equ(1.0, f_total);
+    a.scale(inverse_mass);
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::finish_step(const double t, const double dt)
+  {
+    for (const auto &k : kinematic_dofs)
+      {
+        double v_end = v[k.index];
+        if (k.type == io::BoundaryType::velocity)
+          {
+            k.function->set_time(t);
+            v_end = k.function->value(k.location, k.component);
+          }
+        // Support reaction r = m a - f with a = 2 (v_{n+1} - v_{n+1/2}) / dt.
+        const double accel = dt > 0 ? 2.0 * (v_end - v[k.index]) / dt : 0.0;
+        f_applied[k.index] += mass[k.index] * accel - f_total[k.index];
+        v[k.index] = v_end;
+      }
+    hanging_constraints.distribute(v);
+    if (dt > 0)
+      external_work += 0.5 * (f_applied * du + f_applied_old * du);
+    f_applied_old = f_applied;
+
+    // Energies; the lumped mass is zero at hanging dofs, so they are not counted twice.
+    double kinetic = 0;
+    for (unsigned int i = 0; i < v.locally_owned_size(); ++i)
+      kinetic += mass.local_element(i) * v.local_element(i) * v.local_element(i);
+    current_energies.kinetic       = 0.5 * Utilities::MPI::sum(kinetic, comm);
+    current_energies.strain        = 0.5 * (u * f_internal);
+    current_energies.external_work = external_work;
+    v.update_ghost_values();
+  }
+
+  template <int dim>
+  bool
+  ElasticFarField<dim>::state_is_finite() const
+  {
+    // A NaN or Inf anywhere makes the l2 norm non-finite; the norm is reduced over ranks.
+    return std::isfinite(u.l2_norm()) && std::isfinite(v.l2_norm());
+  }
+
+  template <int dim>
+  double
+  ElasticFarField<dim>::total_mass() const
+  {
+    // Each node carries its mass once per component.
+    return mass.l1_norm() / dim;
+  }
+
+  template <int dim>
+  std::vector<ProbeValues>
+  ElasticFarField<dim>::probe_values() const
+  {
+    std::vector<double> packed(probes.size() * 12, 0.0);
+    for (unsigned int p = 0; p < probes.size(); ++p)
+      if (probes[p].owned)
+        {
+          const Quadrature<dim> at(std::vector<Point<dim>>{probes[p].reference_point});
+          FEValues<dim>         fe_values(mapping, fe, at, update_values | update_gradients);
+          fe_values.reinit(probes[p].cell);
+          std::vector<Vector<double>>              values(1, Vector<double>(dim));
+          std::vector<std::vector<Tensor<1, dim>>> grads(1, std::vector<Tensor<1, dim>>(dim));
+          fe_values.get_function_values(u, values);
+          fe_values.get_function_gradients(u, grads);
+          Tensor<2, dim> grad;
+          for (unsigned int d = 0; d < dim; ++d)
+            {
+              packed[p * 12 + d] = values[0][d];
+              grad[d]            = grads[0][d];
+            }
+          fe_values.get_function_values(v, values);
+          for (unsigned int d = 0; d < dim; ++d)
+            packed[p * 12 + 3 + d] = values[0][d];
+          const auto s = stress(material(probes[p].cell->material_id()), grad);
+          for (unsigned int c = 0; c < 6; ++c)
+            packed[p * 12 + 6 + c] = s[c];
+        }
+    MPI_Allreduce(MPI_IN_PLACE, packed.data(), static_cast<int>(packed.size()), MPI_DOUBLE, MPI_SUM, comm);
+    std::vector<ProbeValues> result(probes.size());
+    for (unsigned int p = 0; p < probes.size(); ++p)
+      for (unsigned int c = 0; c < 3; ++c)
+        {
+          result[p].u[c]          = packed[p * 12 + c];
+          result[p].v[c]          = packed[p * 12 + 3 + c];
+          result[p].stress[c]     = packed[p * 12 + 6 + c];
+          result[p].stress[c + 3] = packed[p * 12 + 9 + c];
+        }
+    return result;
+  }
+
+  template <int dim>
+  std::string
+  ElasticFarField<dim>::write_vtu(const std::string &folder, const unsigned int counter, const double t) const
+  {
+    // u and v carry up-to-date ghosts after update_ghosts()/finish_step().
+    VectorType u_out(u), v_out(v);
+    u_out.update_ghost_values();
+    v_out.update_ghost_values();
+
+    StressPostprocessor<dim> stress_post(materials);
+    DataOut<dim>             data_out;
+    data_out.attach_dof_handler(dof_handler);
+    const std::vector<DataComponentInterpretation::DataComponentInterpretation> vector_kind(
+      dim, DataComponentInterpretation::component_is_part_of_vector);
+    data_out.add_data_vector(u_out, std::vector<std::string>(dim, "displacement"),
+                             DataOut<dim>::type_dof_data, vector_kind);
+    data_out.add_data_vector(v_out, std::vector<std::string>(dim, "velocity"), DataOut<dim>::type_dof_data,
+                             vector_kind);
+    data_out.add_data_vector(u_out, stress_post);
+    Vector<float> material_id(tria.n_active_cells()), rank(tria.n_active_cells());
+    const unsigned int this_rank = Utilities::MPI::this_mpi_process(comm);
+    for (const auto &cell : tria.active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          material_id(cell->active_cell_index()) = cell->material_id();
+          rank(cell->active_cell_index())        = this_rank;
+        }
+    data_out.add_data_vector(material_id, "material_id", DataOut<dim>::type_cell_data);
+    data_out.add_data_vector(rank, "rank", DataOut<dim>::type_cell_data);
+    data_out.build_patches(mapping, fe.degree);
+
+    DataOutBase::VtkFlags flags;
+    flags.time            = t;
+    flags.cycle           = counter;
+    flags.compression_level = DataOutBase::VtkFlags::best_speed;
+    data_out.set_flags(flags);
+
+    const unsigned int n_ranks = Utilities::MPI::n_mpi_processes(comm);
+    const std::string  stem    = "solution_" + Utilities::int_to_string(counter, 5);
+    if (n_ranks == 1)
+      {
+        AtomicFile file(folder + "/" + stem + ".vtu");
+        data_out.write_vtu(file.stream());
+        file.commit();
+        return stem + ".vtu";
+      }
+    {
+      AtomicFile file(folder + "/" + stem + "." + Utilities::int_to_string(this_rank, 4) + ".vtu");
+      data_out.write_vtu(file.stream());
+      file.commit();
+    }
+    // The record is written after every piece exists.
+    MPI_Barrier(comm);
+    if (this_rank == 0)
+      {
+        std::vector<std::string> pieces;
+        for (unsigned int r = 0; r < n_ranks; ++r)
+          pieces.push_back(stem + "." + Utilities::int_to_string(r, 4) + ".vtu");
+        AtomicFile record(folder + "/" + stem + ".pvtu");
+        data_out.write_pvtu_record(record.stream(), pieces);
+        record.commit();
+      }
+    return stem + ".pvtu";
+  }
+
+  template class ElasticFarField<2>;
+  template class ElasticFarField<3>;
+} // namespace shard::fem

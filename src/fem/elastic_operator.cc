@@ -1,0 +1,193 @@
+#include <shard/fem/elastic_operator.h>
+
+#include <deal.II/base/quadrature_lib.h>
+#include <deal.II/dofs/dof_handler.h>
+#include <deal.II/dofs/dof_tools.h>
+#include <deal.II/fe/fe_values.h>
+#include <deal.II/lac/dynamic_sparsity_pattern.h>
+#include <deal.II/lac/sparsity_tools.h>
+#include <deal.II/lac/trilinos_sparse_matrix.h>
+#include <deal.II/matrix_free/fe_evaluation.h>
+#include <deal.II/matrix_free/matrix_free.h>
+
+namespace shard::fem
+{
+  using namespace dealii;
+
+  namespace
+  {
+    template <int dim, int degree>
+    class MatrixFreeElasticOperator : public ElasticOperator
+    {
+    public:
+      MatrixFreeElasticOperator(const MatrixFree<dim, double> &mf_, const LameOfCell<dim> &lame)
+        : mf(mf_)
+      {
+        const unsigned int n_batches = mf.n_cell_batches();
+        lambda.resize(n_batches);
+        mu.resize(n_batches);
+        for (unsigned int b = 0; b < n_batches; ++b)
+          for (unsigned int lane = 0; lane < VectorizedArray<double>::size(); ++lane)
+            {
+              // Unused lanes of the last batch repeat lane 0 so the arithmetic stays finite.
+              const unsigned int l = lane < mf.n_active_entries_per_cell_batch(b) ? lane : 0;
+              const Lame         c = lame(mf.get_cell_iterator(b, l)->material_id());
+              lambda[b][lane]      = c.lambda;
+              mu[b][lane]          = c.mu;
+            }
+      }
+
+      void
+      apply(VectorType &dst, const VectorType &src) const override
+      {
+        mf.cell_loop(&MatrixFreeElasticOperator::local_apply, this, dst, src, true);
+      }
+
+      std::string
+      name() const override
+      {
+        return "matrix-free";
+      }
+
+    private:
+      const MatrixFree<dim, double>          &mf;
+      AlignedVector<VectorizedArray<double>> lambda;
+      AlignedVector<VectorizedArray<double>> mu;
+
+      void
+      local_apply(const MatrixFree<dim, double> &data, VectorType &dst, const VectorType &src,
+                  const std::pair<unsigned int, unsigned int> &range) const
+      {
+        FEEvaluation<dim, degree, degree + 1, dim, double> phi(data);
+        for (unsigned int batch = range.first; batch < range.second; ++batch)
+          {
+            phi.reinit(batch);
+            phi.gather_evaluate(src, EvaluationFlags::gradients);
+            const VectorizedArray<double> l = lambda[batch];
+            const VectorizedArray<double> m2 = 2.0 * mu[batch];
+            for (const unsigned int q : phi.quadrature_point_indices())
+              {
+                SymmetricTensor<2, dim, VectorizedArray<double>> eps = phi.get_symmetric_gradient(q);
+                const VectorizedArray<double> l_tr = l * trace(eps);
+                eps *= m2;
+                for (unsigned int d = 0; d < dim; ++d)
+                  eps[d][d] += l_tr;
+                phi.submit_symmetric_gradient(eps, q);
+              }
+            phi.integrate_scatter(EvaluationFlags::gradients, dst);
+          }
+      }
+    };
+
+    template <int dim>
+    class AssembledElasticOperator : public ElasticOperator
+    {
+    public:
+      AssembledElasticOperator(const MatrixFree<dim, double> &mf, const AffineConstraints<double> &constraints_,
+                               const LameOfCell<dim> &lame)
+        : constraints(constraints_)
+      {
+        const DoFHandler<dim> &dof_handler = mf.get_dof_handler();
+        const MPI_Comm         comm        = dof_handler.get_communicator();
+        const IndexSet        &owned       = dof_handler.locally_owned_dofs();
+        const IndexSet         relevant    = DoFTools::extract_locally_relevant_dofs(dof_handler);
+
+        DynamicSparsityPattern dsp(relevant);
+        DoFTools::make_sparsity_pattern(dof_handler, dsp, constraints, false);
+        SparsityTools::distribute_sparsity_pattern(dsp, owned, comm, relevant);
+        matrix.reinit(owned, owned, dsp, comm);
+
+        const auto   &fe = dof_handler.get_fe();
+        FEValues<dim> fe_values(*mf.get_mapping_info().mapping, fe, QGauss<dim>(fe.degree + 1),
+                                update_gradients | update_JxW_values);
+        FullMatrix<double>                   K_e(fe.n_dofs_per_cell(), fe.n_dofs_per_cell());
+        std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+        for (const auto &cell : dof_handler.active_cell_iterators())
+          if (cell->is_locally_owned())
+            {
+              fe_values.reinit(cell);
+              cell_stiffness(fe_values, lame(cell->material_id()), K_e);
+              cell->get_dof_indices(dofs);
+              constraints.distribute_local_to_global(K_e, dofs, matrix);
+            }
+        matrix.compress(VectorOperation::add);
+      }
+
+      void
+      apply(VectorType &dst, const VectorType &src) const override
+      {
+        matrix.vmult(dst, src);
+        constraints.set_zero(dst);
+      }
+
+      std::string
+      name() const override
+      {
+        return "assembled";
+      }
+
+    private:
+      const AffineConstraints<double> &constraints;
+      TrilinosWrappers::SparseMatrix   matrix;
+    };
+  } // namespace
+
+  template <int dim>
+  void
+  cell_stiffness(const FEValues<dim, dim> &fe_values, const Lame &lame, FullMatrix<double> &K_e)
+  {
+    const auto        &fe = fe_values.get_fe();
+    const unsigned int n  = fe.n_dofs_per_cell();
+    K_e                   = 0;
+    for (const unsigned int q : fe_values.quadrature_point_indices())
+      {
+        const double JxW = fe_values.JxW(q);
+        for (unsigned int i = 0; i < n; ++i)
+          {
+            const unsigned int    ci = fe.system_to_component_index(i).first;
+            const Tensor<1, dim> &gi = fe_values.shape_grad_component(i, q, ci);
+            for (unsigned int j = 0; j < n; ++j)
+              {
+                const unsigned int    cj = fe.system_to_component_index(j).first;
+                const Tensor<1, dim> &gj = fe_values.shape_grad_component(j, q, cj);
+                // K_ij = int lambda d_ci N_i d_cj N_j + mu (d_cj N_i d_ci N_j + delta_ij grad N_i . grad N_j)
+                double v = lame.lambda * gi[ci] * gj[cj] + lame.mu * gi[cj] * gj[ci];
+                if (ci == cj)
+                  v += lame.mu * (gi * gj);
+                K_e(i, j) += v * JxW;
+              }
+          }
+      }
+  }
+
+  template <int dim>
+  std::unique_ptr<ElasticOperator>
+  make_matrix_free_operator(const MatrixFree<dim, double> &mf, const LameOfCell<dim> &lame)
+  {
+    const unsigned int degree = mf.get_dof_handler().get_fe().degree;
+    if (degree == 1)
+      return std::make_unique<MatrixFreeElasticOperator<dim, 1>>(mf, lame);
+    if (degree == 2)
+      return std::make_unique<MatrixFreeElasticOperator<dim, 2>>(mf, lame);
+    throw std::invalid_argument("matrix-free elastic operator: degree must be 1 or 2");
+  }
+
+  template <int dim>
+  std::unique_ptr<ElasticOperator>
+  make_assembled_operator(const MatrixFree<dim, double> &mf, const AffineConstraints<double> &constraints,
+                          const LameOfCell<dim> &lame)
+  {
+    return std::make_unique<AssembledElasticOperator<dim>>(mf, constraints, lame);
+  }
+
+  template void cell_stiffness<2>(const FEValues<2, 2> &, const Lame &, FullMatrix<double> &);
+  template void cell_stiffness<3>(const FEValues<3, 3> &, const Lame &, FullMatrix<double> &);
+  template std::unique_ptr<ElasticOperator> make_matrix_free_operator<2>(const MatrixFree<2, double> &,
+                                                                         const LameOfCell<2> &);
+  template std::unique_ptr<ElasticOperator> make_matrix_free_operator<3>(const MatrixFree<3, double> &,
+                                                                         const LameOfCell<3> &);
+  template std::unique_ptr<ElasticOperator>
+  make_assembled_operator<2>(const MatrixFree<2, double> &, const AffineConstraints<double> &, const LameOfCell<2> &);
+  template std::unique_ptr<ElasticOperator>
+  make_assembled_operator<3>(const MatrixFree<3, double> &, const AffineConstraints<double> &, const LameOfCell<3> &);
+} // namespace shard::fem

@@ -1,0 +1,648 @@
+#include <shard/base/errors.h>
+#include <shard/io/input.h>
+
+#include <deal.II/base/exceptions.h>
+#include <deal.II/base/parameter_handler.h>
+#include <deal.II/base/patterns.h>
+
+#include <boost/property_tree/json_parser.hpp>
+#include <boost/property_tree/ptree.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <map>
+#include <regex>
+#include <set>
+#include <sstream>
+
+namespace shard::io
+{
+  using dealii::ParameterHandler;
+  namespace Patterns = dealii::Patterns;
+
+  namespace
+  {
+    constexpr double max_double = std::numeric_limits<double>::max();
+
+    /// Names of the repeated subsections found in an input file.
+    struct SectionNames
+    {
+      std::vector<std::string> materials;
+      std::vector<std::string> boundaries;
+      std::vector<std::string> probes;
+    };
+
+    const std::array<std::string, 3> repeated_kinds{{"Material", "Boundary", "Probe"}};
+
+    void
+    add_section_name(SectionNames &names, const std::string &kind, const std::string &name)
+    {
+      auto &list = kind == "Material" ? names.materials :
+                   kind == "Boundary" ? names.boundaries :
+                                        names.probes;
+      if (std::find(list.begin(), list.end(), name) == list.end())
+        list.push_back(name);
+    }
+
+    /// First pass over a .prm text: which "Material <id>", "Boundary <id>", "Probe <name>"
+    /// subsections does it open?
+    SectionNames
+    scan_prm(const std::string &text)
+    {
+      SectionNames       names;
+      const std::regex   opening(R"(^\s*subsection\s+(Material|Boundary|Probe)\s+(.*?)\s*$)");
+      std::istringstream in(text);
+      std::string        line;
+      while (std::getline(in, line))
+        {
+          line = line.substr(0, line.find('#'));
+          std::smatch match;
+          if (std::regex_match(line, match, opening))
+            add_section_name(names, match[1], match[2]);
+        }
+      return names;
+    }
+
+    SectionNames
+    scan_json(const std::string &text, const std::string &file)
+    {
+      SectionNames                names;
+      boost::property_tree::ptree tree;
+      std::istringstream          in(text);
+      try
+        {
+          boost::property_tree::read_json(in, tree);
+        }
+      catch (const std::exception &e)
+        {
+          throw InputError(file, "", std::string("not valid JSON: ") + e.what());
+        }
+      for (const auto &child : tree)
+        for (const auto &kind : repeated_kinds)
+          if (child.first.rfind(kind + " ", 0) == 0)
+            add_section_name(names, kind, child.first.substr(kind.size() + 1));
+      return names;
+    }
+
+    void
+    declare_problem(ParameterHandler &prm)
+    {
+      prm.enter_subsection("Problem");
+      prm.declare_entry("dimension", "3", Patterns::Integer(2, 3),
+                        "Space dimension: 2 (plane strain) or 3 [-]");
+      prm.declare_entry("end time", "1e-5", Patterns::Double(0, max_double),
+                        "Simulated time at which the run stops [s]");
+      prm.declare_entry("title", "", Patterns::Anything(), "Free text describing the run");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_mesh(ParameterHandler &prm)
+    {
+      prm.enter_subsection("Mesh");
+      prm.declare_entry("source", "box", Patterns::Selection("box|plate|cylinder|gmsh"),
+                        "Where the mesh comes from: a built-in generator (box, plate, cylinder) or a "
+                        "gmsh .msh file (format 2.2 or 4.1; physical volumes/surfaces in 3D, "
+                        "physical surfaces/curves in 2D become material/boundary ids)");
+      prm.declare_entry("file", "", Patterns::Anything(),
+                        "gmsh mesh file, relative to the input file's folder (source = gmsh)");
+      prm.declare_entry("length scale", "1", Patterns::Double(0, max_double),
+                        "Factor applied to the mesh coordinates of a gmsh file, e.g. 0.001 for a "
+                        "mesh drawn in mm [m per mesh unit]");
+      prm.declare_entry("lower corner", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3),
+                        "box: lower corner (dim values) [m]");
+      prm.declare_entry("upper corner", "1, 0.1, 0.1", Patterns::List(Patterns::Double(), 2, 3),
+                        "box: upper corner (dim values) [m]");
+      prm.declare_entry("subdivisions", "10, 1, 1",
+                        Patterns::List(Patterns::Integer(1), 2, 3),
+                        "box: number of cells in each direction (dim values) [-]");
+      prm.declare_entry("plate size", "0.1, 0.1, 0.01", Patterns::List(Patterns::Double(0), 2, 3),
+                        "plate: length, width[, thickness]; lies in [0, L] x [0, W] x [0, T] [m]");
+      prm.declare_entry("cell size", "0.005", Patterns::Double(0, max_double),
+                        "plate and cylinder: target cell edge length; the subdivisions follow [m]");
+      prm.declare_entry("radius", "0.01", Patterns::Double(0, max_double),
+                        "cylinder: radius (axis along x, centred at the origin) [m]");
+      prm.declare_entry("length", "0.05", Patterns::Double(0, max_double),
+                        "cylinder: length along x, from -length/2 to length/2 [m]");
+      prm.declare_entry("material id", "1", Patterns::Integer(0, 65535),
+                        "Material id given to every cell of a generated mesh [-]");
+      prm.declare_entry("global refinements", "0", Patterns::Integer(0, 12),
+                        "Uniform refinements of the whole mesh [-]");
+      prm.declare_entry("local refinements", "0", Patterns::Integer(0, 12),
+                        "Further refinements of the cells selected by 'refine material ids' or "
+                        "'refine box' [-]");
+      prm.declare_entry("refine material ids", "", Patterns::List(Patterns::Integer(0, 65535)),
+                        "Material ids whose cells are locally refined [-]");
+      prm.declare_entry("refine box lower", "", Patterns::List(Patterns::Double(), 0, 3),
+                        "Cells whose centre lies in this box are locally refined: lower corner [m]");
+      prm.declare_entry("refine box upper", "", Patterns::List(Patterns::Double(), 0, 3),
+                        "Upper corner of the local refinement box [m]");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_numerics(ParameterHandler &prm)
+    {
+      prm.enter_subsection("Finite elements");
+      prm.declare_entry("degree", "1", Patterns::Integer(1, 2),
+                        "Polynomial degree p of FE_Q(p); the mass is lumped with "
+                        "QGaussLobatto(p+1) [-]");
+      prm.declare_entry("operator", "matrix-free", Patterns::Selection("matrix-free|assembled"),
+                        "Internal force by deal.II MatrixFree (vectorised, the faster: see "
+                        "docs/performance.md) or by an assembled Trilinos stiffness matrix");
+      prm.leave_subsection();
+
+      prm.enter_subsection("Time");
+      prm.declare_entry("safety factor", "0.5", Patterns::Double(0, 1),
+                        "dt = safety factor x the stable (CFL) step of the mesh [-]");
+      prm.declare_entry("time step", "0", Patterns::Double(0, max_double),
+                        "Fixed time step; 0 = automatic. A fixed step above the stable step is "
+                        "an input error [s]");
+      prm.declare_entry("max steps", "0", Patterns::Integer(0),
+                        "Stop after this many steps even before the end time; 0 = no limit [-]");
+      prm.leave_subsection();
+
+      prm.enter_subsection("Output");
+      prm.declare_entry("folder", "", Patterns::Anything(),
+                        "Output folder; empty = output/<input name> under the working directory");
+      prm.declare_entry("interval", "0", Patterns::Double(0, max_double),
+                        "Simulated time between VTU outputs; 0 = first and last step only [s]");
+      prm.declare_entry("history interval", "0", Patterns::Double(0, max_double),
+                        "Simulated time between rows of history.csv and probes.csv; 0 = every "
+                        "step [s]");
+      prm.declare_entry("write vtu", "true", Patterns::Bool(),
+                        "Write the solution.pvd series (false: histories only)");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_material(ParameterHandler &prm, const std::string &name)
+    {
+      prm.enter_subsection("Material " + name);
+      prm.declare_entry("density", "0", Patterns::Double(-max_double, max_double),
+                        "Mass density, > 0 [kg/m^3]");
+      prm.declare_entry("Young's modulus", "0", Patterns::Double(-max_double, max_double),
+                        "Young's modulus E, > 0; give E and Poisson ratio, or bulk and shear "
+                        "modulus [Pa]");
+      prm.declare_entry("Poisson ratio", "0", Patterns::Double(-max_double, max_double),
+                        "Poisson ratio nu, in (-1, 0.5) [-]");
+      prm.declare_entry("bulk modulus", "0", Patterns::Double(-max_double, max_double),
+                        "Bulk modulus K, > 0, instead of E and nu [Pa]");
+      prm.declare_entry("shear modulus", "0", Patterns::Double(-max_double, max_double),
+                        "Shear modulus G, > 0, instead of E and nu [Pa]");
+      prm.declare_entry("initial velocity", "0; 0; 0", Patterns::Anything(),
+                        "Initial velocity of this material's nodes: dim muParser expressions in "
+                        "x, y, z separated by ';' [m/s]");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_boundary(ParameterHandler &prm, const std::string &name)
+    {
+      prm.enter_subsection("Boundary " + name);
+      prm.declare_entry("type", "free",
+                        Patterns::Selection("free|fixed|velocity|displacement|traction|non-reflecting"),
+                        "Condition on this boundary id: free; fixed (zero displacement of the "
+                        "chosen components); velocity or displacement (prescribed per component); "
+                        "traction (force per area); non-reflecting (Lysmer-Kuhlemeyer dashpot "
+                        "rho c_p normal, rho c_s tangential)");
+      prm.declare_entry("components", "x, y, z", Patterns::List(Patterns::Selection("x|y|z"), 1, 3),
+                        "Components the fixed, velocity or displacement condition acts on");
+      prm.declare_entry("value", "0; 0; 0", Patterns::Anything(),
+                        "dim muParser expressions in x, y, z, t separated by ';': velocity [m/s], "
+                        "displacement [m] or traction [Pa], depending on the type");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_probe(ParameterHandler &prm, const std::string &name)
+    {
+      prm.enter_subsection("Probe " + name);
+      prm.declare_entry("location", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3),
+                        "Point where displacement, velocity and stress are recorded in "
+                        "probes.csv (dim values) [m]");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_all(ParameterHandler &prm, const SectionNames &names)
+    {
+      declare_problem(prm);
+      declare_mesh(prm);
+      declare_numerics(prm);
+      for (const auto &n : names.materials)
+        declare_material(prm, n);
+      for (const auto &n : names.boundaries)
+        declare_boundary(prm, n);
+      for (const auto &n : names.probes)
+        declare_probe(prm, n);
+    }
+
+    std::string
+    squeeze(const std::string &text)
+    {
+      std::string out;
+      bool        space = false;
+      for (const char c : text)
+        {
+          if (std::isspace(static_cast<unsigned char>(c)))
+            space = !out.empty();
+          else
+            {
+              if (space)
+                out += ' ';
+              out += c;
+              space = false;
+            }
+        }
+      return out;
+    }
+
+    std::vector<double>
+    doubles(const std::string &text)
+    {
+      std::vector<double> values;
+      for (const auto &piece : dealii::Utilities::split_string_list(text, ','))
+        values.push_back(dealii::Utilities::string_to_double(piece));
+      return values;
+    }
+
+    std::vector<unsigned int>
+    integers(const std::string &text)
+    {
+      std::vector<unsigned int> values;
+      for (const auto &piece : dealii::Utilities::split_string_list(text, ','))
+        values.push_back(static_cast<unsigned int>(dealii::Utilities::string_to_int(piece)));
+      return values;
+    }
+
+    unsigned int
+    section_id(const std::string &file, const std::string &kind, const std::string &name)
+    {
+      static const std::regex number(R"([0-9]{1,5})");
+      if (!std::regex_match(name, number))
+        throw InputError(file, "", "subsection '" + kind + " " + name + "': expected '" + kind +
+                                     " <id>' with a non-negative integer id");
+      return static_cast<unsigned int>(std::stoul(name));
+    }
+
+    void
+    require_positive(const std::string &file, const std::string &key, const double value)
+    {
+      if (!(value > 0) || !std::isfinite(value))
+        throw InputError(file, key, "expected a positive number, got " + std::to_string(value));
+    }
+
+    MaterialInput
+    read_material(ParameterHandler &prm, const std::string &file, const std::string &name,
+                  const unsigned int dim)
+    {
+      const std::string section = "Material " + name;
+      MaterialInput     m;
+      m.id = section_id(file, "Material", name);
+      prm.enter_subsection(section);
+      m.density          = prm.get_double("density");
+      const double E     = prm.get_double("Young's modulus");
+      const double nu    = prm.get_double("Poisson ratio");
+      const double K     = prm.get_double("bulk modulus");
+      const double G     = prm.get_double("shear modulus");
+      m.initial_velocity = prm.get("initial velocity");
+      prm.leave_subsection();
+
+      require_positive(file, section + "/density", m.density);
+      const bool by_E = E != 0 || nu != 0;
+      const bool by_K = K != 0 || G != 0;
+      if (by_E == by_K)
+        throw InputError(file, section,
+                         "give either 'Young's modulus' and 'Poisson ratio' or 'bulk modulus' "
+                         "and 'shear modulus'");
+      if (by_E)
+        {
+          require_positive(file, section + "/Young's modulus", E);
+          if (!(nu > -1.0 && nu < 0.5))
+            throw InputError(file, section + "/Poisson ratio",
+                             "expected a value in (-1, 0.5), got " + std::to_string(nu));
+          m.youngs_modulus = E;
+          m.poisson_ratio  = nu;
+          m.bulk_modulus   = E / (3.0 * (1.0 - 2.0 * nu));
+          m.shear_modulus  = E / (2.0 * (1.0 + nu));
+        }
+      else
+        {
+          require_positive(file, section + "/bulk modulus", K);
+          require_positive(file, section + "/shear modulus", G);
+          m.bulk_modulus   = K;
+          m.shear_modulus  = G;
+          m.youngs_modulus = 9.0 * K * G / (3.0 * K + G);
+          m.poisson_ratio  = (3.0 * K - 2.0 * G) / (2.0 * (3.0 * K + G));
+        }
+      if (split_expressions(m.initial_velocity).size() != dim)
+        throw InputError(file, section + "/initial velocity",
+                         "expected " + std::to_string(dim) + " expressions separated by ';'");
+      return m;
+    }
+
+    BoundaryInput
+    read_boundary(ParameterHandler &prm, const std::string &file, const std::string &name,
+                  const unsigned int dim)
+    {
+      const std::string section = "Boundary " + name;
+      BoundaryInput     b;
+      b.id = section_id(file, "Boundary", name);
+      prm.enter_subsection(section);
+      static const std::map<std::string, BoundaryType> types{
+        {"free", BoundaryType::free},
+        {"fixed", BoundaryType::fixed},
+        {"velocity", BoundaryType::velocity},
+        {"displacement", BoundaryType::displacement},
+        {"traction", BoundaryType::traction},
+        {"non-reflecting", BoundaryType::non_reflecting}};
+      b.type = types.at(prm.get("type"));
+      b.components.fill(false);
+      for (const auto &c : dealii::Utilities::split_string_list(prm.get("components"), ','))
+        {
+          const unsigned int k = c == "x" ? 0 : c == "y" ? 1 : 2;
+          if (k >= dim)
+            throw InputError(file, section + "/components",
+                             "component '" + c + "' does not exist in " + std::to_string(dim) +
+                               "D");
+          b.components[k] = true;
+        }
+      b.value = prm.get("value");
+      prm.leave_subsection();
+      if (split_expressions(b.value).size() != dim)
+        throw InputError(file, section + "/value",
+                         "expected " + std::to_string(dim) + " expressions separated by ';'");
+      return b;
+    }
+
+    void
+    check_length(const std::string &file, const std::string &key, const std::size_t size,
+                 const unsigned int dim)
+    {
+      if (size != dim)
+        throw InputError(file, key, "expected " + std::to_string(dim) + " values, got " +
+                                      std::to_string(size));
+    }
+
+    Input
+    read_parsed(ParameterHandler &prm, const SectionNames &names, Input in)
+    {
+      const std::string &file = in.file;
+      prm.enter_subsection("Problem");
+      in.dimension = prm.get_integer("dimension");
+      in.end_time  = prm.get_double("end time");
+      in.title     = prm.get("title");
+      prm.leave_subsection();
+      const unsigned int dim = in.dimension;
+
+      prm.enter_subsection("Mesh");
+      MeshInput &m          = in.mesh;
+      m.source              = prm.get("source");
+      m.file                = prm.get("file");
+      m.length_scale        = prm.get_double("length scale");
+      m.lower_corner        = doubles(prm.get("lower corner"));
+      m.upper_corner        = doubles(prm.get("upper corner"));
+      m.subdivisions        = integers(prm.get("subdivisions"));
+      m.plate_size          = doubles(prm.get("plate size"));
+      m.cell_size           = prm.get_double("cell size");
+      m.radius              = prm.get_double("radius");
+      m.length              = prm.get_double("length");
+      m.material_id         = prm.get_integer("material id");
+      m.global_refinements  = prm.get_integer("global refinements");
+      m.local_refinements   = prm.get_integer("local refinements");
+      m.refine_material_ids = integers(prm.get("refine material ids"));
+      m.refine_box_lower    = doubles(prm.get("refine box lower"));
+      m.refine_box_upper    = doubles(prm.get("refine box upper"));
+      prm.leave_subsection();
+
+      if (m.source == "box")
+        {
+          check_length(file, "Mesh/lower corner", m.lower_corner.size(), dim);
+          check_length(file, "Mesh/upper corner", m.upper_corner.size(), dim);
+          check_length(file, "Mesh/subdivisions", m.subdivisions.size(), dim);
+          for (unsigned int d = 0; d < dim; ++d)
+            if (!(m.upper_corner[d] > m.lower_corner[d]))
+              throw InputError(file, "Mesh/upper corner",
+                               "expected every coordinate above the lower corner's");
+        }
+      else if (m.source == "plate")
+        {
+          check_length(file, "Mesh/plate size", m.plate_size.size(), dim);
+          for (const double s : m.plate_size)
+            require_positive(file, "Mesh/plate size", s);
+          require_positive(file, "Mesh/cell size", m.cell_size);
+        }
+      else if (m.source == "cylinder")
+        {
+          if (dim != 3)
+            throw InputError(file, "Mesh/source", "the cylinder generator needs dimension = 3");
+          require_positive(file, "Mesh/radius", m.radius);
+          require_positive(file, "Mesh/length", m.length);
+          require_positive(file, "Mesh/cell size", m.cell_size);
+        }
+      else if (m.file.empty())
+        throw InputError(file, "Mesh/file", "source = gmsh needs a mesh file name");
+      if (!m.refine_box_lower.empty() || !m.refine_box_upper.empty())
+        {
+          check_length(file, "Mesh/refine box lower", m.refine_box_lower.size(), dim);
+          check_length(file, "Mesh/refine box upper", m.refine_box_upper.size(), dim);
+        }
+      if (m.local_refinements > 0 && m.refine_material_ids.empty() && m.refine_box_lower.empty())
+        throw InputError(file, "Mesh/local refinements",
+                         "local refinement needs 'refine material ids' or 'refine box lower/upper'");
+
+      prm.enter_subsection("Finite elements");
+      in.fe_degree   = prm.get_integer("degree");
+      in.fe_operator = prm.get("operator");
+      prm.leave_subsection();
+
+      prm.enter_subsection("Time");
+      in.safety_factor = prm.get_double("safety factor");
+      in.time_step     = prm.get_double("time step");
+      in.max_steps     = prm.get_integer("max steps");
+      prm.leave_subsection();
+      require_positive(file, "Time/safety factor", in.safety_factor);
+
+      prm.enter_subsection("Output");
+      in.output_folder    = prm.get("folder");
+      in.output_interval  = prm.get_double("interval");
+      in.history_interval = prm.get_double("history interval");
+      in.write_vtu        = prm.get_bool("write vtu");
+      prm.leave_subsection();
+      if (in.output_folder.empty())
+        in.output_folder = "output/" + in.base_name;
+
+      for (const auto &n : names.materials)
+        in.materials.push_back(read_material(prm, file, n, dim));
+      for (const auto &n : names.boundaries)
+        in.boundaries.push_back(read_boundary(prm, file, n, dim));
+      for (const auto &n : names.probes)
+        {
+          ProbeInput p;
+          p.name = n;
+          prm.enter_subsection("Probe " + n);
+          const auto x = doubles(prm.get("location"));
+          prm.leave_subsection();
+          check_length(file, "Probe " + n + "/location", x.size(), dim);
+          std::copy(x.begin(), x.end(), p.location.begin());
+          in.probes.push_back(p);
+        }
+      if (in.materials.empty())
+        throw InputError(file, "", "no 'Material <id>' subsection: every material id of the "
+                                   "mesh needs its elastic constants");
+
+      std::ostringstream echo;
+      prm.print_parameters(echo, ParameterHandler::PRM);
+      in.parameters_prm = echo.str();
+      return in;
+    }
+
+    Input
+    parse_text(const std::string &text, const std::string &file, const bool json)
+    {
+      const SectionNames names = json ? scan_json(text, file) : scan_prm(text);
+      ParameterHandler   prm;
+      declare_all(prm, names);
+      try
+        {
+          std::istringstream in(text);
+          if (json)
+            prm.parse_input_from_json(in, false);
+          else
+            prm.parse_input(in, file, "", false);
+        }
+      catch (const dealii::ExceptionBase &e)
+        {
+          std::ostringstream info;
+          e.print_info(info);
+          throw InputError(file, "", squeeze(info.str()));
+        }
+      catch (const std::exception &e)
+        {
+          throw InputError(file, "", squeeze(e.what()));
+        }
+
+      Input input;
+      input.file                = file;
+      const auto slash          = file.find_last_of('/');
+      input.folder              = slash == std::string::npos ? "." : file.substr(0, slash);
+      const std::string name    = slash == std::string::npos ? file : file.substr(slash + 1);
+      input.base_name           = name.substr(0, name.find_last_of('.'));
+      return read_parsed(prm, names, input);
+    }
+
+    bool
+    ends_with(const std::string &s, const std::string &suffix)
+    {
+      return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+    }
+
+    /// ParameterHandler writes mangled names in JSON (non-alphanumerics as _XX hex).
+    std::string
+    demangle(const std::string &s)
+    {
+      std::string out;
+      for (std::size_t i = 0; i < s.size(); ++i)
+        if (s[i] == '_' && i + 2 < s.size() + 0 && std::isxdigit(static_cast<unsigned char>(s[i + 1])) &&
+            std::isxdigit(static_cast<unsigned char>(s[i + 2])))
+          {
+            out += static_cast<char>(std::stoi(s.substr(i + 1, 2), nullptr, 16));
+            i += 2;
+          }
+        else
+          out += s[i];
+      return out;
+    }
+
+    void
+    markdown_section(std::ostream &out, const boost::property_tree::ptree &tree,
+                     const std::string &path)
+    {
+      bool header = false;
+      for (const auto &child : tree)
+        if (child.second.count("value") > 0)
+          {
+            if (!header)
+              {
+                out << "\n## `" << path << "`\n\n| key | default | allowed | description |\n"
+                    << "|---|---|---|---|\n";
+                header = true;
+              }
+            std::string help = child.second.get<std::string>("documentation", "");
+            std::replace(help.begin(), help.end(), '|', '/');
+            std::string allowed = child.second.get<std::string>("pattern_description", "");
+            std::replace(allowed.begin(), allowed.end(), '|', '/');
+            out << "| `" << demangle(child.first) << "` | `"
+                << child.second.get<std::string>("default_value", "") << "` | " << allowed
+                << " | " << help << " |\n";
+          }
+      for (const auto &child : tree)
+        if (child.second.count("value") == 0 && !child.second.empty())
+          markdown_section(out, child.second,
+                           path.empty() ? demangle(child.first) : path + "/" + demangle(child.first));
+    }
+  } // namespace
+
+  std::vector<std::string>
+  split_expressions(const std::string &text)
+  {
+    return dealii::Utilities::split_string_list(text, ';');
+  }
+
+  Input
+  read_input(const std::string &file)
+  {
+    const bool json = ends_with(file, ".json");
+    if (!json && !ends_with(file, ".prm"))
+      throw InputError(file, "", "expected an input file ending in .prm or .json");
+    std::ifstream in(file);
+    if (!in)
+      throw InputError(file, "", "cannot open the input file (missing or unreadable)");
+    std::stringstream text;
+    text << in.rdbuf();
+    if (in.bad())
+      throw InputError(file, "", "cannot read the input file");
+    return parse_text(text.str(), file, json);
+  }
+
+  Input
+  read_input_from_string(const std::string &text, const std::string &name)
+  {
+    return parse_text(text, name, ends_with(name, ".json"));
+  }
+
+  std::string
+  parameter_reference(const std::string &format)
+  {
+    SectionNames examples;
+    examples.materials  = {"<id>"};
+    examples.boundaries = {"<id>"};
+    examples.probes     = {"<name>"};
+    ParameterHandler prm;
+    declare_all(prm, examples);
+    std::ostringstream out;
+    if (format == "prm")
+      prm.print_parameters(out, ParameterHandler::PRM);
+    else if (format == "json")
+      prm.print_parameters(out, ParameterHandler::JSON);
+    else if (format == "markdown")
+      {
+        std::ostringstream json;
+        prm.print_parameters(json, ParameterHandler::JSON);
+        boost::property_tree::ptree tree;
+        std::istringstream          in(json.str());
+        boost::property_tree::read_json(in, tree);
+        out << "# Input reference\n\n"
+            << "Generated by `shard print-parameters --format markdown`; do not edit by hand.\n"
+            << "An input file is a deal.II parameter file (`.prm`) or the same keys as JSON. "
+            << "Units are SI. `Material <id>` and `Boundary <id>` may appear once per material "
+            << "or boundary id of the mesh, `Probe <name>` once per probe.\n";
+        markdown_section(out, tree, "");
+      }
+    else
+      throw InputError("", "--format", "expected prm, json or markdown, got '" + format + "'");
+    return out.str();
+  }
+} // namespace shard::io

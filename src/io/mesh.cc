@@ -1,0 +1,167 @@
+#include <shard/base/errors.h>
+#include <shard/io/mesh.h>
+
+#include <deal.II/grid/grid_generator.h>
+#include <deal.II/grid/grid_in.h>
+#include <deal.II/grid/grid_tools.h>
+#include <deal.II/grid/tria.h>
+
+#include <cmath>
+#include <fstream>
+#include <set>
+
+namespace shard::io
+{
+  using namespace dealii;
+
+  namespace
+  {
+    template <int dim>
+    Point<dim>
+    to_point(const std::vector<double> &v)
+    {
+      Point<dim> p;
+      for (unsigned int d = 0; d < dim; ++d)
+        p[d] = v[d];
+      return p;
+    }
+
+    template <int dim>
+    void
+    read_gmsh(const Input &input, Triangulation<dim> &coarse)
+    {
+      const std::string path = input.mesh.file.front() == '/' ? input.mesh.file :
+                                                                input.folder + "/" + input.mesh.file;
+      std::ifstream in(path);
+      if (!in)
+        throw InputError(input.file, "Mesh/file", "cannot open mesh file '" + path + "'");
+      GridIn<dim> grid_in;
+      grid_in.attach_triangulation(coarse);
+      try
+        {
+          grid_in.read_msh(in);
+        }
+      catch (const ExceptionBase &e)
+        {
+          std::ostringstream info;
+          e.print_info(info);
+          throw InputError(path, "Mesh/file",
+                           "not a usable gmsh mesh of quadrilaterals (2D) or hexahedra (3D): " +
+                             info.str());
+        }
+      if (input.mesh.length_scale != 1.0)
+        GridTools::scale(input.mesh.length_scale, coarse);
+    }
+
+    template <int dim>
+    void
+    generate(const Input &input, Triangulation<dim> &coarse)
+    {
+      const MeshInput &m = input.mesh;
+      if (m.source == "box")
+        {
+          std::vector<unsigned int> reps(m.subdivisions.begin(), m.subdivisions.begin() + dim);
+          GridGenerator::subdivided_hyper_rectangle(coarse, reps, to_point<dim>(m.lower_corner),
+                                                    to_point<dim>(m.upper_corner), true);
+        }
+      else if (m.source == "plate")
+        {
+          std::vector<unsigned int> reps(dim);
+          for (unsigned int d = 0; d < dim; ++d)
+            reps[d] = std::max(1u, static_cast<unsigned int>(std::lround(m.plate_size[d] / m.cell_size)));
+          GridGenerator::subdivided_hyper_rectangle(coarse, reps, Point<dim>(),
+                                                    to_point<dim>(m.plate_size), true);
+        }
+      else if constexpr (dim == 3)
+        {
+          // Boundary ids of GridGenerator::subdivided_cylinder: 0 hull, 1 at x = -L/2, 2 at x = +L/2.
+          const unsigned int n =
+            std::max(1u, static_cast<unsigned int>(std::lround(m.length / m.cell_size)));
+          // The cross-section is deal.II's 5-cell disc; refine it with 'global refinements'.
+          GridGenerator::subdivided_cylinder(coarse, n, m.radius, m.length / 2);
+        }
+      for (auto &cell : coarse.active_cell_iterators())
+        cell->set_material_id(m.material_id);
+    }
+
+    template <int dim>
+    void
+    check_ids(const Input &input, const Triangulation<dim> &tria)
+    {
+      std::set<types::material_id> materials;
+      std::set<types::boundary_id> boundaries;
+      for (const auto &cell : tria.cell_iterators_on_level(0))
+        {
+          materials.insert(cell->material_id());
+          for (const auto f : cell->face_indices())
+            if (cell->face(f)->at_boundary())
+              boundaries.insert(cell->face(f)->boundary_id());
+        }
+      auto list = [](const auto &set) {
+        std::string s;
+        for (const auto id : set)
+          s += (s.empty() ? "" : ", ") + std::to_string(id);
+        return s;
+      };
+      const std::string mesh_name = input.mesh.source == "gmsh" ? input.mesh.file : input.mesh.source + " generator";
+      for (const auto id : materials)
+        if (std::none_of(input.materials.begin(), input.materials.end(),
+                         [id](const auto &m) { return m.id == id; }))
+          throw InputError(input.file, "Material " + std::to_string(id),
+                           "the mesh (" + mesh_name + ") has cells of material id " +
+                             std::to_string(id) + " but the input has no subsection 'Material " +
+                             std::to_string(id) + "'");
+      for (const auto &m : input.materials)
+        if (materials.count(m.id) == 0)
+          throw InputError(input.file, "Material " + std::to_string(m.id),
+                           "the mesh (" + mesh_name + ") has no material id " + std::to_string(m.id) +
+                             "; its material ids are: " + list(materials));
+      for (const auto &b : input.boundaries)
+        if (boundaries.count(b.id) == 0)
+          throw InputError(input.file, "Boundary " + std::to_string(b.id),
+                           "the mesh (" + mesh_name + ") has no boundary id " + std::to_string(b.id) +
+                             "; its boundary ids are: " + list(boundaries));
+    }
+
+    template <int dim>
+    bool
+    selected_for_refinement(const MeshInput &m, const typename Triangulation<dim>::active_cell_iterator &cell)
+    {
+      if (std::find(m.refine_material_ids.begin(), m.refine_material_ids.end(), cell->material_id()) !=
+          m.refine_material_ids.end())
+        return true;
+      if (m.refine_box_lower.empty())
+        return false;
+      const Point<dim> c = cell->center();
+      for (unsigned int d = 0; d < dim; ++d)
+        if (c[d] < m.refine_box_lower[d] || c[d] > m.refine_box_upper[d])
+          return false;
+      return true;
+    }
+  } // namespace
+
+  template <int dim>
+  void
+  create_mesh(const Input &input, parallel::distributed::Triangulation<dim> &tria)
+  {
+    Triangulation<dim> coarse;
+    if (input.mesh.source == "gmsh")
+      read_gmsh(input, coarse);
+    else
+      generate(input, coarse);
+    check_ids(input, coarse);
+
+    tria.copy_triangulation(coarse);
+    tria.refine_global(input.mesh.global_refinements);
+    for (unsigned int r = 0; r < input.mesh.local_refinements; ++r)
+      {
+        for (auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned() && selected_for_refinement<dim>(input.mesh, cell))
+            cell->set_refine_flag();
+        tria.execute_coarsening_and_refinement();
+      }
+  }
+
+  template void create_mesh<2>(const Input &, parallel::distributed::Triangulation<2> &);
+  template void create_mesh<3>(const Input &, parallel::distributed::Triangulation<3> &);
+} // namespace shard::io
