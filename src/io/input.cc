@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <regex>
@@ -64,6 +65,46 @@ namespace shard::io
       return names;
     }
 
+    /// JSON input as .prm text: objects become subsections, other values entries. An object
+    /// with a "default_value" member (the form print-parameters --format json writes) is an
+    /// entry whose "value" member is used. Parsing the .prm form gives messages that name
+    /// the key (deal.II's JSON reader does not).
+    void
+    json_to_prm(const boost::property_tree::ptree &tree, std::ostream &out, const std::string &indent)
+    {
+      for (const auto &[key, node] : tree)
+        {
+          if (node.empty())
+            out << indent << "set " << key << " = " << node.data() << "\n";
+          else if (node.count("default_value") > 0)
+            out << indent << "set " << key << " = " << node.get<std::string>("value", "") << "\n";
+          else
+            {
+              out << indent << "subsection " << key << "\n";
+              json_to_prm(node, out, indent + "  ");
+              out << indent << "end\n";
+            }
+        }
+    }
+
+    std::string
+    json_as_prm(const std::string &text, const std::string &file)
+    {
+      boost::property_tree::ptree tree;
+      std::istringstream          in(text);
+      try
+        {
+          boost::property_tree::read_json(in, tree);
+        }
+      catch (const std::exception &e)
+        {
+          throw InputError(file, "", std::string("not valid JSON: ") + e.what());
+        }
+      std::ostringstream prm;
+      json_to_prm(tree, prm, "");
+      return prm.str();
+    }
+
     SectionNames
     scan_json(const std::string &text, const std::string &file)
     {
@@ -110,8 +151,8 @@ namespace shard::io
       prm.declare_entry("length scale", "1", Patterns::Double(0, max_double),
                         "Factor applied to the mesh coordinates of a gmsh file, e.g. 0.001 for a "
                         "mesh drawn in mm [m per mesh unit]");
-      prm.declare_entry("lower corner", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3),
-                        "box: lower corner (dim values) [m]");
+      prm.declare_entry("lower corner", "", Patterns::List(Patterns::Double(), 0, 3),
+                        "box: lower corner (dim values); empty = the origin [m]");
       prm.declare_entry("upper corner", "1, 0.1, 0.1", Patterns::List(Patterns::Double(), 2, 3),
                         "box: upper corner (dim values) [m]");
       prm.declare_entry("subdivisions", "10, 1, 1",
@@ -191,9 +232,9 @@ namespace shard::io
                         "Bulk modulus K, > 0, instead of E and nu [Pa]");
       prm.declare_entry("shear modulus", "0", Patterns::Double(-max_double, max_double),
                         "Shear modulus G, > 0, instead of E and nu [Pa]");
-      prm.declare_entry("initial velocity", "0; 0; 0", Patterns::Anything(),
+      prm.declare_entry("initial velocity", "", Patterns::Anything(),
                         "Initial velocity of this material's nodes: dim muParser expressions in "
-                        "x, y, z separated by ';' [m/s]");
+                        "x, y, z separated by ';'; empty = at rest [m/s]");
       prm.leave_subsection();
     }
 
@@ -207,11 +248,12 @@ namespace shard::io
                         "chosen components); velocity or displacement (prescribed per component); "
                         "traction (force per area); non-reflecting (Lysmer-Kuhlemeyer dashpot "
                         "rho c_p normal, rho c_s tangential)");
-      prm.declare_entry("components", "x, y, z", Patterns::List(Patterns::Selection("x|y|z"), 1, 3),
-                        "Components the fixed, velocity or displacement condition acts on");
-      prm.declare_entry("value", "0; 0; 0", Patterns::Anything(),
+      prm.declare_entry("components", "", Patterns::List(Patterns::Selection("x|y|z"), 0, 3),
+                        "Components the fixed, velocity or displacement condition acts on; "
+                        "empty = all");
+      prm.declare_entry("value", "", Patterns::Anything(),
                         "dim muParser expressions in x, y, z, t separated by ';': velocity [m/s], "
-                        "displacement [m] or traction [Pa], depending on the type");
+                        "displacement [m] or traction [Pa], depending on the type; empty = zero");
       prm.leave_subsection();
     }
 
@@ -287,6 +329,14 @@ namespace shard::io
       return static_cast<unsigned int>(std::stoul(name));
     }
 
+    std::string
+    zero_if_empty(const std::string &expressions, const unsigned int dim)
+    {
+      if (expressions.find_first_not_of(" \t") != std::string::npos)
+        return expressions;
+      return dim == 2 ? "0; 0" : "0; 0; 0";
+    }
+
     void
     require_positive(const std::string &file, const std::string &key, const double value)
     {
@@ -307,7 +357,7 @@ namespace shard::io
       const double nu    = prm.get_double("Poisson ratio");
       const double K     = prm.get_double("bulk modulus");
       const double G     = prm.get_double("shear modulus");
-      m.initial_velocity = prm.get("initial velocity");
+      m.initial_velocity = zero_if_empty(prm.get("initial velocity"), dim);
       prm.leave_subsection();
 
       require_positive(file, section + "/density", m.density);
@@ -360,7 +410,10 @@ namespace shard::io
         {"non-reflecting", BoundaryType::non_reflecting}};
       b.type = types.at(prm.get("type"));
       b.components.fill(false);
-      for (const auto &c : dealii::Utilities::split_string_list(prm.get("components"), ','))
+      auto components = dealii::Utilities::split_string_list(prm.get("components"), ',');
+      if (components.empty())
+        components = dim == 2 ? std::vector<std::string>{"x", "y"} : std::vector<std::string>{"x", "y", "z"};
+      for (const auto &c : components)
         {
           const unsigned int k = c == "x" ? 0 : c == "y" ? 1 : 2;
           if (k >= dim)
@@ -369,7 +422,7 @@ namespace shard::io
                                "D");
           b.components[k] = true;
         }
-      b.value = prm.get("value");
+      b.value = zero_if_empty(prm.get("value"), dim);
       prm.leave_subsection();
       if (split_expressions(b.value).size() != dim)
         throw InputError(file, section + "/value",
@@ -403,6 +456,8 @@ namespace shard::io
       m.file                = prm.get("file");
       m.length_scale        = prm.get_double("length scale");
       m.lower_corner        = doubles(prm.get("lower corner"));
+      if (m.lower_corner.empty())
+        m.lower_corner.assign(dim, 0.0);
       m.upper_corner        = doubles(prm.get("upper corner"));
       m.subdivisions        = integers(prm.get("subdivisions"));
       m.plate_size          = doubles(prm.get("plate size"));
@@ -507,17 +562,17 @@ namespace shard::io
       declare_all(prm, names);
       try
         {
-          std::istringstream in(text);
-          if (json)
-            prm.parse_input_from_json(in, false);
-          else
-            prm.parse_input(in, file, "", false);
+          std::istringstream in(json ? json_as_prm(text, file) : text);
+          prm.parse_input(in, file, "", false);
         }
       catch (const dealii::ExceptionBase &e)
         {
           std::ostringstream info;
           e.print_info(info);
-          throw InputError(file, "", squeeze(info.str()));
+          std::string message = squeeze(info.str());
+          if (json) // line numbers would refer to the converted text
+            message = std::regex_replace(message, std::regex(R"(Line <[0-9]+> of file <[^>]*>: ?)"), "");
+          throw InputError(file, "", message);
         }
       catch (const std::exception &e)
         {
@@ -562,7 +617,7 @@ namespace shard::io
     {
       bool header = false;
       for (const auto &child : tree)
-        if (child.second.count("value") > 0)
+        if (child.second.count("default_value") > 0)
           {
             if (!header)
               {
@@ -579,7 +634,7 @@ namespace shard::io
                 << " | " << help << " |\n";
           }
       for (const auto &child : tree)
-        if (child.second.count("value") == 0 && !child.second.empty())
+        if (child.second.count("default_value") == 0 && !child.second.empty())
           markdown_section(out, child.second,
                            path.empty() ? demangle(child.first) : path + "/" + demangle(child.first));
     }
@@ -597,9 +652,14 @@ namespace shard::io
     const bool json = ends_with(file, ".json");
     if (!json && !ends_with(file, ".prm"))
       throw InputError(file, "", "expected an input file ending in .prm or .json");
+    std::error_code ec;
+    if (!std::filesystem::exists(file, ec))
+      throw InputError(file, "", "the input file does not exist");
+    if (!std::filesystem::is_regular_file(file, ec))
+      throw InputError(file, "", "the input path is not a regular file");
     std::ifstream in(file);
     if (!in)
-      throw InputError(file, "", "cannot open the input file (missing or unreadable)");
+      throw InputError(file, "", "cannot open the input file (unreadable)");
     std::stringstream text;
     text << in.rdbuf();
     if (in.bad())

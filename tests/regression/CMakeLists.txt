@@ -1,0 +1,119 @@
+# Regression tests: the shard command end to end (exit codes, messages, output files), each
+# through run_shard.cmake in its own work directory build/tests/regression/<name>.
+set(IN ${CMAKE_CURRENT_SOURCE_DIR}/inputs)
+
+# shard_regression(name EXIT code [REGEX re] [COMMAND "args"] [INPUT file] [OPTIONS -Dk=v ...])
+function(shard_regression name)
+  cmake_parse_arguments(T "" "EXIT;REGEX;COMMAND;INPUT" "OPTIONS" ${ARGN})
+  set(defs -DSHARD=$<TARGET_FILE:shard> -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/${name}
+           -DEXPECT_EXIT=${T_EXIT})
+  foreach(key REGEX COMMAND INPUT)
+    if(DEFINED T_${key})
+      set(var ${key})
+      if(key STREQUAL "REGEX")
+        set(var EXPECT_REGEX)
+      endif()
+      list(APPEND defs "-D${var}=${T_${key}}")
+    endif()
+  endforeach()
+  add_test(NAME regression.${name}
+           COMMAND ${CMAKE_COMMAND} ${defs} ${T_OPTIONS} -P ${CMAKE_CURRENT_SOURCE_DIR}/run_shard.cmake)
+  set_tests_properties(regression.${name} PROPERTIES LABELS regression)
+endfunction()
+
+# --- Valid runs --------------------------------------------------------------------------------
+# A tiny .prm run completes and leaves a clean output folder.
+shard_regression(run_prm INPUT ${IN}/tiny_box.prm EXIT 0 REGEX "output +out/solution\\.pvd"
+                 OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+# The same problem as JSON runs too.
+shard_regression(run_json INPUT ${IN}/tiny_box.json EXIT 0 REGEX "output +out/solution\\.pvd"
+                 OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+# A 2D input may rely on the defaults (initial velocity, components, value, lower corner).
+shard_regression(defaults_2d COMMAND check INPUT ${IN}/defaults_2d.prm EXIT 0 REGEX "mesh +4 cells, 2D")
+# An infinite traction at t > 3e-7 is a blow-up (exit 3); the rows before it stay, finite.
+shard_regression(blow_up INPUT ${IN}/blow_up.prm EXIT 3 REGEX "blow-up"
+                 OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+
+# --- Bad input: exit 2 and a message naming the file and the key or what was expected ---------
+# The input file does not exist.
+shard_regression(missing_input INPUT ${IN}/does_not_exist.prm EXIT 2
+                 REGEX "does_not_exist\\.prm: the input file does not exist")
+# The input path is a directory.
+shard_regression(input_is_directory INPUT input_dir.prm EXIT 2 OPTIONS -DMAKE_DIR=input_dir.prm
+                 REGEX "input_dir\\.prm: the input path is not a regular file")
+# The input file ends in neither .prm nor .json.
+shard_regression(wrong_extension INPUT ${IN}/wrong_extension.txt EXIT 2
+                 REGEX "wrong_extension\\.txt: expected an input file ending in \\.prm or \\.json")
+# A key that is not declared.
+shard_regression(unknown_key INPUT ${IN}/unknown_key.prm EXIT 2
+                 REGEX "unknown_key\\.prm: .*No entry with name <densty>")
+# A subsection that is not declared.
+shard_regression(unknown_subsection INPUT ${IN}/unknown_subsection.prm EXIT 2
+                 REGEX "unknown_subsection\\.prm: .*no such subsection.*Outptu")
+# Text where a number is expected.
+shard_regression(wrong_type INPUT ${IN}/wrong_type.prm EXIT 2
+                 REGEX "wrong_type\\.prm: .*soon for the entry named end time .*Double")
+# A negative density.
+shard_regression(negative_density INPUT ${IN}/negative_density.prm EXIT 2
+                 REGEX "negative_density\\.prm: key 'Material 1/density': expected a positive number")
+# A negative Young's modulus.
+shard_regression(negative_youngs_modulus INPUT ${IN}/negative_youngs_modulus.prm EXIT 2
+                 REGEX "youngs_modulus\\.prm: key 'Material 1/Young's modulus': expected a positive number")
+# Poisson ratio 0.5 (the upper bound is excluded).
+shard_regression(poisson_half INPUT ${IN}/poisson_half.prm EXIT 2
+                 REGEX "poisson_half\\.prm: key 'Material 1/Poisson ratio': expected a value in \\(-1, 0\\.5\\)")
+# Poisson ratio -1 (the lower bound is excluded).
+shard_regression(poisson_minus_one INPUT ${IN}/poisson_minus_one.prm EXIT 2
+                 REGEX "poisson_minus_one\\.prm: key 'Material 1/Poisson ratio': expected a value in \\(-1, 0\\.5\\)")
+# A Material subsection for an id the mesh does not have.
+shard_regression(material_not_in_mesh INPUT ${IN}/material_not_in_mesh.prm EXIT 2
+                 REGEX "material_not_in_mesh\\.prm: key 'Material 7': .*has no material id 7")
+# A Boundary subsection for an id the mesh does not have.
+shard_regression(boundary_not_in_mesh INPUT ${IN}/boundary_not_in_mesh.prm EXIT 2
+                 REGEX "boundary_not_in_mesh\\.prm: key 'Boundary 9': .*has no boundary id 9")
+# Mesh cells of a material id without a Material subsection.
+shard_regression(material_without_section INPUT ${IN}/material_without_section.prm EXIT 2
+                 REGEX "material_without_section\\.prm: key 'Material 1': .*no subsection 'Material 1'")
+# A gmsh file that does not exist.
+shard_regression(missing_gmsh_file INPUT ${IN}/missing_gmsh_file.prm EXIT 2
+                 REGEX "missing_gmsh_file\\.prm: key 'Mesh/file': cannot open mesh file '[^']*no_such_mesh\\.msh'")
+# An output folder that cannot be created (its parent is a regular file).
+shard_regression(unwritable_folder INPUT ${IN}/unwritable_folder.prm EXIT 2 OPTIONS -DMAKE_FILE=blocker
+                 REGEX "unwritable_folder\\.prm: key 'Output/folder': cannot create the output folder 'blocker/sub'")
+# A boundary value that muParser cannot parse.
+shard_regression(bad_expression INPUT ${IN}/bad_expression.prm EXIT 2
+                 REGEX "bad_expression\\.prm: key 'Boundary 0/value': cannot parse")
+# A JSON input that is not valid JSON.
+shard_regression(json_invalid INPUT ${IN}/invalid.json EXIT 2 REGEX "invalid\\.json: not valid JSON")
+# A JSON input with dimension 4.
+shard_regression(json_out_of_range INPUT ${IN}/out_of_range.json EXIT 2
+                 REGEX "out_of_range\\.json: .*value 4 for the entry named dimension.*Integer range 2\\.\\.\\.3")
+
+# --- Commands ----------------------------------------------------------------------------------
+# shard check on the shipped example reports the stable time step.
+shard_regression(check_wave_bar COMMAND check INPUT ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm
+                 EXIT 0 REGEX "time step +stable [0-9]")
+# shard --version.
+shard_regression(version COMMAND --version EXIT 0 REGEX "shard [0-9]")
+# The markdown reference lists the repeated subsections.
+shard_regression(print_parameters_markdown COMMAND "print-parameters --format markdown" EXIT 0
+                 REGEX "Material <id>")
+# An unknown command is bad input.
+shard_regression(unknown_command COMMAND frobnicate EXIT 2 REGEX "unknown command 'frobnicate'")
+# docs/input.md is the current output of print-parameters --format markdown.
+shard_regression(docs_input_md COMMAND "print-parameters --format markdown" EXIT 0
+                 OPTIONS -DEXPECT_STDOUT_FILE=${CMAKE_SOURCE_DIR}/docs/input.md
+                 "-DSTALE_MESSAGE=docs/input.md is stale: regenerate with build/shard print-parameters --format markdown > docs/input.md")
+
+# --- Gmsh meshes (meshes/README.md), drawn in mm, read with length scale 0.001 -----------------
+# bar_3d: 0.1 x 0.005 x 0.005 m = 2.5e-6 m^3 of steel at 7850 kg/m^3 -> 0.019625 kg.
+shard_regression(gmsh_bar_3d COMMAND check INPUT ${IN}/gmsh_bar_3d.prm EXIT 0
+                 REGEX "mesh +160 cells, 3D.*mass +0\\.01962[45]")
+shard_regression(gmsh_bar_3d_v2 COMMAND check INPUT ${IN}/gmsh_bar_3d_v2.prm EXIT 0
+                 REGEX "mesh +160 cells, 3D.*mass +0\\.01962[45]")
+# plate_2d (per metre of thickness): 0.025 x 0.02 m = 5e-4 m^2 per half; steel 7850 x 5e-4 =
+# 3.925 kg plus aluminium 2700 x 5e-4 = 1.35 kg -> 5.275 kg.
+shard_regression(gmsh_plate_2d COMMAND check INPUT ${IN}/gmsh_plate_2d.prm EXIT 0
+                 REGEX "mesh +160 cells, 2D.*mass +5\\.27[45]")
+shard_regression(gmsh_plate_2d_v2 COMMAND check INPUT ${IN}/gmsh_plate_2d_v2.prm EXIT 0
+                 REGEX "mesh +160 cells, 2D.*mass +5\\.27[45]")

@@ -1,0 +1,296 @@
+// The elastic FE far field: oracles (exact mass, affine fields, operator equality), invariants
+// (energy over 10,000 steps, stable-step bound) and the measured order in time. The same
+// executable runs on one and on two ranks (unit.fem and unit.fem.mpi2).
+#include <shard/fem/elastic_far_field.h>
+#include <shard/io/mesh.h>
+#include <shard/time/velocity_verlet.h>
+
+#include <deal.II/base/mpi.h>
+#include <deal.II/dofs/dof_tools.h>
+#include <deal.II/fe/mapping_q.h>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <random>
+
+#include "test_inputs.h"
+
+using namespace shard;
+using namespace dealii;
+using shard::testing::boundary;
+using shard::testing::box;
+using shard::testing::parse;
+using shard::testing::steel;
+using shard::fem::VectorType;
+
+namespace
+{
+  const MPI_Comm comm = MPI_COMM_WORLD;
+
+  template <int dim>
+  struct FarFieldSetup
+  {
+    io::Input                                  input;
+    parallel::distributed::Triangulation<dim>  tria;
+    std::unique_ptr<fem::ElasticFarField<dim>> field;
+
+    explicit FarFieldSetup(const std::string &text)
+      : input(parse(text))
+      , tria(comm)
+    {
+      io::create_mesh(input, tria);
+      field = std::make_unique<fem::ElasticFarField<dim>>(input, tria);
+    }
+  };
+
+  std::string
+  corner(const unsigned int dim, const double x, const double y, const double z)
+  {
+    return dim == 2 ? std::to_string(x) + ", " + std::to_string(y) :
+                      std::to_string(x) + ", " + std::to_string(y) + ", " + std::to_string(z);
+  }
+
+  /// A deck on [0,0.03]x[0,0.02](x[0,0.01]) with a locally refined corner (hanging nodes).
+  std::string
+  refined_box(const unsigned int dim, const unsigned int degree, const std::string &op = "matrix-free")
+  {
+    const std::string refine = std::string("  set local refinements = 1\n  set refine box lower = ") +
+                               (dim == 2 ? "0, 0" : "0, 0, 0") + "\n  set refine box upper = " +
+                               corner(dim, 0.012, 0.012, 0.012) + "\n";
+    return box(dim, corner(dim, 0.03, 0.02, 0.01), dim == 2 ? "3, 2" : "3, 2, 1", 1e-6, degree, op, 0.5, refine) +
+           steel();
+  }
+
+  template <int dim>
+  void
+  set_affine(fem::ElasticFarField<dim> &field, const Tensor<2, dim> &A, VectorType &u)
+  {
+    std::map<types::global_dof_index, Point<dim>> points;
+    DoFTools::map_dofs_to_support_points(MappingQ<dim>(1), field.get_dof_handler(), points);
+    const auto &fe = field.get_dof_handler().get_fe();
+    (void)fe;
+    // Component of each dof: FESystem(FE_Q, dim) numbers components in a fixed pattern per cell,
+    // so take it from a cell loop.
+    std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+    for (const auto &cell : field.get_dof_handler().active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          cell->get_dof_indices(dofs);
+          for (unsigned int i = 0; i < dofs.size(); ++i)
+            if (u.locally_owned_elements().is_element(dofs[i]))
+              {
+                const unsigned int c = fe.system_to_component_index(i).first;
+                u[dofs[i]]           = (A * points.at(dofs[i]))[c];
+              }
+        }
+  }
+
+  template <int dim>
+  Tensor<2, dim>
+  some_gradient()
+  {
+    Tensor<2, dim> A;
+    for (unsigned int i = 0; i < dim; ++i)
+      for (unsigned int j = 0; j < dim; ++j)
+        A[i][j] = 1e-3 * (1.0 + i + 2.0 * j) * (i == j ? 1.0 : 0.5);
+    return A;
+  }
+
+  template <int dim>
+  void
+  check_mass(const unsigned int degree)
+  {
+    FarFieldSetup<dim> s(refined_box(dim, degree));
+    const double volume = dim == 2 ? 0.03 * 0.02 : 0.03 * 0.02 * 0.01;
+    EXPECT_NEAR(s.field->total_mass(), 7850.0 * volume, 1e-12 * 7850.0 * volume) << dim << "D Q" << degree;
+    EXPECT_GT(s.field->lumped_mass().linfty_norm(), 0.0);
+  }
+
+  template <int dim>
+  void
+  check_affine(const unsigned int degree, const std::string &op)
+  {
+    FarFieldSetup<dim> s(refined_box(dim, degree, op));
+    auto      &f = *s.field;
+    VectorType u(f.displacement()), Ku(f.displacement());
+    const auto A = some_gradient<dim>();
+    set_affine(f, A, u);
+    f.get_operator().apply(Ku, u);
+
+    // Strain energy of a uniform strain: 1/2 V (lambda tr(eps)^2 + 2 mu eps:eps).
+    const double E = 200e9, nu = 0.3, lambda = E * nu / ((1 + nu) * (1 - 2 * nu)), mu = E / (2 * (1 + nu));
+    const auto   eps    = symmetrize(A);
+    const double volume = dim == 2 ? 0.03 * 0.02 : 0.03 * 0.02 * 0.01;
+    const double exact  = 0.5 * volume * (lambda * trace(eps) * trace(eps) + 2 * mu * scalar_product(eps, eps));
+    EXPECT_NEAR(0.5 * (u * Ku), exact, 1e-10 * exact) << dim << "D Q" << degree << " " << op;
+
+    // Uniform stress: no force at dofs away from the boundary.
+    const IndexSet boundary_dofs = DoFTools::extract_boundary_dofs(f.get_dof_handler());
+    const double   force_scale   = E * 1e-3 * std::pow(0.01, dim - 1);
+    for (const auto i : Ku.locally_owned_elements())
+      {
+        if (!boundary_dofs.is_element(i))
+          EXPECT_LT(std::abs(Ku[i]), 1e-9 * force_scale) << "dof " << i;
+      }
+  }
+} // namespace
+
+TEST(ElasticFarField, LumpedMassSumsToExactMass)
+{
+  check_mass<2>(1);
+  check_mass<2>(2);
+  check_mass<3>(1);
+  check_mass<3>(2);
+}
+
+TEST(ElasticFarField, AffineDisplacementGivesExactEnergyAndNoInteriorForce)
+{
+  for (const char *op : {"matrix-free", "assembled"})
+    {
+      check_affine<2>(1, op);
+      check_affine<2>(2, op);
+      check_affine<3>(1, op);
+      check_affine<3>(2, op);
+    }
+}
+
+TEST(ElasticFarField, MatrixFreeEqualsAssembled)
+{
+  for (const unsigned int degree : {1u, 2u})
+    {
+      FarFieldSetup<3>   mf(refined_box(3, degree, "matrix-free"));
+      FarFieldSetup<3>   as(refined_box(3, degree, "assembled"));
+      VectorType u(mf.field->displacement()), f1(u), f2(u);
+      std::mt19937 random(42 + Utilities::MPI::this_mpi_process(comm));
+      std::uniform_real_distribution<double> uniform(-1e-3, 1e-3);
+      for (const auto i : u.locally_owned_elements())
+        u[i] = uniform(random);
+      mf.field->get_operator().apply(f1, u);
+      as.field->get_operator().apply(f2, u);
+      f2 -= f1;
+      EXPECT_LT(f2.linfty_norm(), 1e-12 * f1.linfty_norm()) << "Q" << degree;
+    }
+}
+
+TEST(ElasticFarField, StableStepBoundsTheHighestFrequency)
+{
+  // The element bound omega_e >= omega_global (Irons) must hold, and not be loose by more
+  // than a factor 2; omega_global by power iteration on M^-1 K of the free body.
+  for (const unsigned int degree : {1u, 2u})
+    {
+      FarFieldSetup<3>   s(refined_box(3, degree));
+      auto      &f = *s.field;
+      VectorType x(f.displacement()), y(x), inverse_mass(f.lumped_mass());
+      for (const auto i : inverse_mass.locally_owned_elements())
+        inverse_mass[i] = inverse_mass[i] > 0 ? 1.0 / inverse_mass[i] : 0.0;
+      std::mt19937 random(7 + Utilities::MPI::this_mpi_process(comm));
+      std::uniform_real_distribution<double> uniform(-1, 1);
+      for (const auto i : x.locally_owned_elements())
+        x[i] = f.lumped_mass()[i] > 0 ? uniform(random) : 0.0;
+      double lambda = 0;
+      for (int it = 0; it < 400; ++it)
+        {
+          x /= x.l2_norm();
+          f.get_operator().apply(y, x);
+          y.scale(inverse_mass);
+          lambda = x * y;
+          x      = y;
+        }
+      const double omega_power = std::sqrt(lambda);
+      const double omega_bound = 2.0 / f.stable_time_step();
+      EXPECT_LE(omega_power, omega_bound * (1 + 1e-9)) << "Q" << degree;
+      EXPECT_GE(omega_power, 0.5 * omega_bound) << "Q" << degree;
+    }
+}
+
+namespace
+{
+  /// Free vibration of a free-free bar from the shape of its first longitudinal mode,
+  /// v_x = cos(pi x / L). Verlet's energy error oscillates with relative amplitude of order
+  /// (omega_1 dt)^2 / 4 = (pi h / (2 L) x safety / 0.5)^2 / 4 for this mode, so L / h = 100
+  /// cells keep it near 6e-5 at safety 0.5: the 1e-4 target is a statement about the mesh.
+  std::string
+  vibration_deck(const unsigned int dim, const unsigned int degree, const double dt)
+  {
+    const std::string velocity = dim == 2 ? "cos(pi * x / 0.03); 0" : "cos(pi * x / 0.03); 0; 0";
+    std::string       deck     = box(dim, corner(dim, 0.03, 0.0006, 0.0006), dim == 2 ? "100, 2" : "100, 2, 2", 1.0,
+                            degree) + steel(1, velocity);
+    if (dt > 0)
+      deck += "subsection Time\n set time step = " + std::to_string(dt) + "\nend\n";
+    return deck;
+  }
+} // namespace
+
+TEST(ElasticFarField, FreeVibrationConservesEnergyOver10000Steps)
+{
+  for (const unsigned int dim : {2u, 3u})
+    {
+      auto run = [&](auto dim_tag) {
+        constexpr int d = decltype(dim_tag)::value;
+        FarFieldSetup<d>      s(vibration_deck(d, 1, 0));
+        time::VelocityVerlet vv(*s.field);
+        vv.initialise(0.0);
+        const double dt = 0.5 * s.field->stable_time_step();
+        const double e0 = s.field->energies().total();
+        double       worst = 0;
+        for (int i = 0; i < 10000; ++i)
+          {
+            vv.step(dt);
+            worst = std::max(worst, std::abs(s.field->energies().total() - e0) / e0);
+          }
+        EXPECT_LT(worst, 1e-4) << d << "D";
+        EXPECT_EQ(s.field->energies().external_work, 0.0); // free body: no work done on it
+        if (Utilities::MPI::this_mpi_process(comm) == 0)
+          std::cout << "  " << d << "D free vibration, 10000 steps: max |E - E0| / E0 = " << worst << "\n";
+      };
+      if (dim == 2)
+        run(std::integral_constant<int, 2>());
+      else
+        run(std::integral_constant<int, 3>());
+    }
+}
+
+TEST(ElasticFarField, MeasuredOrderInTimeIsTwo)
+{
+  // Self-convergence of the semi-discrete system: u(T) with dt, dt/2, dt/4 against dt/32.
+  // The largest step is 0.05 x stable so that every mode, the highest included, is in the
+  // asymptotic range omega dt << 1 where the error is C (omega dt)^2.
+  FarFieldSetup<2>     probe(vibration_deck(2, 2, 0));
+  const double dt0 = 0.05 * probe.field->stable_time_step();
+  const double T   = 200 * dt0;
+  auto         solve = [&](const unsigned int n) {
+    FarFieldSetup<2>             s(vibration_deck(2, 2, 0));
+    time::VelocityVerlet vv(*s.field);
+    vv.initialise(0.0);
+    for (unsigned int i = 0; i < n; ++i)
+      vv.step(T / n);
+    return VectorType(s.field->displacement());
+  };
+  const VectorType reference = solve(200 * 32);
+  std::vector<double> errors;
+  for (const unsigned int n : {200u, 400u, 800u})
+    {
+      VectorType e = solve(n);
+      e -= reference;
+      errors.push_back(e.l2_norm());
+    }
+  for (std::size_t i = 1; i < errors.size(); ++i)
+    {
+      const double order = std::log2(errors[i - 1] / errors[i]);
+      EXPECT_NEAR(order, 2.0, 0.1);
+      if (Utilities::MPI::this_mpi_process(comm) == 0)
+        std::cout << "  measured order in dt (Q2, 2D): " << order << "\n";
+    }
+}
+
+TEST(ElasticFarField, FixedTimeStepAboveStableStepIsRejectedByDriverNotField)
+{
+  // The field reports its step; the driver's check is a regression test. Here: the stable
+  // step of a uniaxial-strain chain of cubes lies within the 1D CFL limit h / c_p.
+  FarFieldSetup<3>     s(box(3, "0.01, 0.001, 0.001", "10, 1, 1", 1e-6) + steel());
+  const double c_p = std::sqrt((200e9 * 0.3 / (1.3 * 0.4) + 200e9 / 1.3) / 7850);
+  EXPECT_LE(s.field->stable_time_step(), 0.001 / c_p * (1 + 1e-12));
+  EXPECT_GE(s.field->stable_time_step(), 0.3 * 0.001 / c_p);
+}
