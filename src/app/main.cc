@@ -111,7 +111,11 @@ main(int argc, char **argv)
     }
   catch (const std::exception &e)
     {
-      std::cerr << "shard: internal error: " << e.what() << std::endl;
+      std::cerr << "shard: internal error on rank " << dealii::Utilities::MPI::this_mpi_process(comm) << ": "
+                << e.what() << std::endl;
+      // The error may be local to this rank: stop the others rather than leave them waiting.
+      if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
+        MPI_Abort(comm, shard::exit_code::runtime_failure);
       return shard::exit_code::runtime_failure;
     }
 }

@@ -239,6 +239,7 @@ namespace shard::app
             flush_tables();
             wall_stepping = seconds_since(start_stepping) - wall_output;
             write_run_json(integrator.n_steps(), "blow-up");
+            MPI_Barrier(comm);
             throw;
           }
         progress.finish(integrator.n_steps(), integrator.time());
@@ -246,11 +247,14 @@ namespace shard::app
         summary.steps = integrator.n_steps();
         summary.final = field->energies();
         write_run_json(integrator.n_steps(), "completed");
+        // Every file is complete when run() returns on any rank (readers on other ranks).
+        MPI_Barrier(comm);
         if (rank == 0)
           {
+            // Relative to all the energy that entered: the initial energy plus |work| of the loads.
             const double drift = summary.final.total() - summary.initial.total();
-            const double scale = std::max({std::abs(summary.initial.total()), summary.final.kinetic + summary.final.strain,
-                                           std::abs(summary.final.external_work), 1e-300});
+            const double scale = std::max(summary.initial.kinetic + summary.initial.strain +
+                                            summary.final.work_magnitude, 1e-300);
             log << "energy      kinetic " << summary.final.kinetic << " J, strain " << summary.final.strain
                 << " J, external work " << summary.final.external_work << " J, balance error "
                 << drift / scale << " (relative)\n"

@@ -12,6 +12,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -373,7 +374,7 @@ namespace shard::fem
         try
           {
             const auto cell_and_point = GridTools::find_active_cell_around_point(mapping, dof_handler, x);
-            if (cell_and_point.first->is_locally_owned())
+            if (cell_and_point.first.state() == IteratorState::valid && cell_and_point.first->is_locally_owned())
               {
                 found                 = rank;
                 probe.cell            = cell_and_point.first;
@@ -442,6 +443,26 @@ namespace shard::fem
     omega_max = Utilities::MPI::max(omega_max, comm);
     h_min     = Utilities::MPI::min(h, comm);
     stable_dt = omega_max > 0 ? 2.0 / omega_max : std::numeric_limits<double>::max();
+
+    // Dashpots lower the limit: a node of mass m with damping c and frequency omega is stable
+    // for dt <= 2/omega (sqrt(1 + xi^2) - xi), xi = c / (2 m omega) (Belytschko, Liu & Moran
+    // 2000, Eq. 6.3.34). c is bounded by the largest row sum of the node's coefficient.
+    double dashpot_dt = std::numeric_limits<double>::max();
+    for (const auto &node : dashpot_nodes)
+      {
+        double c = 0;
+        for (unsigned int i = 0; i < dim; ++i)
+          {
+            double row = 0;
+            for (unsigned int j = 0; j < dim; ++j)
+              row += std::abs(node.coefficient[i][j]);
+            c = std::max(c, row);
+          }
+        const double m  = mass[node.dofs[0]];
+        const double xi = c / (2.0 * m * omega_max);
+        dashpot_dt      = std::min(dashpot_dt, 2.0 / omega_max * (std::sqrt(1.0 + xi * xi) - xi));
+      }
+    stable_dt = std::min(stable_dt, Utilities::MPI::min(dashpot_dt, comm));
   }
 
   template <int dim>
@@ -534,7 +555,9 @@ namespace shard::fem
     op->apply(f_internal, u);
 
     f_applied = 0.0;
-    if (!traction_faces.empty())
+    // compress() is collective: decided by the input, not by whether this rank has faces.
+    if (std::any_of(input.boundaries.begin(), input.boundaries.end(),
+                    [](const auto &b) { return b.type == io::BoundaryType::traction; }))
       {
         assemble_traction(t, f_applied);
         f_applied.compress(VectorOperation::add);
@@ -573,7 +596,11 @@ namespace shard::fem
       }
     hanging_constraints.distribute(v);
     if (dt > 0)
-      external_work += 0.5 * (f_applied * du + f_applied_old * du);
+      {
+        const double increment = 0.5 * (f_applied * du + f_applied_old * du);
+        external_work += increment;
+        work_magnitude += std::abs(increment);
+      }
     f_applied_old = f_applied;
 
     // Energies; the lumped mass is zero at hanging dofs, so they are not counted twice.
@@ -582,7 +609,8 @@ namespace shard::fem
       kinetic += mass.local_element(i) * v.local_element(i) * v.local_element(i);
     current_energies.kinetic       = 0.5 * Utilities::MPI::sum(kinetic, comm);
     current_energies.strain        = 0.5 * (u * f_internal);
-    current_energies.external_work = external_work;
+    current_energies.external_work  = external_work;
+    current_energies.work_magnitude = work_magnitude;
     v.update_ghost_values();
   }
 

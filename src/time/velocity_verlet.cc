@@ -16,6 +16,8 @@ namespace shard::time
     steps        = 0;
     system.compute_accelerations(t0);
     system.finish_step(t0, 0.0);
+    const Energies e = system.energies();
+    initial_stored   = e.kinetic + e.strain;
   }
 
   void
@@ -39,6 +41,19 @@ namespace shard::time
         msg << "numerical blow-up: non-finite displacement or velocity at step " << steps
             << ", t = " << current_time << " s (dt = " << dt
             << " s); reduce 'Time/safety factor' or check the loads";
+        throw NumericalError(msg.str());
+      }
+    // The work of a step is booked once its displacement is known, so the stored energy leads
+    // the supply by up to one step's kick; after a few steps that is far inside the factor.
+    const Energies e      = system.energies();
+    const double   stored = e.kinetic + e.strain;
+    const double   supply = initial_stored + e.work_magnitude;
+    if (steps > energy_guard_delay && stored > energy_guard_factor * supply)
+      {
+        std::ostringstream msg;
+        msg << "numerical blow-up: stored energy " << stored << " J exceeds " << energy_guard_factor
+            << " x the energy supplied (" << supply << " J) at step " << steps << ", t = " << current_time
+            << " s (dt = " << dt << " s); reduce 'Time/safety factor' or check the loads";
         throw NumericalError(msg.str());
       }
   }

@@ -93,7 +93,9 @@ TEST(VelocityVerlet, EnergyErrorIsBoundedAndSecondOrder)
       worst = std::max(worst, std::abs(osc.energies().total() - e0) / e0);
     }
   const double omega_dt = std::sqrt(osc.k / osc.m) * dt;
-  EXPECT_LT(worst, omega_dt * omega_dt / 4.0);
+  // For the oscillator the maximum relative error is (omega dt)^2 / 4 exactly (to O(dt^4)):
+  // allow 1 % above it.
+  EXPECT_LT(worst, 1.01 * omega_dt * omega_dt / 4.0);
   EXPECT_GT(worst, omega_dt * omega_dt / 100.0); // the bound above is not vacuous
 }
 
@@ -105,4 +107,28 @@ TEST(VelocityVerlet, NonFiniteStateThrowsNumericalError)
   vv.step(0.01);
   osc.poison = true;
   EXPECT_THROW(vv.step(0.01), shard::NumericalError);
+}
+
+TEST(VelocityVerlet, FiniteEnergyGrowthWithoutWorkIsABlowUp)
+{
+  // A system whose energy grows although nothing works on it (an unstable step, caught before
+  // it reaches Inf): the guard must stop it; the stable oscillator must never trip it.
+  Oscillator                  osc;
+  shard::time::VelocityVerlet vv(osc);
+  vv.initialise(0.0);
+  const double dt_unstable = 1.05 * osc.stable_time_step();
+  bool         thrown      = false;
+  for (int i = 0; i < 1000 && !thrown; ++i)
+    {
+      try
+        {
+          vv.step(dt_unstable);
+        }
+      catch (const shard::NumericalError &e)
+        {
+          thrown = std::string(e.what()).find("stored energy") != std::string::npos;
+          EXPECT_TRUE(std::isfinite(osc.u)) << "caught only at Inf";
+        }
+    }
+  EXPECT_TRUE(thrown);
 }

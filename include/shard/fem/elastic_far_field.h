@@ -141,7 +141,8 @@ namespace shard::fem
 
     double         stable_dt = 0;
     double         h_min     = 0;
-    double         external_work = 0;
+    double         external_work  = 0;
+    double         work_magnitude = 0;
     time::Energies current_energies;
 
     const ElasticMaterial &material(unsigned int id) const { return materials.at(id); }

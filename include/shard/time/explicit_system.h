@@ -12,6 +12,9 @@ namespace shard::time
     double kinetic       = 0;
     double strain        = 0;
     double external_work = 0; ///< work done on the system by loads, supports and dashpots
+    /// Sum of |work increments|: an upper bound on the energy any load could have put in,
+    /// used by the blow-up guard.
+    double work_magnitude = 0;
     double total() const { return kinetic + strain - external_work; }
   };
 

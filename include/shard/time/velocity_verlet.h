@@ -16,15 +16,22 @@ namespace shard::time
     /// Compute the initial accelerations at time t0 (call once before the first step).
     void initialise(double t0);
 
-    /// Advance by dt from the current time; throws NumericalError on a non-finite state.
+    /// Advance by dt from the current time. Throws NumericalError on a non-finite state, or
+    /// when the stored energy (kinetic + strain) exceeds energy_guard_factor times what the
+    /// initial state and all loads together could have supplied (an instability that has not
+    /// reached Inf yet).
     void step(double dt);
+
+    static constexpr double        energy_guard_factor = 10.0;
+    static constexpr unsigned long energy_guard_delay  = 10; ///< steps before the guard acts
 
     double        time() const { return current_time; }
     unsigned long n_steps() const { return steps; }
 
   private:
     ExplicitSystem &system;
-    double          current_time = 0;
+    double          current_time   = 0;
+    double          initial_stored = 0;
     unsigned long   steps        = 0;
   };
 } // namespace shard::time

@@ -1,0 +1,26 @@
+# Run INPUT with 1 and with 2 MPI ranks and compare history.csv and probes.csv (V11).
+file(REMOVE_RECURSE ${WORKDIR})
+file(MAKE_DIRECTORY ${WORKDIR}/one ${WORKDIR}/two)
+set(flags ${MPIEXEC_FLAGS})
+execute_process(COMMAND ${SHARD} run ${INPUT} WORKING_DIRECTORY ${WORKDIR}/one RESULT_VARIABLE r1
+                OUTPUT_VARIABLE o1 ERROR_VARIABLE o1)
+if(NOT r1 EQUAL 0)
+  message(FATAL_ERROR "1-rank run failed (${r1}):\n${o1}")
+endif()
+execute_process(COMMAND ${MPIEXEC} ${flags} -np 2 ${SHARD} run ${INPUT} WORKING_DIRECTORY ${WORKDIR}/two
+                RESULT_VARIABLE r2 OUTPUT_VARIABLE o2 ERROR_VARIABLE o2)
+if(NOT r2 EQUAL 0)
+  message(FATAL_ERROR "2-rank run failed (${r2}):\n${o2}")
+endif()
+get_filename_component(name ${INPUT} NAME_WE)
+foreach(table history.csv probes.csv)
+  execute_process(COMMAND ${COMPARE} ${WORKDIR}/one/output/${name}/${table} ${WORKDIR}/two/output/${name}/${table} 1e-10
+                  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
+  message("${table}: ${out}")
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "${table} differs between 1 and 2 ranks")
+  endif()
+endforeach()
+if(NOT EXISTS ${WORKDIR}/two/output/${name}/solution_00000.pvtu)
+  message(FATAL_ERROR "the 2-rank run wrote no .pvtu record")
+endif()
