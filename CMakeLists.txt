@@ -23,14 +23,11 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel IOXML)
 find_package(MPI REQUIRED COMPONENTS CXX)
 
-# Git revision for --version.
-execute_process(COMMAND git rev-parse --short HEAD
-  WORKING_DIRECTORY ${CMAKE_SOURCE_DIR}
-  OUTPUT_VARIABLE SHARD_GIT_REVISION OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-if(NOT SHARD_GIT_REVISION)
-  set(SHARD_GIT_REVISION "unknown")
-endif()
-configure_file(include/shard/base/version.h.in ${CMAKE_BINARY_DIR}/generated/shard/base/version.h @ONLY)
+# Version and git revision for --version, refreshed at every build.
+add_custom_target(shard_version
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${CMAKE_SOURCE_DIR} -DPROJECT_VERSION=${PROJECT_VERSION}
+          -DOUTPUT=${CMAKE_BINARY_DIR}/generated/shard/base/version.h -P ${CMAKE_SOURCE_DIR}/cmake/version.cmake
+  BYPRODUCTS ${CMAKE_BINARY_DIR}/generated/shard/base/version.h)
 
 # The default example is compiled in, so `shard run` with no input always has it.
 file(READ ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm SHARD_DEFAULT_EXAMPLE)
@@ -43,6 +40,7 @@ list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cc$")
 add_library(shard_lib ${SHARD_SOURCES} ${CMAKE_BINARY_DIR}/generated/default_example.cc)
 target_include_directories(shard_lib PUBLIC
   ${CMAKE_SOURCE_DIR}/include ${CMAKE_BINARY_DIR}/generated)
+add_dependencies(shard_lib shard_version)
 deal_ii_setup_target(shard_lib)
 target_link_libraries(shard_lib Eigen3::Eigen MPI::MPI_CXX ${VTK_LIBRARIES})
 target_compile_options(shard_lib PRIVATE -Wall -Wextra -Wpedantic)
