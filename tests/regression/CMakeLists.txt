@@ -117,3 +117,14 @@ shard_regression(gmsh_plate_2d COMMAND check INPUT ${IN}/gmsh_plate_2d.prm EXIT 
                  REGEX "mesh +160 cells, 2D.*mass +5\\.27[45]")
 shard_regression(gmsh_plate_2d_v2 COMMAND check INPUT ${IN}/gmsh_plate_2d_v2.prm EXIT 0
                  REGEX "mesh +160 cells, 2D.*mass +5\\.27[45]")
+
+# --- Generators and local refinement (cell counts and masses derived in each input's header) ---
+shard_regression(generator_plate_3d COMMAND check INPUT ${IN}/generator_plate_3d.prm EXIT 0
+                 REGEX "mesh +400 cells, 3D.*mass +0\\.3925 kg")
+shard_regression(generator_cylinder COMMAND check INPUT ${IN}/generator_cylinder.prm EXIT 0
+                 REGEX "mesh +3200 cells, 3D.*mass +0\\.12016[0-9]* kg")
+shard_regression(refine_material COMMAND check INPUT ${IN}/refine_material.prm EXIT 0
+                 REGEX "mesh +400 cells, 2D.*mass +5\\.275 kg")
+# A probe outside the mesh is an input error, on one rank and on two.
+shard_regression(probe_outside COMMAND check INPUT ${IN}/probe_outside.prm EXIT 2
+                 REGEX "Probe far/location.*outside the mesh")
