@@ -337,24 +337,41 @@ namespace shard::fem
     const Quadrature<dim> support(fe.base_element(0).get_unit_support_points());
     FEValues<dim>         fe_values(mapping, fe, support, update_quadrature_points);
     std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+    // A node shared by several materials takes the velocity of the lowest material id, so the
+    // result does not depend on the order cells are visited (or on the partition: owned and
+    // ghost cells together see every cell around an owned node).
     const IndexSet &owned = dof_handler.locally_owned_dofs();
+    std::map<types::global_dof_index, unsigned int> chosen_material;
     for (const auto &cell : dof_handler.active_cell_iterators())
       if (!cell->is_artificial())
         {
           fe_values.reinit(cell);
           cell->get_dof_indices(dofs);
-          const FunctionParser<dim> *function = by_material.at(cell->material_id());
+          const unsigned int         id       = cell->material_id();
+          const FunctionParser<dim> *function = by_material.at(id);
           for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
             if (owned.is_element(dofs[i]))
               {
+                const auto it = chosen_material.find(dofs[i]);
+                if (it != chosen_material.end() && it->second <= id)
+                  continue;
+                chosen_material[dofs[i]]     = id;
                 const auto [component, node] = fe.system_to_component_index(i);
                 v[dofs[i]] = function->value(fe_values.quadrature_point(node), component);
               }
         }
     hanging_constraints.distribute(v);
+    // Kinematic conditions hold from the start: u = g(0) for prescribed displacements.
     for (const auto &k : kinematic_dofs)
       if (k.type == io::BoundaryType::fixed)
         v[k.index] = 0.0;
+      else if (k.type == io::BoundaryType::displacement)
+        {
+          k.function->set_time(0.0);
+          u[k.index] = k.function->value(k.location, k.component);
+        }
+    hanging_constraints.distribute(u);
+    u.update_ghost_values();
     v.update_ghost_values();
   }
 
@@ -588,6 +605,14 @@ namespace shard::fem
           {
             k.function->set_time(t);
             v_end = k.function->value(k.location, k.component);
+          }
+        else if (k.type == io::BoundaryType::displacement && dt > 0)
+          {
+            // Central difference of the prescribed displacement over one step around t.
+            k.function->set_time(t + 0.5 * dt);
+            const double ahead = k.function->value(k.location, k.component);
+            k.function->set_time(t - 0.5 * dt);
+            v_end = (ahead - k.function->value(k.location, k.component)) / dt;
           }
         // Support reaction r = m a - f with a = 2 (v_{n+1} - v_{n+1/2}) / dt.
         const double accel = dt > 0 ? 2.0 * (v_end - v[k.index]) / dt : 0.0;

@@ -1,4 +1,9 @@
 shard_add_gtest(validation.fe_waves LABELS validation SOURCES test_wave_propagation.cc ALSO_ON_TWO_RANKS)
+# The default runs leave out the Long* cases; they run under the 'long' label.
+set_tests_properties(validation.fe_waves validation.fe_waves.mpi2 PROPERTIES ENVIRONMENT "GTEST_FILTER=-Long*")
+add_test(NAME validation.fe_waves.long COMMAND validation.fe_waves --gtest_filter=Long*)
+set_tests_properties(validation.fe_waves.long PROPERTIES LABELS "validation;long"
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 
 # V11: the same run on 1 and 2 ranks gives the same histories to 1e-10 relative.
 add_executable(shard_compare_csv compare_csv.cc)

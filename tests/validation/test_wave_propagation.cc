@@ -64,7 +64,7 @@ namespace
 
   struct Series
   {
-    std::vector<double> t, v, s;
+    std::vector<double> t, u, v, s;
   };
 
   /// Time series of one probe: x velocity and sigma_xx.
@@ -77,6 +77,7 @@ namespace
       if (data.labels[r] == name)
         {
           out.t.push_back(data.rows[r][data.column("time")]);
+          out.u.push_back(data.rows[r][data.column("ux")]);
           out.v.push_back(data.rows[r][data.column("vx")]);
           out.s.push_back(data.rows[r][data.column("sxx")]);
         }
@@ -179,6 +180,35 @@ TEST(Traction, RampedTractionOnFreeEndGivesClosedFormVelocityAndStress)
   EXPECT_LT(worst_s, 0.01);
 }
 
+TEST(PrescribedDisplacement, PulseTravelsAsDAlembert)
+{
+  // u(0, t) = d0/2 (1 - cos(2 pi t / T)) on the x = 0 end: u(x, t) = u(0, t - x / c_p), so the
+  // probe displacement peaks at d0 at t = T/2 + x / c_p, and the velocity peaks at d0 pi / T.
+  const double d0 = 1e-6, x_probe = 0.1;
+  const std::string name = "displacement";
+  const std::string text = bar(3, 0.2, 200, 1, 3.2e-5, name) +
+                           boundary(0, "displacement", "x", "if(t < 1e-5, 0.5e-6 * (1 - cos(2 * pi * t / 1e-5)), 0); 0; 0") +
+                           boundary(1, "non-reflecting") + probe("p", x_probe, 3) +
+                           "subsection Output\n set history interval = 0\nend\n";
+  std::ostringstream log;
+  app::run(deck(text), MPI_COMM_WORLD, log);
+  const Series series           = read_probe("output/" + name, "p");
+  const auto [t_peak, u_peak]   = peak(series, series.u, 0, 3.2e-5);
+  const double arrival_error    = std::abs(t_peak - pulse / 2 - x_probe / c_p) / (x_probe / c_p);
+  const double amplitude_error  = std::abs(u_peak - d0) / d0;
+  // Peak velocity of the displacement pulse: d0 pi / T.
+  const auto   v_peak           = peak(series, series.v, 0, 3.2e-5).second;
+  const double velocity_error   = std::abs(v_peak - d0 * M_PI / pulse) / (d0 * M_PI / pulse);
+  if (root())
+    std::cout << "  prescribed displacement: arrival error " << arrival_error << ", amplitude error "
+              << amplitude_error << ", peak velocity error " << velocity_error << "\n";
+  EXPECT_LT(arrival_error, 0.005);
+  EXPECT_LT(amplitude_error, 0.01);
+  // The velocity d0 pi/T sin(2 pi t/T) has kinks at t = 0 and T (the acceleration jumps), so it
+  // carries shorter waves than the displacement and disperses more on the mesh: 2 %.
+  EXPECT_LT(velocity_error, 0.02);
+}
+
 namespace
 {
   /// Largest |v| at the probe after the incident pulse has passed, relative to the incident peak.
@@ -208,4 +238,28 @@ TEST(NonReflectingBoundary, AbsorbsANormallyIncidentPulse)
     std::cout << "  reflected amplitude: dashpot " << absorbed << ", free end " << free_end << "\n";
   EXPECT_LT(absorbed, 0.05);
   EXPECT_GT(free_end, 0.95);
+}
+
+TEST(LongV1, ArrivalErrorFallsWithTheMesh)
+{
+  // V1 on 50 ... 800 cells (3D, Q1): the dispersion error of the lumped Q1 / central-difference
+  // pair falls with h (label 'long': scripts/test --all).
+  std::vector<double> errors;
+  for (const unsigned int cells : {50u, 100u, 200u, 400u, 800u})
+    {
+      const std::string name = "v1_convergence_" + std::to_string(cells);
+      const std::string text = bar(3, 0.2, cells, 1, 3.2e-5, name) +
+                               boundary(0, "velocity", "x", raised_cosine + "; 0; 0") + boundary(1, "non-reflecting") +
+                               probe("p", 0.1, 3) + "subsection Output\n set history interval = 0\nend\n";
+      std::ostringstream log;
+      app::run(deck(text), MPI_COMM_WORLD, log);
+      const Series series  = read_probe("output/" + name, "p");
+      const auto   result  = peak(series, series.v, 0, 3.2e-5);
+      const double arrival = result.first - pulse / 2;
+      errors.push_back(std::abs(arrival - 0.1 / c_p) / (0.1 / c_p) + std::abs(result.second - v0) / v0);
+      if (root())
+        std::cout << "  V1 convergence, " << cells << " cells: arrival + amplitude error " << errors.back() << "\n";
+    }
+  EXPECT_LT(errors.back(), errors[1]);
+  EXPECT_LT(errors.back(), 1e-3);
 }
