@@ -105,27 +105,6 @@ namespace shard::io
       return prm.str();
     }
 
-    SectionNames
-    scan_json(const std::string &text, const std::string &file)
-    {
-      SectionNames                names;
-      boost::property_tree::ptree tree;
-      std::istringstream          in(text);
-      try
-        {
-          boost::property_tree::read_json(in, tree);
-        }
-      catch (const std::exception &e)
-        {
-          throw InputError(file, "", std::string("not valid JSON: ") + e.what());
-        }
-      for (const auto &child : tree)
-        for (const auto &kind : repeated_kinds)
-          if (child.first.rfind(kind + " ", 0) == 0)
-            add_section_name(names, kind, child.first.substr(kind.size() + 1));
-      return names;
-    }
-
     void
     declare_problem(ParameterHandler &prm)
     {
@@ -557,12 +536,13 @@ namespace shard::io
     Input
     parse_text(const std::string &text, const std::string &file, const bool json)
     {
-      const SectionNames names = json ? scan_json(text, file) : scan_prm(text);
+      const std::string  prm_text = json ? json_as_prm(text, file) : text;
+      const SectionNames names    = scan_prm(prm_text);
       ParameterHandler   prm;
       declare_all(prm, names);
       try
         {
-          std::istringstream in(json ? json_as_prm(text, file) : text);
+          std::istringstream in(prm_text);
           prm.parse_input(in, file, "", false);
         }
       catch (const dealii::ExceptionBase &e)

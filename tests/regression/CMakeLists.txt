@@ -125,6 +125,6 @@ shard_regression(generator_cylinder COMMAND check INPUT ${IN}/generator_cylinder
                  REGEX "mesh +3200 cells, 3D.*mass +0\\.12016[0-9]* kg")
 shard_regression(refine_material COMMAND check INPUT ${IN}/refine_material.prm EXIT 0
                  REGEX "mesh +400 cells, 2D.*mass +5\\.275 kg")
-# A probe outside the mesh is an input error, on one rank and on two.
+# A probe outside the mesh is an input error.
 shard_regression(probe_outside COMMAND check INPUT ${IN}/probe_outside.prm EXIT 2
                  REGEX "Probe far/location.*outside the mesh")

@@ -9,17 +9,14 @@ set_tests_properties(validation.fe_waves.long PROPERTIES LABELS "validation;long
 add_executable(shard_compare_csv compare_csv.cc)
 target_link_libraries(shard_compare_csv shard_lib)
 deal_ii_setup_target(shard_compare_csv)
-add_test(NAME mpi.v11_wave_bar_ranks
-  COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
-          -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
-          -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_wave_bar.prm
-          -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_wave_bar
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
-set_tests_properties(mpi.v11_wave_bar_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
-add_test(NAME mpi.v11_refined_plate_ranks
-  COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
-          -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
-          -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_refined_plate.prm
-          -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_refined_plate
-          -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
-set_tests_properties(mpi.v11_refined_plate_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
+# shard_compare_ranks(name input): run the input on 1 and 2 ranks and compare the tables.
+function(shard_compare_ranks name input)
+  add_test(NAME mpi.v11_${name}_ranks
+    COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
+            -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
+            -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_${name}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
+  set_tests_properties(mpi.v11_${name}_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
+endfunction()
+shard_compare_ranks(wave_bar ranks_wave_bar.prm)
+shard_compare_ranks(refined_plate ranks_refined_plate.prm)
