@@ -89,7 +89,7 @@ exit codes: 0 success, 1 internal failure, 2 bad input, 3 numerical blow-up
 int
 main(int argc, char **argv)
 {
-  // One thread per rank: MPI provides the parallelism (see docs/performance.md).
+  // One thread per rank: MPI provides the parallelism; threads are not used until measured to help.
   dealii::Utilities::MPI::MPI_InitFinalize mpi(argc, argv, 1);
   const MPI_Comm comm = MPI_COMM_WORLD;
   const bool     root = is_root(comm);

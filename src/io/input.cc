@@ -168,9 +168,10 @@ namespace shard::io
       prm.declare_entry("degree", "1", Patterns::Integer(1, 2),
                         "Polynomial degree p of FE_Q(p); the mass is lumped with "
                         "QGaussLobatto(p+1) [-]");
-      prm.declare_entry("operator", "matrix-free", Patterns::Selection("matrix-free|assembled"),
-                        "Internal force by deal.II MatrixFree (vectorised, the faster: see "
-                        "docs/performance.md) or by an assembled Trilinos stiffness matrix");
+      prm.declare_entry("operator", "auto", Patterns::Selection("auto|matrix-free|assembled"),
+                        "Internal force K u by deal.II MatrixFree (sum factorisation) or by an "
+                        "assembled Trilinos stiffness matrix; auto = the faster as measured in "
+                        "docs/performance.md: assembled for degree 1, matrix-free for degree 2");
       prm.leave_subsection();
 
       prm.enter_subsection("Time");
@@ -490,6 +491,8 @@ namespace shard::io
       prm.enter_subsection("Finite elements");
       in.fe_degree   = prm.get_integer("degree");
       in.fe_operator = prm.get("operator");
+      if (in.fe_operator == "auto")
+        in.fe_operator = in.fe_degree == 1 ? "assembled" : "matrix-free";
       prm.leave_subsection();
 
       prm.enter_subsection("Time");

@@ -1,8 +1,11 @@
 // The small-strain linear-elastic internal force f_int = K u of the FE far field, by deal.II
-// MatrixFree (sum factorisation, vectorised over cells) or by an assembled Trilinos matrix.
+// MatrixFree (sum factorisation over cell batches; Debian's deal.II is built without SIMD, so
+// a batch is one cell) or by an assembled Trilinos matrix.
 // sigma = lambda tr(eps) I + 2 mu eps with eps = sym grad u (plane strain in 2D).
 // Both operators act on vectors laid out by the far field's MatrixFree object and return zero
-// at hanging-node-constrained dofs. bench/fe_operator measures the two against each other.
+// at hanging-node-constrained dofs. bench/fe_operator measures the two against each other:
+// assembled is faster for Q1, matrix-free for Q2 (docs/performance.md), which `operator = auto`
+// follows.
 #pragma once
 
 #include <deal.II/base/aligned_vector.h>

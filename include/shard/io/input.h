@@ -85,7 +85,7 @@ namespace shard::io
     MeshInput mesh;
 
     unsigned int fe_degree = 1;
-    std::string  fe_operator = "matrix-free"; ///< matrix-free | assembled
+    std::string  fe_operator = "assembled"; ///< matrix-free | assembled ("auto" resolved by degree)
 
     double        safety_factor = 0.5;
     double        time_step     = 0; ///< 0: automatic
