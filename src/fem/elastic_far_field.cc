@@ -425,14 +425,8 @@ namespace shard::fem
     for (const auto &cell : dof_handler.active_cell_iterators())
       if (cell->is_locally_owned())
         {
-          h = std::min(h, cell->minimum_vertex_distance());
-          const double scale = cell->diameter();
-          std::vector<long long> key{static_cast<long long>(cell->material_id())};
-          for (const auto vtx : cell->vertex_indices())
-            for (unsigned int d = 0; d < dim; ++d)
-              key.push_back(std::llround((cell->vertex(vtx)[d] - cell->vertex(0)[d]) / scale * 1e9));
-          key.push_back(std::llround(std::log(scale) * 1e9));
-          auto it = cache.find(key);
+          h       = std::min(h, cell->minimum_vertex_distance());
+          auto it = cache.find(cell_shape_key(cell));
           if (it == cache.end())
             {
               const ElasticMaterial &m = material(cell->material_id());
@@ -453,7 +447,7 @@ namespace shard::fem
                 for (unsigned int j = 0; j < n; ++j)
                   A(i, j) = inv_sqrt_m[i] * K_e(i, j) * inv_sqrt_m[j];
               const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> solver(A, Eigen::EigenvaluesOnly);
-              it = cache.emplace(key, std::sqrt(std::max(0.0, solver.eigenvalues().maxCoeff()))).first;
+              it = cache.emplace(cell_shape_key(cell), std::sqrt(std::max(0.0, solver.eigenvalues().maxCoeff()))).first;
             }
           omega_max = std::max(omega_max, it->second);
         }

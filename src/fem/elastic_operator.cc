@@ -10,6 +10,9 @@
 #include <deal.II/matrix_free/fe_evaluation.h>
 #include <deal.II/matrix_free/matrix_free.h>
 
+#include <cmath>
+#include <map>
+
 namespace shard::fem
 {
   using namespace dealii;
@@ -100,15 +103,20 @@ namespace shard::fem
         const auto   &fe = dof_handler.get_fe();
         FEValues<dim> fe_values(*mf.get_mapping_info().mapping, fe, QGauss<dim>(fe.degree + 1),
                                 update_gradients | update_JxW_values);
-        FullMatrix<double>                   K_e(fe.n_dofs_per_cell(), fe.n_dofs_per_cell());
-        std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+        std::vector<types::global_dof_index>                 dofs(fe.n_dofs_per_cell());
+        std::map<std::vector<long long>, FullMatrix<double>> cache;
         for (const auto &cell : dof_handler.active_cell_iterators())
           if (cell->is_locally_owned())
             {
-              fe_values.reinit(cell);
-              cell_stiffness(fe_values, lame(cell->material_id()), K_e);
+              auto [it, is_new] = cache.try_emplace(cell_shape_key(cell));
+              if (is_new)
+                {
+                  it->second.reinit(fe.n_dofs_per_cell(), fe.n_dofs_per_cell());
+                  fe_values.reinit(cell);
+                  cell_stiffness(fe_values, lame(cell->material_id()), it->second);
+                }
               cell->get_dof_indices(dofs);
-              constraints.distribute_local_to_global(K_e, dofs, matrix);
+              constraints.distribute_local_to_global(it->second, dofs, matrix);
             }
         matrix.compress(VectorOperation::add);
       }
@@ -139,17 +147,23 @@ namespace shard::fem
     const auto        &fe = fe_values.get_fe();
     const unsigned int n  = fe.n_dofs_per_cell();
     K_e                   = 0;
+    std::vector<unsigned int>   component(n);
+    std::vector<Tensor<1, dim>> grad(n);
+    for (unsigned int i = 0; i < n; ++i)
+      component[i] = fe.system_to_component_index(i).first;
     for (const unsigned int q : fe_values.quadrature_point_indices())
       {
         const double JxW = fe_values.JxW(q);
         for (unsigned int i = 0; i < n; ++i)
+          grad[i] = fe_values.shape_grad_component(i, q, component[i]);
+        for (unsigned int i = 0; i < n; ++i)
           {
-            const unsigned int    ci = fe.system_to_component_index(i).first;
-            const Tensor<1, dim> &gi = fe_values.shape_grad_component(i, q, ci);
+            const unsigned int    ci = component[i];
+            const Tensor<1, dim> &gi = grad[i];
             for (unsigned int j = 0; j < n; ++j)
               {
-                const unsigned int    cj = fe.system_to_component_index(j).first;
-                const Tensor<1, dim> &gj = fe_values.shape_grad_component(j, q, cj);
+                const unsigned int    cj = component[j];
+                const Tensor<1, dim> &gj = grad[j];
                 // K_ij = int lambda d_ci N_i d_cj N_j + mu (d_cj N_i d_ci N_j + delta_ij grad N_i . grad N_j)
                 double v = lame.lambda * gi[ci] * gj[cj] + lame.mu * gi[cj] * gj[ci];
                 if (ci == cj)
@@ -179,6 +193,23 @@ namespace shard::fem
   {
     return std::make_unique<AssembledElasticOperator<dim>>(mf, constraints, lame);
   }
+
+  template <typename CellIterator>
+  std::vector<long long>
+  cell_shape_key(const CellIterator &cell)
+  {
+    constexpr int          dim   = CellIterator::AccessorType::dimension;
+    const double           scale = cell->diameter();
+    std::vector<long long> key{static_cast<long long>(cell->material_id())};
+    for (const auto v : cell->vertex_indices())
+      for (unsigned int d = 0; d < dim; ++d)
+        key.push_back(std::llround((cell->vertex(v)[d] - cell->vertex(0)[d]) / scale * 1e9));
+    key.push_back(std::llround(std::log(scale) * 1e9));
+    return key;
+  }
+
+  template std::vector<long long> cell_shape_key(const DoFHandler<2>::active_cell_iterator &);
+  template std::vector<long long> cell_shape_key(const DoFHandler<3>::active_cell_iterator &);
 
   template void cell_stiffness<2>(const FEValues<2, 2> &, const Lame &, FullMatrix<double> &);
   template void cell_stiffness<3>(const FEValues<3, 3> &, const Lame &, FullMatrix<double> &);

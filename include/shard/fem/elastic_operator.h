@@ -17,6 +17,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace dealii
 {
@@ -68,4 +69,10 @@ namespace shard::fem
   template <int dim>
   void cell_stiffness(const dealii::FEValues<dim, dim> &fe_values, const Lame &lame,
                       dealii::FullMatrix<double> &K_e);
+
+  /// A key equal for cells that are translates of each other with the same material id: their
+  /// element matrices under a Q1 mapping are equal (to 1e-9 of the cell size), so structured
+  /// meshes compute them once. Vertex offsets relative to the cell diameter, and the diameter.
+  template <typename CellIterator>
+  std::vector<long long> cell_shape_key(const CellIterator &cell);
 } // namespace shard::fem
