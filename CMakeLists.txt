@@ -34,21 +34,34 @@ file(READ ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm SHARD_DEFAULT_EXAMP
 configure_file(src/app/default_example.cc.in ${CMAKE_BINARY_DIR}/generated/default_example.cc @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm)
 
+# The constitutive library needs Eigen only (no deal.II, no MPI): its own small target, so it
+# builds in seconds and the single-point tests link nothing heavy.
+file(GLOB_RECURSE SHARD_MATERIAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/materials/*.cc)
+add_library(shard_materials ${SHARD_MATERIAL_SOURCES})
+target_include_directories(shard_materials PUBLIC ${CMAKE_SOURCE_DIR}/include)
+target_link_libraries(shard_materials PUBLIC Eigen3::Eigen)
+target_compile_definitions(shard_materials PUBLIC SHARD_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
+target_compile_options(shard_materials PRIVATE -Wall -Wextra -Wpedantic)
+set_target_properties(shard_materials PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 file(GLOB_RECURSE SHARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cc)
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cc$")
+list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/materials/.*")
 
 add_library(shard_lib ${SHARD_SOURCES} ${CMAKE_BINARY_DIR}/generated/default_example.cc)
 target_include_directories(shard_lib PUBLIC
   ${CMAKE_SOURCE_DIR}/include ${CMAKE_BINARY_DIR}/generated)
 add_dependencies(shard_lib shard_version)
 deal_ii_setup_target(shard_lib)
-target_link_libraries(shard_lib Eigen3::Eigen MPI::MPI_CXX ${VTK_LIBRARIES})
+target_link_libraries(shard_lib shard_materials Eigen3::Eigen MPI::MPI_CXX ${VTK_LIBRARIES})
 target_compile_options(shard_lib PRIVATE -Wall -Wextra -Wpedantic)
 set_target_properties(shard_lib PROPERTIES OUTPUT_NAME shard)
 
 if(SHARD_SANITIZE)
-  target_compile_options(shard_lib PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
-  target_link_options(shard_lib PUBLIC -fsanitize=address,undefined)
+  foreach(t shard_materials shard_lib)
+    target_compile_options(${t} PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
+    target_link_options(${t} PUBLIC -fsanitize=address,undefined)
+  endforeach()
 endif()
 
 add_executable(shard src/app/main.cc)

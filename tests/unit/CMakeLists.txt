@@ -2,3 +2,12 @@ shard_add_gtest(unit.io LABELS unit SOURCES test_input.cc)
 shard_add_gtest(unit.time LABELS unit SOURCES test_velocity_verlet.cc)
 shard_add_gtest(unit.fem LABELS unit SOURCES test_elastic_far_field.cc ALSO_ON_TWO_RANKS)
 shard_add_gtest(unit.output LABELS unit SOURCES test_output.cc ALSO_ON_TWO_RANKS)
+
+# The constitutive library: Eigen only, single-point tests with GoogleTest's own main.
+function(shard_add_material_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} shard_materials GTest::gtest GTest::gtest_main)
+  add_test(NAME ${name} COMMAND ${name})
+  set_tests_properties(${name} PROPERTIES LABELS "unit;validation" WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+endfunction()
+shard_add_material_test(unit.materials.library test_material_library.cc)

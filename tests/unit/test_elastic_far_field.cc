@@ -132,7 +132,9 @@ namespace
     for (const auto i : Ku.locally_owned_elements())
       {
         if (!boundary_dofs.is_element(i))
-          EXPECT_LT(std::abs(Ku[i]), 1e-9 * force_scale) << "dof " << i;
+          {
+            EXPECT_LT(std::abs(Ku[i]), 1e-9 * force_scale) << "dof " << i;
+          }
       }
   }
 } // namespace
