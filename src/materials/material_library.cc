@@ -1,3 +1,4 @@
+#include <shard/materials/johnson_cook.h>
 #include <shard/materials/linear_elastic.h>
 #include <shard/materials/material_library.h>
 #include <shard/materials/parameter_sets.h>
@@ -41,6 +42,39 @@ namespace shard::materials
       return std::make_unique<LinearElastic>(e);
     }
 
+    std::unique_ptr<Material>
+    make_johnson_cook(const Parameters &p)
+    {
+      JohnsonCookParameters j;
+      j.density        = get(p, "johnson-cook", "density");
+      j.youngs_modulus = get(p, "johnson-cook", "youngs_modulus");
+      j.poisson_ratio  = get(p, "johnson-cook", "poisson_ratio");
+      j.A              = get(p, "johnson-cook", "A");
+      j.B              = get(p, "johnson-cook", "B");
+      j.N              = get(p, "johnson-cook", "N");
+      j.C              = get(p, "johnson-cook", "C");
+      j.M              = get(p, "johnson-cook", "M");
+      auto optional    = [&](const char *key, double &field) {
+        if (const auto it = p.find(key); it != p.end())
+          field = it->second;
+      };
+      optional("melting_temperature", j.melting_temperature);
+      optional("room_temperature", j.room_temperature);
+      optional("reference_strain_rate", j.reference_strain_rate);
+      optional("specific_heat", j.specific_heat);
+      optional("taylor_quinney", j.taylor_quinney);
+      double heating = 0;
+      optional("adiabatic_heating", heating);
+      j.adiabatic_heating = heating != 0;
+      return std::make_unique<JohnsonCook>(j);
+    }
+
+    std::unique_ptr<Material>
+    make_rigid(const Parameters &p)
+    {
+      return std::make_unique<Rigid>(get(p, "rigid", "density"));
+    }
+
     struct Entry
     {
       std::string                                           name;
@@ -54,6 +88,8 @@ namespace shard::materials
       // One line per model.
       static const std::vector<Entry> entries{
         {"elastic", "", make_elastic},
+        {"johnson-cook", "johnson_cook_parameter_sets.csv", make_johnson_cook},
+        {"rigid", "", make_rigid},
       };
       return entries;
     }

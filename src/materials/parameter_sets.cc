@@ -61,6 +61,7 @@ namespace shard::materials
         {"a", "A"},        {"b", "B"},         {"n", "N"},              {"c", "C"},
         {"m", "M"},        {"tm", "melting_temperature"}, {"tr", "room_temperature"},
         {"epso", "reference_strain_rate"}, {"cp", "specific_heat"}}},
+      {"rigid", {{"ro", "density"}, {"rho", "density"}}},
       {"elastic",
        {{"ro", "density"}, {"rho", "density"}, {"e", "youngs_modulus"}, {"pr", "poisson_ratio"},
         {"k", "bulk_modulus"}, {"g", "shear_modulus"}}}};

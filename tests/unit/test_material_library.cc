@@ -94,8 +94,135 @@ TEST(MaterialLibrary, CreatesByNameWithAliasesAndListsKnownModels)
     }
   catch (const std::invalid_argument &e)
     {
-      EXPECT_NE(std::string(e.what()).find("known models: elastic"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("known models: elastic, johnson-cook, rigid"), std::string::npos) << e.what();
     }
   EXPECT_THROW(create_material("elastic", {{"RO", 7850}, {"E", 200e9}, {"PR", 0.5}}), std::invalid_argument);
   EXPECT_THROW(create_material("elastic", {{"RO", 7850}}), std::invalid_argument);
+}
+
+#include <shard/materials/johnson_cook.h>
+
+namespace
+{
+  /// Uniaxial stress: axial strain increments de, lateral strains found by secant iteration so
+  /// that sigma_yy = sigma_zz = 0 (the single-point driver will do the same).
+  void
+  uniaxial_stress_step(const Material &law, std::vector<double> &state, const double de, const double dt)
+  {
+    std::vector<double> trial(state.size());
+    auto lateral_stress = [&](const double lateral) {
+      Increment inc;
+      inc.strain_increment(0, 0) = de;
+      inc.strain_increment(1, 1) = inc.strain_increment(2, 2) = lateral;
+      inc.dt                                                  = dt;
+      law.update(inc, state.data(), trial.data());
+      return trial[1];
+    };
+    double x0 = -0.3 * de, x1 = -0.5 * de, f0 = lateral_stress(x0), f1 = lateral_stress(x1);
+    for (int it = 0; it < 60 && std::abs(f1) > 1e-9 * std::abs(trial[0]) + 1e-6; ++it)
+      {
+        const double x2 = x1 - f1 * (x1 - x0) / (f1 - f0);
+        x0 = x1, f0 = f1, x1 = x2, f1 = lateral_stress(x1);
+      }
+    state = trial;
+  }
+
+  std::unique_ptr<Material>
+  steel_4340(const std::map<std::string, double> &overrides = {})
+  {
+    return create_material("johnson-cook", overrides, "steel_4340");
+  }
+} // namespace
+
+TEST(JohnsonCook, UniaxialStressFollowsTheHardeningCurve)
+{
+  // Quasi-static (rate below EPSO, no heating): sigma_xx = A + B eps_p^n along the path,
+  // Johnson & Cook 1983 with the 4340 set: A = 792 MPa, B = 510 MPa, n = 0.26.
+  const auto          law = steel_4340();
+  std::vector<double> state(law->n_state());
+  law->initialise(state.data());
+  double worst = 0;
+  for (int i = 0; i < 4000; ++i)
+    {
+      uniaxial_stress_step(*law, state, 2.5e-5, 1.0); // eps_dot = 2.5e-5 /s < 1 /s
+      const double eps_p = law->equivalent_plastic_strain(state.data());
+      if (eps_p > 1e-3)
+        worst = std::max(worst, std::abs(state[0] - (792e6 + 510e6 * std::pow(eps_p, 0.26))) / state[0]);
+    }
+  std::cout << "  Johnson-Cook uniaxial stress to eps = 0.1: max deviation from A + B eps_p^n = " << worst << "\n";
+  EXPECT_GT(law->equivalent_plastic_strain(state.data()), 0.09);
+  EXPECT_LT(worst, 0.005);
+  EXPECT_NEAR(state[1], 0.0, 1e-6 * state[0]); // lateral stress free
+}
+
+TEST(JohnsonCook, YieldOnsetAndRateFactor)
+{
+  // First yield in uniaxial stress at sigma = A; at eps_dot* = 1000 the flow stress is
+  // (A + B eps_p^n)(1 + C ln 1000) = 1.0967 x the quasi-static one (C = 0.014).
+  const auto law = steel_4340();
+  auto       jc  = dynamic_cast<const JohnsonCook &>(*law);
+  EXPECT_NEAR(jc.flow_stress(0.05, 1000.0, 294), (792e6 + 510e6 * std::pow(0.05, 0.26)) * (1 + 0.014 * std::log(1000.0)),
+              1.0);
+  EXPECT_DOUBLE_EQ(jc.flow_stress(0.05, 0.5, 294), jc.flow_stress(0.05, 1.0, 294)); // no rate effect below EPSO
+  std::vector<double> state(law->n_state());
+  law->initialise(state.data());
+  double first_yield = 0;
+  for (int i = 0; i < 6000 && first_yield == 0; ++i) // yield strain A / E = 3.96e-3
+    {
+      const std::vector<double> before = state;
+      uniaxial_stress_step(*law, state, 1e-6, 1.0);
+      if (law->equivalent_plastic_strain(state.data()) > 0)
+        first_yield = before[0];
+    }
+  EXPECT_NEAR(first_yield, 792e6, 0.005 * 792e6);
+
+  // Dynamic: the same path at eps_dot = 1000 /s yields higher by the rate factor.
+  std::vector<double> fast(law->n_state());
+  law->initialise(fast.data());
+  for (int i = 0; i < 2000; ++i)
+    uniaxial_stress_step(*law, fast, 2.5e-5, 2.5e-8);
+  const double eps_p    = law->equivalent_plastic_strain(fast.data());
+  const double expected = (792e6 + 510e6 * std::pow(eps_p, 0.26)) * (1 + 0.014 * std::log(1000.0));
+  EXPECT_NEAR(fast[0], expected, 0.005 * expected);
+}
+
+TEST(JohnsonCook, AdiabaticHeatingSoftensAndEnergyCloses)
+{
+  // Heating: dT = chi sigma_y d eps_p / (rho c_p); the stress then lies below the isothermal
+  // curve by the factor (1 - T*^m). Energy: elastic + dissipated equals the work done.
+  const auto          law = steel_4340({{"adiabatic_heating", 1}});
+  std::vector<double> state(law->n_state());
+  law->initialise(state.data());
+  double work = 0;
+  for (int i = 0; i < 4000; ++i)
+    {
+      const std::vector<double> before = state;
+      uniaxial_stress_step(*law, state, 5e-5, 1.0);
+      work += 0.5 * (before[0] + state[0]) * 5e-5 + 0.5 * (before[1] + state[1]) * 0.0; // lateral stresses are 0
+    }
+  const double T      = state[JohnsonCook::temperature_slot];
+  const double t_star = (T - 294) / (1793 - 294.0);
+  const double eps_p  = law->equivalent_plastic_strain(state.data());
+  // The heat is chi x the plastic work, and the plastic work is the work done minus the
+  // stored elastic energy (both from the test's own trapezoidal sum of sigma_xx d eps_xx).
+  const double plastic_work = work - state[slot::elastic_energy];
+  EXPECT_NEAR(T - 294, 0.9 * plastic_work / (7830 * 477.0), 0.005 * (T - 294));
+  EXPECT_GT(T - 294, 40.0); // ~0.9 x 1.0 GPa x 0.2 / (7830 x 477) = 48 K: the heating is not negligible
+  EXPECT_NEAR(state[0], (792e6 + 510e6 * std::pow(eps_p, 0.26)) * (1 - std::pow(t_star, 1.03)), 0.005 * state[0]);
+  const double stored = state[slot::elastic_energy] + state[slot::dissipated_energy];
+  std::cout << "  Johnson-Cook energy: work " << work << " J/m^3, elastic + dissipated " << stored << "\n";
+  EXPECT_NEAR(stored, work, 0.005 * work);
+}
+
+TEST(Rigid, CarriesNoStressAndDoesNotLimitTheStep)
+{
+  const auto          law = create_material("rigid", {{"RO", 7830}});
+  std::vector<double> state(law->n_state());
+  law->initialise(state.data());
+  Increment inc;
+  inc.strain_increment(0, 0) = 1e-3;
+  law->update(inc, state.data(), state.data());
+  EXPECT_EQ(state[0], 0.0);
+  EXPECT_EQ(law->wave_speed(state.data()), 0.0);
+  EXPECT_EQ(law->density(), 7830.0);
 }
