@@ -42,6 +42,10 @@ target_include_directories(shard_materials PUBLIC ${CMAKE_SOURCE_DIR}/include)
 target_link_libraries(shard_materials PUBLIC Eigen3::Eigen)
 target_compile_definitions(shard_materials PUBLIC SHARD_DATA_DIR="${CMAKE_SOURCE_DIR}/data")
 target_compile_options(shard_materials PRIVATE -Wall -Wextra -Wpedantic)
+# deal.II's cached-variable set-up empties CMAKE_CXX_FLAGS_RELEASE (its targets get deal.II's
+# flags from deal_ii_setup_target); targets without deal.II get the optimisation here.
+set(SHARD_PLAIN_RELEASE_FLAGS $<$<CONFIG:Release>:-O2 -DNDEBUG> $<$<CONFIG:Debug>:-O0 -g>)
+target_compile_options(shard_materials PUBLIC ${SHARD_PLAIN_RELEASE_FLAGS})
 set_target_properties(shard_materials PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 file(GLOB_RECURSE SHARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cc)

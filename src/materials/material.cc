@@ -59,6 +59,12 @@ namespace shard::materials
   }
 
   double
+  Material::bulking_pressure(const double *) const
+  {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+
+  double
   Material::yield_strength(const double *) const
   {
     return std::numeric_limits<double>::quiet_NaN();

@@ -1,8 +1,10 @@
+#include <shard/materials/jh2.h>
 #include <shard/materials/johnson_cook.h>
 #include <shard/materials/linear_elastic.h>
 #include <shard/materials/material_library.h>
 #include <shard/materials/parameter_sets.h>
 
+#include <algorithm>
 #include <functional>
 #include <stdexcept>
 
@@ -75,11 +77,56 @@ namespace shard::materials
       return std::make_unique<Rigid>(get(p, "rigid", "density"));
     }
 
+    std::unique_ptr<Material>
+    make_jh2(const Parameters &p)
+    {
+      Jh2Parameters j;
+      const std::vector<std::pair<const char *, double *>> fields{
+        {"density", &j.density},
+        {"shear_modulus", &j.shear_modulus},
+        {"A", &j.A},
+        {"B", &j.B},
+        {"C", &j.C},
+        {"M", &j.M},
+        {"N", &j.N},
+        {"tensile_strength", &j.tensile_strength},
+        {"hel", &j.hel},
+        {"pressure_hel", &j.pressure_hel},
+        {"D1", &j.D1},
+        {"D2", &j.D2},
+        {"K1", &j.K1},
+        {"K2", &j.K2},
+        {"K3", &j.K3}};
+      for (const auto &[key, field] : fields)
+        *field = get(p, "jh2", key);
+      auto optional = [&](const char *key, double &field) {
+        if (const auto it = p.find(key); it != p.end())
+          field = it->second;
+      };
+      optional("reference_strain_rate", j.reference_strain_rate);
+      optional("max_fractured_strength", j.max_fractured_strength);
+      optional("bulking_fraction", j.bulking_fraction);
+      optional("failure_strain_floor", j.failure_strain_floor);
+      double implicit = 1;
+      optional("implicit_damage", implicit);
+      j.implicit_damage = implicit != 0;
+      const auto errors = validate(j);
+      if (!errors.empty())
+        {
+          std::string all;
+          for (const auto &e : errors)
+            all += (all.empty() ? "" : "; ") + e;
+          throw std::invalid_argument("jh2: " + all);
+        }
+      return std::make_unique<Jh2>(j);
+    }
+
     struct Entry
     {
       std::string                                           name;
       std::string                                           data_file; ///< named sets, "" if none
       std::function<std::unique_ptr<Material>(const Parameters &)> make;
+      std::vector<std::string>                                     keys; ///< every key the model reads
     };
 
     const std::vector<Entry> &
@@ -87,9 +134,15 @@ namespace shard::materials
     {
       // One line per model.
       static const std::vector<Entry> entries{
-        {"elastic", "", make_elastic},
-        {"johnson-cook", "johnson_cook_parameter_sets.csv", make_johnson_cook},
-        {"rigid", "", make_rigid},
+        {"elastic", "", make_elastic, {"density", "youngs_modulus", "poisson_ratio", "bulk_modulus", "shear_modulus"}},
+        {"jh2", "jh2_parameter_sets.csv", make_jh2,
+         {"density", "shear_modulus", "A", "B", "C", "M", "N", "reference_strain_rate", "tensile_strength",
+          "max_fractured_strength", "hel", "pressure_hel", "bulking_fraction", "D1", "D2", "K1", "K2", "K3",
+          "failure_strain_floor", "implicit_damage"}},
+        {"johnson-cook", "johnson_cook_parameter_sets.csv", make_johnson_cook,
+         {"density", "youngs_modulus", "poisson_ratio", "A", "B", "N", "C", "M", "melting_temperature",
+          "room_temperature", "reference_strain_rate", "specific_heat", "taylor_quinney", "adiabatic_heating"}},
+        {"rigid", "", make_rigid, {"density"}},
       };
       return entries;
     }
@@ -129,7 +182,17 @@ namespace shard::materials
         values          = find_parameter_set(sets, parameter_set).values;
       }
     for (const auto &[key, value] : parameters)
-      values[canonical_key(model, key)] = value;
+      {
+        const std::string canonical = canonical_key(model, key);
+        if (std::find(e.keys.begin(), e.keys.end(), canonical) == e.keys.end())
+          {
+            std::string known;
+            for (const auto &k : e.keys)
+              known += (known.empty() ? "" : ", ") + k;
+            throw std::invalid_argument(model + ": unknown parameter '" + key + "'; known: " + known);
+          }
+        values[canonical] = value;
+      }
     return e.make(values);
   }
 } // namespace shard::materials

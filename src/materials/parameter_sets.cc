@@ -55,7 +55,7 @@ namespace shard::materials
         {"t", "tensile_strength"}, {"sfmax", "max_fractured_strength"}, {"hel", "hel"},
         {"phel", "pressure_hel"}, {"beta", "bulking_fraction"}, {"d1", "D1"},
         {"d2", "D2"},             {"k1", "K1"},                {"k2", "K2"},
-        {"k3", "K3"},             {"fs", "failure_strain"}}},
+        {"k3", "K3"},             {"efmin", "failure_strain_floor"}}},
       {"johnson-cook",
        {{"ro", "density"}, {"rho", "density"}, {"e", "youngs_modulus"}, {"pr", "poisson_ratio"},
         {"a", "A"},        {"b", "B"},         {"n", "N"},              {"c", "C"},

@@ -94,7 +94,7 @@ TEST(MaterialLibrary, CreatesByNameWithAliasesAndListsKnownModels)
     }
   catch (const std::invalid_argument &e)
     {
-      EXPECT_NE(std::string(e.what()).find("known models: elastic, johnson-cook, rigid"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("known models: elastic, jh2, johnson-cook, rigid"), std::string::npos) << e.what();
     }
   EXPECT_THROW(create_material("elastic", {{"RO", 7850}, {"E", 200e9}, {"PR", 0.5}}), std::invalid_argument);
   EXPECT_THROW(create_material("elastic", {{"RO", 7850}}), std::invalid_argument);
@@ -225,4 +225,34 @@ TEST(Rigid, CarriesNoStressAndDoesNotLimitTheStep)
   EXPECT_EQ(state[0], 0.0);
   EXPECT_EQ(law->wave_speed(state.data()), 0.0);
   EXPECT_EQ(law->density(), 7830.0);
+}
+
+#include <shard/materials/jh2.h>
+
+TEST(MaterialLibrary, Jh2FromNamedSetsWithOverridesAndKeyChecks)
+{
+  // Every shipped set builds; an LS-DYNA-named override replaces the set's value.
+  for (const char *set : {"jh2_1994_illustrative", "float_glass", "aluminium_nitride", "silicon_carbide_cronin",
+                          "boron_carbide"})
+    EXPECT_EQ(create_material("jh2", {}, set)->name(), "jh2") << set;
+  const auto law = create_material("jh2", {{"HEL", 10e9}}, "aluminium_nitride");
+  EXPECT_DOUBLE_EQ(dynamic_cast<const Jh2 &>(*law).parameters().hel, 10e9);
+  EXPECT_DOUBLE_EQ(dynamic_cast<const Jh2 &>(*law).parameters().K1, 201e9); // from the set
+  // FS (LS-DYNA's failure criterion) is not implemented: an error, not silently ignored.
+  EXPECT_THROW(create_material("jh2", {{"FS", 0.2}}, "aluminium_nitride"), std::invalid_argument);
+  // Impossible values are rejected naming the key.
+  try
+    {
+      create_material("jh2", {{"BETA", 1.5}}, "float_glass");
+      FAIL() << "no exception";
+    }
+  catch (const std::invalid_argument &e)
+    {
+      EXPECT_NE(std::string(e.what()).find("BETA"), std::string::npos) << e.what();
+    }
+  // The inconsistent SiC row builds, and its consistency report says by how much (26.8 %).
+  const auto sic = create_material("jh2", {}, "silicon_carbide_cronin");
+  const auto report = check_consistency(dynamic_cast<const Jh2 &>(*sic).parameters());
+  EXPECT_FALSE(report.consistent);
+  EXPECT_NEAR(report.relative_mismatch, 0.268, 0.005);
 }

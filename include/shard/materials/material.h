@@ -68,6 +68,7 @@ namespace shard::materials
     virtual double equivalent_plastic_strain(const double *) const; ///< [-]
     virtual double damage(const double *) const;                    ///< [-]
     virtual double yield_strength(const double *) const;            ///< [Pa]
+    virtual double bulking_pressure(const double *) const;          ///< [Pa]
   };
 
   /// von Mises equivalent stress sqrt(3/2 s:s).

@@ -1,0 +1,83 @@
+// The single-point driver against closed forms of the hypoelastic law: with the objective
+// update the summed strain increments are logarithmic strains, so on the coaxial paths
+// sigma = C : ln V exactly in the limit of small increments.
+#include <shard/materials/linear_elastic.h>
+#include <shard/materials/point_driver.h>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+using namespace shard::materials;
+
+namespace
+{
+  const double K = 160e9, G = 80e9;
+  const LinearElastic steel(ElasticParameters{7850, K, G});
+
+  PathSpec
+  path(const PathKind kind, const double strain, const double angle = 0)
+  {
+    PathSpec p;
+    p.kind           = kind;
+    p.final_strain   = strain;
+    p.increments     = 2000;
+    p.rotation_angle = angle;
+    p.rotation_axis  = Eigen::Vector3d(1, 2, 3);
+    return p;
+  }
+} // namespace
+
+TEST(PointDriver, UniaxialStrainGivesLogarithmicStrainStress)
+{
+  for (const auto scheme : {RotationScheme::hughes_winget, RotationScheme::polar})
+    {
+      auto p   = path(PathKind::uniaxial_strain, -0.05);
+      p.scheme = scheme;
+      const auto   records = drive(steel, p);
+      const double e       = std::log(0.95);
+      EXPECT_NEAR(records.back().state[0], (K + 4 * G / 3) * e, 1e-6 * K * std::abs(e)) << rotation_scheme_name(scheme);
+      EXPECT_NEAR(records.back().state[1], (K - 2 * G / 3) * e, 1e-6 * K * std::abs(e)) << rotation_scheme_name(scheme);
+      EXPECT_EQ(records.size(), 2001u);
+    }
+}
+
+TEST(PointDriver, UniaxialStressIsLaterallyFree)
+{
+  const auto   records = drive(steel, path(PathKind::uniaxial_stress, 0.01));
+  const double E = 9 * K * G / (3 * K + G), nu = (3 * K - 2 * G) / (2 * (3 * K + G));
+  const auto  &last = records.back();
+  EXPECT_NEAR(last.state[1], 0.0, 1e-8 * last.state[0]);
+  EXPECT_NEAR(last.state[2], 0.0, 1e-8 * last.state[0]);
+  EXPECT_NEAR(last.state[0], E * std::log(1.01), 1e-6 * E * 0.01);
+  // Lateral log strain -nu x the axial one.
+  EXPECT_NEAR(std::log(last.F(1, 1)), -nu * std::log(1.01), 1e-6);
+}
+
+TEST(PointDriver, HydrostaticPressureAndRotationInvariance)
+{
+  const auto   hydro = drive(steel, path(PathKind::hydrostatic, -0.01));
+  EXPECT_NEAR(steel.pressure(hydro.back().state.data()), -3 * K * std::log(0.99), 1e-6 * 3 * K * 0.01);
+  // Simple shear with and without 120 degrees of superposed rotation: same invariants, and the
+  // rotated run's stress is R sigma R^T of the unrotated one.
+  const auto plain   = drive(steel, path(PathKind::simple_shear, 0.2));
+  const auto rotated = drive(steel, path(PathKind::simple_shear, 0.2, 2 * M_PI / 3));
+  const Matrix3 R     = Eigen::AngleAxisd(2 * M_PI / 3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  const Matrix3 s0    = stress_of(plain.back().state.data());
+  const Matrix3 s1    = stress_of(rotated.back().state.data());
+  EXPECT_LT((s1 - R * s0 * R.transpose()).norm(), 1e-5 * s0.norm());
+  EXPECT_NEAR(von_mises(s1), von_mises(s0), 1e-6 * von_mises(s0));
+}
+
+TEST(PointDriver, CsvRowHasTheDocumentedColumns)
+{
+  const auto  records = drive(steel, path(PathKind::pure_shear, 0.01));
+  const auto  header  = point_csv_header();
+  const auto  row     = point_csv_row(steel, records.back());
+  const auto  count   = [](const std::string &s) { return std::count(s.begin(), s.end(), ',') + 1; };
+  EXPECT_EQ(count(header), 23);
+  EXPECT_EQ(count(row), 23);
+  EXPECT_EQ(header.rfind("time,F11,F22,F33,F12,F23,F13,F21,F32,F31,sxx", 0), 0u);
+  EXPECT_THROW(path_kind_from_name("torsion"), std::invalid_argument);
+}
