@@ -1,4 +1,5 @@
 // The shard command: run, check, material (later), print-parameters, --version, --help.
+#include <shard/app/material_command.h>
 #include <shard/app/simulation.h>
 #include <shard/base/errors.h>
 #include <shard/base/version.h>
@@ -19,8 +20,11 @@ commands:
                           embedded default example (examples/wave_bar/wave_bar.prm)
   check INPUT             parse and validate INPUT, load the mesh, report the problem size and
                           the stable time step; runs nothing
-  print-parameters [--format prm|json|markdown]
+  material INPUT          drive one material point along a path (uniaxial strain or stress,
+                          hydrostatic, simple or pure shear, rotated, or an F(t) table); CSV out
+  print-parameters [--format prm|json|markdown] [--material]
                           every input key with its default, allowed values, unit and help
+                          (--material: the keys of a `shard material` input)
   --version               version and git revision
   --help                  this text
 
@@ -52,17 +56,29 @@ exit codes: 0 success, 1 internal failure, 2 bad input, 3 numerical blow-up
       }
     if (command == "print-parameters")
       {
-        std::string format = "prm";
+        std::string format   = "prm";
+        bool        material = false;
         for (std::size_t i = 1; i < args.size(); ++i)
           if (args[i] == "--format" && i + 1 < args.size())
             format = args[++i];
           else if (args[i].rfind("--format=", 0) == 0)
             format = args[i].substr(9);
+          else if (args[i] == "--material")
+            material = true;
           else
             throw shard::InputError("", args[i], "unknown option of print-parameters");
-        const std::string text = shard::io::parameter_reference(format);
+        const std::string text =
+          material ? shard::app::material_parameter_reference(format) : shard::io::parameter_reference(format);
         if (root)
           std::cout << text;
+        return shard::exit_code::success;
+      }
+    if (command == "material")
+      {
+        if (args.size() != 2)
+          throw shard::InputError("", "", "usage: shard material INPUT");
+        std::ostream null_stream(nullptr);
+        shard::app::run_material_point(args[1], root ? std::cout : null_stream);
         return shard::exit_code::success;
       }
     if (command == "run" || command == "check")

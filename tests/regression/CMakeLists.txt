@@ -128,3 +128,17 @@ shard_regression(refine_material COMMAND check INPUT ${IN}/refine_material.prm E
 # A probe outside the mesh is an input error.
 shard_regression(probe_outside COMMAND check INPUT ${IN}/probe_outside.prm EXIT 2
                  REGEX "Probe far/location.*outside the mesh")
+
+# --- shard material (the single-point driver) ---------------------------------------------------
+shard_regression(material_example COMMAND material INPUT ${CMAKE_SOURCE_DIR}/examples/material_point/aln_uniaxial_strain.prm
+                 EXIT 0 REGEX "4000 increments of path uniaxial-strain.*material\\.csv")
+shard_regression(material_sic_warns COMMAND material INPUT ${IN}/material_sic.prm EXIT 0
+                 REGEX "warning: .*inconsistent")
+shard_regression(material_unknown_model COMMAND material INPUT ${IN}/material_unknown_model.prm EXIT 2
+                 REGEX "material_unknown_model\\.prm.*marble.*elastic.*jh2")
+shard_regression(material_unknown_key COMMAND material INPUT ${IN}/material_unknown_key.prm EXIT 2
+                 REGEX "key 'Material point/parameters': jh2: unknown parameter 'FS'")
+shard_regression(material_bad_beta COMMAND material INPUT ${IN}/material_bad_beta.prm EXIT 2
+                 REGEX "BETA")
+shard_regression(material_rotated_shear COMMAND material INPUT ${IN}/material_rotated_shear.prm EXIT 0
+                 REGEX "500 increments of path simple-shear")
