@@ -142,3 +142,7 @@ shard_regression(material_bad_beta COMMAND material INPUT ${IN}/material_bad_bet
                  REGEX "BETA")
 shard_regression(material_rotated_shear COMMAND material INPUT ${IN}/material_rotated_shear.prm EXIT 0
                  REGEX "500 increments of path simple-shear")
+# docs/material_input.md is the current output of print-parameters --material --format markdown.
+shard_regression(docs_material_input_md COMMAND "print-parameters --material --format markdown" EXIT 0
+                 OPTIONS -DEXPECT_STDOUT_FILE=${CMAKE_SOURCE_DIR}/docs/material_input.md
+                 "-DSTALE_MESSAGE=docs/material_input.md is stale: regenerate with build/shard print-parameters --material --format markdown > docs/material_input.md")

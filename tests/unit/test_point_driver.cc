@@ -81,3 +81,37 @@ TEST(PointDriver, CsvRowHasTheDocumentedColumns)
   EXPECT_EQ(header.rfind("time,F11,F22,F33,F12,F23,F13,F21,F32,F31,sxx", 0), 0u);
   EXPECT_THROW(path_kind_from_name("torsion"), std::invalid_argument);
 }
+
+#include <shard/materials/material_library.h>
+
+TEST(PointDriver, Jh2IsObjectiveUnderALargeRotationDuringLoading)
+{
+  // Aluminium nitride in uniaxial-strain compression to 3 % (past the HEL, into damage),
+  // once plain and once superposed on a 150-degree rotation about an oblique axis that grows
+  // during the loading: same damage and invariants, and the rotated stress is R sigma R^T.
+  const auto law = create_material("jh2", {}, "aluminium_nitride");
+  for (const auto scheme : {RotationScheme::hughes_winget, RotationScheme::polar})
+    {
+      auto plain_path = path(PathKind::uniaxial_strain, -0.03);
+      auto rotated_path = path(PathKind::uniaxial_strain, -0.03, 150.0 * M_PI / 180.0);
+      plain_path.scheme = rotated_path.scheme = scheme;
+      plain_path.increments = rotated_path.increments = 3000;
+      const auto    plain   = drive(*law, plain_path);
+      const auto    rotated = drive(*law, rotated_path);
+      const Matrix3 R = Eigen::AngleAxisd(150.0 * M_PI / 180.0, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+      const Matrix3 s0 = stress_of(plain.back().state.data());
+      const Matrix3 s1 = stress_of(rotated.back().state.data());
+      const double  damage = law->damage(plain.back().state.data());
+      EXPECT_GT(damage, 0.1) << "the path must reach the damaged range";
+      EXPECT_NEAR(law->damage(rotated.back().state.data()), damage, 1e-5) << rotation_scheme_name(scheme);
+      EXPECT_LT((s1 - R * s0 * R.transpose()).norm(), 1e-5 * s0.norm()) << rotation_scheme_name(scheme);
+      EXPECT_NEAR(law->pressure(rotated.back().state.data()), law->pressure(plain.back().state.data()),
+                  1e-6 * std::abs(law->pressure(plain.back().state.data())));
+    }
+  // A pure rotation of a point at rest produces no stress.
+  auto spin = path(PathKind::uniaxial_strain, 0.0, M_PI);
+  spin.strain_rate = 1.0;
+  spin.final_strain = 1e-12; // a path of (almost) no strain: rotation only
+  const auto rest = drive(*law, spin);
+  EXPECT_LT(stress_of(rest.back().state.data()).norm(), 1.0); // Pa, against GPa-level stresses
+}

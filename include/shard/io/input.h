@@ -113,6 +113,11 @@ namespace shard::io
   /// Every key with default, range, unit and help: format "prm", "json" or "markdown".
   std::string parameter_reference(const std::string &format);
 
+  /// The same for any declared ParameterHandler (markdown: a title, an introduction, one table
+  /// per subsection).
+  std::string describe_parameters(const dealii::ParameterHandler &prm, const std::string &format,
+                                  const std::string &title, const std::string &introduction);
+
   /// Split "a; b; c" into trimmed pieces (muParser vector expressions).
   std::vector<std::string> split_expressions(const std::string &text);
 } // namespace shard::io
