@@ -43,7 +43,8 @@ namespace shard::app
       prm.declare_entry("parameters", "", Patterns::Map(Patterns::Anything(), Patterns::Double()),
                         "Values that override the set, as 'key: value, ...'; keys are Shard's or LS-DYNA "
                         "card names (*MAT_110 RO G A B C M N EPSI T SFMAX HEL PHEL BETA D1 D2 K1 K2 K3; "
-                        "*MAT_015 RO E PR A B N C M TM TR EPSO CP); SI units");
+                        "*MAT_015 RO E PR A B N C M TM TR EPSO CP), plus Shard's EFMIN (failure-strain floor) "
+                        "and implicit_damage (1 default, 0 = LS-DYNA-style explicit damage) for jh2; SI units");
       prm.declare_entry("rotation scheme", "hughes-winget", Patterns::Selection("hughes-winget|polar"),
                         "Objective update: Hughes-Winget 1980 (default) or the polar decomposition of "
                         "Rubinstein-Atluri 1983");

@@ -197,7 +197,7 @@ namespace shard::materials
   point_csv_header()
   {
     return "time,F11,F22,F33,F12,F23,F13,F21,F32,F31,sxx,syy,szz,sxy,syz,sxz,pressure,von_mises,"
-           "eq_plastic_strain,damage,bulking_pressure,mu,yield_strength";
+           "eq_plastic_strain,damage,bulking_pressure,mu,yield_strength,elastic_energy,dissipated_energy";
   }
 
   std::string
@@ -207,12 +207,13 @@ namespace shard::materials
     row << std::setprecision(12) << r.time;
     for (const auto &ij : F_order)
       row << ',' << r.F(ij[0], ij[1]);
+    // "+ 0.0" turns a negative zero into a plain 0 in the text.
     for (int c = 0; c < 6; ++c)
-      row << ',' << r.state[c];
+      row << ',' << r.state[c] + 0.0;
     const double *s = r.state.data();
-    row << ',' << law.pressure(s) << ',' << von_mises(stress_of(s)) << ',' << law.equivalent_plastic_strain(s) << ','
-        << law.damage(s) << ',' << law.bulking_pressure(s) << ',' << 1.0 / r.F.determinant() - 1.0 << ','
-        << law.yield_strength(s);
+    row << ',' << law.pressure(s) + 0.0 << ',' << von_mises(stress_of(s)) << ',' << law.equivalent_plastic_strain(s)
+        << ',' << law.damage(s) << ',' << law.bulking_pressure(s) << ',' << 1.0 / r.F.determinant() - 1.0 << ','
+        << law.yield_strength(s) << ',' << s[slot::elastic_energy] << ',' << s[slot::dissipated_energy];
     return row.str();
   }
 } // namespace shard::materials

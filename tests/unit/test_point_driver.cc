@@ -76,8 +76,8 @@ TEST(PointDriver, CsvRowHasTheDocumentedColumns)
   const auto  header  = point_csv_header();
   const auto  row     = point_csv_row(steel, records.back());
   const auto  count   = [](const std::string &s) { return std::count(s.begin(), s.end(), ',') + 1; };
-  EXPECT_EQ(count(header), 23);
-  EXPECT_EQ(count(row), 23);
+  EXPECT_EQ(count(header), 25); // the 23 columns of the issue, then two energy densities
+  EXPECT_EQ(count(row), 25);
   EXPECT_EQ(header.rfind("time,F11,F22,F33,F12,F23,F13,F21,F32,F31,sxx", 0), 0u);
   EXPECT_THROW(path_kind_from_name("torsion"), std::invalid_argument);
 }

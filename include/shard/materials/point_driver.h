@@ -55,7 +55,9 @@ namespace shard::materials
   /// Read a table of F(t): CSV with the columns time,F11,F22,F33,F12,F23,F13,F21,F32,F31.
   void read_deformation_table(const std::string &file, PathSpec &path);
 
-  /// The CSV header of `shard material` output and one row of it.
+  /// The CSV header of `shard material` output and one row of it: the 23 columns of issue 3
+  /// (time, F, stress, pressure, von Mises, eps_p, damage, bulking pressure, mu, yield strength),
+  /// then the energy densities elastic_energy and dissipated_energy [J/m^3].
   std::string point_csv_header();
   std::string point_csv_row(const Material &law, const PointRecord &record);
 } // namespace shard::materials
