@@ -115,3 +115,28 @@ TEST(PointDriver, Jh2IsObjectiveUnderALargeRotationDuringLoading)
   const auto rest = drive(*law, spin);
   EXPECT_LT(stress_of(rest.back().state.data()).norm(), 1.0); // Pa, against GPa-level stresses
 }
+
+#include <fstream>
+
+TEST(PointDriver, DeformationTableReproducesTheBuiltInPath)
+{
+  // A two-row table F(0) = I, F(T) = diag(0.95, 1, 1) is linear in time like the built-in
+  // uniaxial-strain path of the same duration, so the two runs agree to round-off.
+  const std::string file = "point_driver_table.csv";
+  {
+    std::ofstream out(file);
+    out << "time,F11,F22,F33,F12,F23,F13,F21,F32,F31\n"
+        << "0,1,1,1,0,0,0,0,0,0\n"
+        << "5e-05,0.95,1,1,0,0,0,0,0,0\n";
+  }
+  PathSpec table;
+  table.increments = 2000;
+  read_deformation_table(file, table);
+  const auto from_table = drive(steel, table);
+  const auto built_in   = drive(steel, path(PathKind::uniaxial_strain, -0.05)); // rate 1e3: duration 5e-5 s
+  EXPECT_NEAR(from_table.back().time, built_in.back().time, 1e-15);
+  for (int c = 0; c < 6; ++c)
+    EXPECT_NEAR(from_table.back().state[c], built_in.back().state[c], 1e-9 * std::abs(built_in.back().state[0]));
+  std::ofstream(file) << "time,F11\n0,1\n"; // too few columns
+  EXPECT_THROW(read_deformation_table(file, table), std::invalid_argument);
+}
