@@ -23,6 +23,22 @@ namespace shard::materials
       return it->second;
     }
 
+    /// Set `field` from `key` when the parameters have it; keep the default otherwise.
+    void
+    optional(const Parameters &p, const char *key, double &field)
+    {
+      if (const auto it = p.find(key); it != p.end())
+        field = it->second;
+    }
+
+    bool
+    optional_flag(const Parameters &p, const char *key, const bool default_value)
+    {
+      double value = default_value ? 1.0 : 0.0;
+      optional(p, key, value);
+      return value != 0.0;
+    }
+
     std::unique_ptr<Material>
     make_elastic(const Parameters &p)
     {
@@ -56,18 +72,12 @@ namespace shard::materials
       j.N              = get(p, "johnson-cook", "N");
       j.C              = get(p, "johnson-cook", "C");
       j.M              = get(p, "johnson-cook", "M");
-      auto optional    = [&](const char *key, double &field) {
-        if (const auto it = p.find(key); it != p.end())
-          field = it->second;
-      };
-      optional("melting_temperature", j.melting_temperature);
-      optional("room_temperature", j.room_temperature);
-      optional("reference_strain_rate", j.reference_strain_rate);
-      optional("specific_heat", j.specific_heat);
-      optional("taylor_quinney", j.taylor_quinney);
-      double heating = 0;
-      optional("adiabatic_heating", heating);
-      j.adiabatic_heating = heating != 0;
+      optional(p, "melting_temperature", j.melting_temperature);
+      optional(p, "room_temperature", j.room_temperature);
+      optional(p, "reference_strain_rate", j.reference_strain_rate);
+      optional(p, "specific_heat", j.specific_heat);
+      optional(p, "taylor_quinney", j.taylor_quinney);
+      j.adiabatic_heating = optional_flag(p, "adiabatic_heating", false);
       return std::make_unique<JohnsonCook>(j);
     }
 
@@ -99,17 +109,11 @@ namespace shard::materials
         {"K3", &j.K3}};
       for (const auto &[key, field] : fields)
         *field = get(p, "jh2", key);
-      auto optional = [&](const char *key, double &field) {
-        if (const auto it = p.find(key); it != p.end())
-          field = it->second;
-      };
-      optional("reference_strain_rate", j.reference_strain_rate);
-      optional("max_fractured_strength", j.max_fractured_strength);
-      optional("bulking_fraction", j.bulking_fraction);
-      optional("failure_strain_floor", j.failure_strain_floor);
-      double implicit = 1;
-      optional("implicit_damage", implicit);
-      j.implicit_damage = implicit != 0;
+      optional(p, "reference_strain_rate", j.reference_strain_rate);
+      optional(p, "max_fractured_strength", j.max_fractured_strength);
+      optional(p, "bulking_fraction", j.bulking_fraction);
+      optional(p, "failure_strain_floor", j.failure_strain_floor);
+      j.implicit_damage = optional_flag(p, "implicit_damage", true);
       const auto errors = validate(j);
       if (!errors.empty())
         {
