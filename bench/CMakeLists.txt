@@ -3,3 +3,8 @@ add_executable(bench_fe_operator fe_operator.cc)
 target_link_libraries(bench_fe_operator shard_lib)
 deal_ii_setup_target(bench_fe_operator)
 target_compile_options(bench_fe_operator PRIVATE -Wall -Wextra -Wpedantic)
+
+# Constitutive point updates per second (issue 3): the material library only, no deal.II, no MPI.
+add_executable(bench_material_point material_point.cc)
+target_link_libraries(bench_material_point shard_materials)
+target_compile_options(bench_material_point PRIVATE -Wall -Wextra -Wpedantic)
