@@ -66,6 +66,19 @@ namespace shard::materials
     need(p.D2 >= 0, "D2", "D2", p.D2, "must not be negative");
     need(p.failure_strain_floor >= 0, "failure_strain_floor", "EFMIN", p.failure_strain_floor,
          "must not be negative");
+    // Every value finite (NaN fails the comparisons above too, but not for K2 and K3). SFMAX
+    // may be "unbounded" (the 1e20 of the 1994 sets), which is finite.
+    const std::vector<std::pair<const char *, double>> all{
+      {"density [RO]", p.density},  {"shear_modulus [G]", p.shear_modulus}, {"A [A]", p.A},
+      {"B [B]", p.B},               {"C [C]", p.C},                         {"M [M]", p.M},
+      {"N [N]", p.N},               {"reference_strain_rate [EPSI]", p.reference_strain_rate},
+      {"tensile_strength [T]", p.tensile_strength}, {"max_fractured_strength [SFMAX]", p.max_fractured_strength},
+      {"hel [HEL]", p.hel},         {"pressure_hel [PHEL]", p.pressure_hel}, {"bulking_fraction [BETA]", p.bulking_fraction},
+      {"D1 [D1]", p.D1},            {"D2 [D2]", p.D2},                       {"K1 [K1]", p.K1},
+      {"K2 [K2]", p.K2},            {"K3 [K3]", p.K3},                       {"failure_strain_floor [EFMIN]", p.failure_strain_floor}};
+    for (const auto &[key, value] : all)
+      if (!std::isfinite(value))
+        e.push_back(std::string(key) + " = " + number(value) + " must be a finite number");
     return e;
   }
 
@@ -235,6 +248,8 @@ namespace shard::materials
     const double  wc_old    = old[jh2_slot::cutoff_energy];
 
     // Volumetric strain mu = rho / rho_0 - 1 = 1 / J - 1 (physics.md sec. 2).
+    if (!(inc.J > 0 && std::isfinite(inc.J)))
+      throw std::domain_error("jh2: the volume ratio J = rho_0 / rho must be positive and finite, got " + number(inc.J));
     const double mu = 1.0 / inc.J - 1.0;
 
     // Pressure with the old bulking pressure and the old cut-off (explicit, as EPIC / LS-DYNA).
@@ -299,14 +314,19 @@ namespace shard::materials
 
     // Bulking (JH 1994 eq. 8-9): dU = U_D(n) - U_D(n+1), U_D = sigma_y^2 / (6 G), and
     // dP_{n+1} = -K1 mu + sqrt((K1 mu + dP_n)^2 + 2 beta K1 dU).
-    // choice: applied when D > 0 ("after damage begins to accumulate", JH 1994) and dU > 0,
-    // with sigma_y(n+1) the strength at (P, D_{n+1}); not applied while K1 mu + dP_n < 0 (the
-    // square root would flip a tensile pressure into a compressive one).
+    // choice: dU is the loss of strength energy caused by the damage of this step, both
+    // strengths taken at the step's pressure and rate: sigma_y(P, D_n) against sigma_y(P, D_{n+1}),
+    // so only new damage bulks (a strength that falls with the pressure, e.g. on unloading a
+    // damaged point, is not bulking: counting it would ratchet dP up over load cycles and
+    // create energy). Not applied while K1 mu + dP_n < 0 (the square root would flip a tensile
+    // pressure into a compressive one).
     const double sy_new = sy_of(D);
     double       dP     = dP_old;
-    if (D > 0 && p.bulking_fraction > 0)
+    (void)sy_old;
+    if (D > D_old && p.bulking_fraction > 0)
       {
-        const double dU  = (sy_old * sy_old - sy_new * sy_new) / (6.0 * G);
+        const double sy_before = std::max(sy_n, 0.0);
+        const double dU        = (sy_before * sy_before - sy_new * sy_new) / (6.0 * G);
         const double lin = p.K1 * mu + dP_old;
         if (dU > 0 && lin >= 0)
           dP = -p.K1 * mu + std::sqrt(lin * lin + 2.0 * p.bulking_fraction * p.K1 * dU);

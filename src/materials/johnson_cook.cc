@@ -20,8 +20,17 @@ namespace shard::materials
     positive(p.specific_heat, "specific_heat (CP)");
     if (!(p.poisson_ratio > -1 && p.poisson_ratio < 0.5))
       errors.push_back("johnson-cook: 'poisson_ratio (PR)' must lie in (-1, 0.5), got " + std::to_string(p.poisson_ratio));
-    if (p.B < 0 || p.N < 0 || p.C < 0 || p.M < 0)
+    if (!(p.B >= 0 && p.N >= 0 && p.C >= 0 && p.M >= 0))
       errors.push_back("johnson-cook: 'B', 'N', 'C' and 'M' must not be negative");
+    if (!(p.taylor_quinney >= 0 && p.taylor_quinney <= 1))
+      errors.push_back("johnson-cook: 'taylor_quinney' must lie in [0, 1]");
+    for (const double v : {p.density, p.youngs_modulus, p.poisson_ratio, p.A, p.B, p.N, p.C, p.M,
+                           p.melting_temperature, p.room_temperature, p.reference_strain_rate, p.specific_heat})
+      if (!std::isfinite(v))
+        {
+          errors.push_back("johnson-cook: every parameter must be a finite number");
+          break;
+        }
     if (!(p.melting_temperature > p.room_temperature))
       errors.push_back("johnson-cook: 'melting_temperature (TM)' must exceed 'room_temperature (TR)'");
     return errors;

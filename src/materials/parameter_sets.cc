@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
@@ -130,7 +131,7 @@ namespace shard::materials
               {
                 char        *end   = nullptr;
                 const double value = std::strtod(cells[c].c_str(), &end);
-                if (cells[c].empty() || *end != '\0')
+                if (cells[c].empty() || *end != '\0' || !std::isfinite(value))
                   throw std::runtime_error(path + ":" + std::to_string(number) + ": column '" + header[c] +
                                            "': expected a number, got '" + cells[c] + "'");
                 set.values[canonical_key(model, header[c])] = value;

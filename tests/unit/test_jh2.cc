@@ -509,9 +509,10 @@ TEST(Jh2Bulking, PressureAfterDamageStepEqualsFormula)
       pt.shear(0.01 * g);
       const double Pn  = cf_eos(p, mu) + old[jh2_slot::bulking_pressure]; // pressure used in the step
       const double Dn1 = pt.D();
-      const double sy0 = old[jh2_slot::yield_strength];
+      // dU: the strength lost to this step's damage, both at the step's pressure (jh2.cc).
+      const double sy0 = cf_strength(p, Pn, old[jh2_slot::damage]);
       const double sy1 = cf_strength(p, Pn, Dn1);
-      const double dU  = (sy0 * sy0 - sy1 * sy1) / (6 * p.shear_modulus);
+      const double dU  = Dn1 > old[jh2_slot::damage] ? (sy0 * sy0 - sy1 * sy1) / (6 * p.shear_modulus) : 0.0;
       const double lin = p.K1 * mu + old[jh2_slot::bulking_pressure];
       double       dPcf = old[jh2_slot::bulking_pressure];
       if (dU > 0 && lin >= 0)
@@ -535,6 +536,43 @@ TEST(Jh2Bulking, PressureAfterDamageStepEqualsFormula)
               max_err, pt.D(), pt.dP());
   EXPECT_GE(checked, 5);
   EXPECT_LT(max_err, 1e-9);
+}
+
+TEST(Jh2Bulking, LoadCyclesOfADamagedPointDoNotRatchet)
+{
+  // A fully damaged point taken through hydrostatic load-unload cycles (J 0.91 <-> 0.95) takes
+  // no new damage, so its bulking pressure and its pressure at equal J must repeat, and no
+  // energy may appear (elastic + dissipated equals the work done, which closes to ~0 per cycle).
+  const Jh2Parameters p = illustrative();
+  const Jh2           law(p);
+  std::vector<double> state(law.n_state());
+  law.initialise(state.data());
+  state[jh2_slot::damage] = 1.0;
+  state[jh2_slot::bulking_pressure] = 5e8;
+  double J = 1.0, pressure_at_low_J = 0, dP_first = 0;
+  auto   step_to = [&](const double J_new) {
+    Increment inc;
+    inc.J_old = J;
+    inc.J     = J_new;
+    inc.dt    = 1e-8;
+    inc.strain_increment = std::log(J_new / J) / 3.0 * Matrix3::Identity();
+    law.update(inc, state.data(), state.data());
+    J = J_new;
+  };
+  for (int cycle = 0; cycle < 5; ++cycle)
+    {
+      for (int k = 1; k <= 90; ++k)
+        step_to(1.0 - 0.001 * k);
+      if (cycle == 0)
+        {
+          pressure_at_low_J = law.pressure(state.data());
+          dP_first          = state[jh2_slot::bulking_pressure];
+        }
+      EXPECT_NEAR(law.pressure(state.data()), pressure_at_low_J, 1e-9 * pressure_at_low_J) << "cycle " << cycle;
+      EXPECT_DOUBLE_EQ(state[jh2_slot::bulking_pressure], dP_first) << "cycle " << cycle;
+      for (int k = 89; k >= 50; --k)
+        step_to(1.0 - 0.001 * k);
+    }
 }
 
 TEST(Jh2Tension, HydrostaticTensionStopsAtCutoff)

@@ -256,3 +256,20 @@ TEST(MaterialLibrary, Jh2FromNamedSetsWithOverridesAndKeyChecks)
   EXPECT_FALSE(report.consistent);
   EXPECT_NEAR(report.relative_mismatch, 0.268, 0.005);
 }
+
+TEST(MaterialLibrary, NonFiniteValuesAndImpossibleVolumesAreRejected)
+{
+  EXPECT_THROW(create_material("jh2", {{"K3", std::nan("")}}, "aluminium_nitride"), std::invalid_argument);
+  EXPECT_THROW(create_material("jh2", {{"G", INFINITY}}, "aluminium_nitride"), std::invalid_argument);
+  EXPECT_THROW(create_material("johnson-cook", {{"B", std::nan("")}}, "steel_4340"), std::invalid_argument);
+  EXPECT_THROW(create_material("johnson-cook", {{"taylor_quinney", -5}}, "steel_4340"), std::invalid_argument);
+  // A law never sees an inverted or collapsed volume silently.
+  const auto          law = create_material("jh2", {}, "aluminium_nitride");
+  std::vector<double> state(law->n_state());
+  law->initialise(state.data());
+  Increment inverted;
+  inverted.J = -0.5;
+  EXPECT_THROW(law->update(inverted, state.data(), state.data()), std::domain_error);
+  inverted.J = 0.0;
+  EXPECT_THROW(law->update(inverted, state.data(), state.data()), std::domain_error);
+}
