@@ -14,3 +14,9 @@ shard_add_material_test(unit.materials.jh2 test_jh2.cc)
 shard_add_material_test(unit.materials.kinematics test_kinematics.cc)
 shard_add_material_test(unit.materials.library test_material_library.cc)
 shard_add_material_test(unit.materials.point_driver test_point_driver.cc)
+
+# The peridynamic core (issue 4): Eigen only.
+add_executable(unit.pd.particles test_pd_particles.cc)
+target_link_libraries(unit.pd.particles shard_pd GTest::gtest GTest::gtest_main)
+add_test(NAME unit.pd.particles COMMAND unit.pd.particles)
+set_tests_properties(unit.pd.particles PROPERTIES LABELS unit)
