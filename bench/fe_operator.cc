@@ -33,6 +33,8 @@
 //                          [--csv FILE]
 // --cells lists the Q1 subdivisions per direction of the cube; Q2 uses half as many cells per
 // direction (the number must be even), which gives the same nodes and so the same n_dofs.
+#include "machine_load.h"
+
 #include <shard/fem/elastic_far_field.h>
 #include <shard/io/input.h>
 #include <shard/io/mesh.h>
@@ -196,26 +198,8 @@ namespace
     return Utilities::MPI::max(x, comm);
   }
 
-  /// CPU seconds used on this node by all processes since boot (/proc/stat: user, nice,
-  /// system, irq, softirq, steal).
-  double
-  node_busy_seconds()
-  {
-    std::ifstream stat("/proc/stat");
-    std::string   cpu;
-    double        user = 0, nice = 0, system = 0, idle = 0, iowait = 0, irq = 0, softirq = 0, steal = 0;
-    stat >> cpu >> user >> nice >> system >> idle >> iowait >> irq >> softirq >> steal;
-    static const double ticks = static_cast<double>(sysconf(_SC_CLK_TCK));
-    return (user + nice + system + irq + softirq + steal) / ticks;
-  }
-
-  double
-  own_cpu_seconds()
-  {
-    timespec t{};
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-    return t.tv_sec + 1e-9 * t.tv_nsec;
-  }
+  using shard::bench::node_busy_seconds;
+  using shard::bench::own_cpu_seconds;
 
   /// Measures the CPU time that processes other than the benchmark's ranks took on the nodes
   /// during an interval, as a fraction of the interval (1 = one core fully busy), max over nodes.

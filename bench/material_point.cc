@@ -38,6 +38,8 @@
 //
 // Usage: bench_material_point [--points 1000000] [--repeats 5] [--seed 1] [--max-others 0.3]
 //                             [--retries 100] [--csv FILE]
+#include "machine_load.h"
+
 #include <shard/materials/jh2.h>
 #include <shard/materials/johnson_cook.h>
 #include <shard/materials/kinematics.h>
@@ -122,26 +124,8 @@ namespace
   // ---------------------------------------------------------------------------------------
   // Load of other processes (as bench/fe_operator.cc, one process)
 
-  /// CPU seconds used by all processes since boot (/proc/stat: user, nice, system, irq,
-  /// softirq, steal).
-  double
-  node_busy_seconds()
-  {
-    std::ifstream stat("/proc/stat");
-    std::string   cpu;
-    double        user = 0, nice = 0, system = 0, idle = 0, iowait = 0, irq = 0, softirq = 0, steal = 0;
-    stat >> cpu >> user >> nice >> system >> idle >> iowait >> irq >> softirq >> steal;
-    static const double ticks = static_cast<double>(sysconf(_SC_CLK_TCK));
-    return (user + nice + system + irq + softirq + steal) / ticks;
-  }
-
-  double
-  own_cpu_seconds()
-  {
-    timespec t{};
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-    return t.tv_sec + 1e-9 * t.tv_nsec;
-  }
+  using shard::bench::node_busy_seconds;
+  using shard::bench::own_cpu_seconds;
 
   double
   wall_seconds()
