@@ -150,16 +150,24 @@ namespace
     return std::exp(uniform(rng, std::log(a), std::log(b)));
   }
 
-  /// Random symmetric traceless tensor of unit Frobenius norm.
+  /// Matrix of independent standard normal entries.
   Matrix3
-  random_deviator(Rng &rng)
+  random_matrix(Rng &rng)
   {
     std::normal_distribution<double> n(0.0, 1.0);
     Matrix3                          a;
     for (int i = 0; i < 3; ++i)
       for (int j = 0; j < 3; ++j)
         a(i, j) = n(rng);
-    Matrix3 s = 0.5 * (a + a.transpose());
+    return a;
+  }
+
+  /// Random symmetric traceless tensor of unit Frobenius norm.
+  Matrix3
+  random_deviator(Rng &rng)
+  {
+    const Matrix3 a = random_matrix(rng);
+    Matrix3       s = 0.5 * (a + a.transpose());
     s -= s.trace() / 3.0 * Matrix3::Identity();
     return s / s.norm();
   }
@@ -168,11 +176,7 @@ namespace
   Matrix3
   random_spin(Rng &rng)
   {
-    std::normal_distribution<double> n(0.0, 1.0);
-    Matrix3                          a;
-    for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j)
-        a(i, j) = n(rng);
+    const Matrix3 a = random_matrix(rng);
     const Matrix3 w = 0.5 * (a - a.transpose());
     return w / w.norm();
   }

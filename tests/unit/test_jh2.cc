@@ -1,8 +1,9 @@
 // JH-2 single point against closed forms (V7 of ../shared/docs/validation.md; equations of
-// ../shared/docs/physics.md section 2, Johnson & Holmquist 1994). The parameter rows are copied
-// from ../shared/data/jh2_parameter_sets.csv (row names in the comments); the closed forms
-// below are written out again in the test rather than taken from the class.
+// ../shared/docs/physics.md section 2, Johnson & Holmquist 1994). The parameter sets are the
+// shipped rows of data/materials/jh2_parameter_sets.csv; the closed forms below are written
+// out again in the test rather than taken from the class.
 #include <shard/materials/jh2.h>
+#include <shard/materials/material_library.h>
 
 #include <gtest/gtest.h>
 
@@ -17,67 +18,18 @@ using namespace shard::materials;
 
 namespace
 {
+  /// A shipped set (data/materials/jh2_parameter_sets.csv, which copies the verified rows of
+  /// the project's shared data with their sources), read through the library's CSV reader.
   Jh2Parameters
-  row(double rho, double G, double A, double B, double C, double M, double N, double EPSI, double T, double SFMAX,
-      double HEL, double PHEL, double BETA, double D1, double D2, double K1, double K2, double K3)
+  shipped(const std::string &name)
   {
-    Jh2Parameters p;
-    p.density                = rho;
-    p.shear_modulus          = G;
-    p.A                      = A;
-    p.B                      = B;
-    p.C                      = C;
-    p.M                      = M;
-    p.N                      = N;
-    p.reference_strain_rate  = EPSI;
-    p.tensile_strength       = T;
-    p.max_fractured_strength = SFMAX;
-    p.hel                    = HEL;
-    p.pressure_hel           = PHEL;
-    p.bulking_fraction       = BETA;
-    p.D1                     = D1;
-    p.D2                     = D2;
-    p.K1                     = K1;
-    p.K2                     = K2;
-    p.K3                     = K3;
-    return p;
+    return dynamic_cast<const Jh2 &>(*create_material("jh2", {}, name)).parameters();
   }
-
-  // CSV row jh2_1994_illustrative
-  Jh2Parameters
-  illustrative()
-  {
-    return row(3700, 90.16e9, 0.93, 0.31, 0.0, 0.6, 0.6, 1.0, 0.2e9, 1.0e20, 2.79e9, 1.46e9, 1.0, 0.005, 1.0, 130.95e9,
-               0.0, 0.0);
-  }
-  // CSV row float_glass
-  Jh2Parameters
-  float_glass()
-  {
-    return row(2530, 30.4e9, 0.93, 0.088, 0.003, 0.35, 0.77, 1.0, 0.15e9, 0.5, 5.95e9, 2.92e9, 1.0, 0.053, 0.85, 45.4e9,
-               -138.0e9, 290.0e9);
-  }
-  // CSV row aluminium_nitride
-  Jh2Parameters
-  aluminium_nitride()
-  {
-    return row(3226, 127.0e9, 0.85, 0.31, 0.013, 0.21, 0.29, 1.0, 0.32e9, 1.0e20, 9.0e9, 5.0e9, 1.0, 0.02, 1.85, 201.0e9,
-               260.0e9, 0.0);
-  }
-  // CSV row silicon_carbide_cronin (the inconsistent one)
-  Jh2Parameters
-  silicon_carbide_cronin()
-  {
-    return row(3163, 183.0e9, 0.96, 0.35, 0.0, 1.0, 0.65, 1.0, 0.37e9, 0.8, 14.567e9, 5.9e9, 1.0, 0.48, 0.48, 204.785e9,
-               0.0, 0.0);
-  }
-  // CSV row boron_carbide
-  Jh2Parameters
-  boron_carbide()
-  {
-    return row(2510, 197.0e9, 0.927, 0.7, 0.005, 0.85, 0.67, 1.0, 0.26e9, 0.2, 19.0e9, 8.71e9, 1.0, 0.001, 0.5, 233.0e9,
-               -593.0e9, 2800.0e9);
-  }
+  Jh2Parameters illustrative() { return shipped("jh2_1994_illustrative"); }
+  Jh2Parameters float_glass() { return shipped("float_glass"); }
+  Jh2Parameters aluminium_nitride() { return shipped("aluminium_nitride"); }
+  Jh2Parameters silicon_carbide_cronin() { return shipped("silicon_carbide_cronin"); } // the inconsistent one
+  Jh2Parameters boron_carbide() { return shipped("boron_carbide"); }
 
   struct NamedSet
   {
