@@ -58,7 +58,7 @@ namespace shard::pd
                   continue;
                 for (const std::int32_t j : it->second)
                   {
-                    if (static_cast<std::size_t>(j) == i)
+                    if (static_cast<std::size_t>(j) == i || p.body[j] != p.body[i])
                       continue;
                     const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
                     if (dx * dx + dy * dy + dz * dz <= delta2)

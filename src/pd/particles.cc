@@ -116,6 +116,159 @@ namespace shard::pd
                       material, [&](const Eigen::Vector3d &r) { return (r - centre).squaredNorm() <= radius * radius; });
   }
 
+  bool
+  Shape::contains(const Eigen::Vector3d &r, const double tol) const
+  {
+    switch (kind)
+      {
+        case Kind::box:
+          return (r.array() >= lower.array() - tol).all() && (r.array() <= upper.array() + tol).all();
+        case Kind::sphere:
+          return (r - centre).norm() <= radius + tol;
+        case Kind::cylinder:
+          {
+            const Eigen::Vector3d d = r - centre;
+            const double          a = d.dot(axis);
+            return a >= -tol && a <= length + tol && (d - a * axis).norm() <= radius + tol;
+          }
+      }
+    return false;
+  }
+
+  double
+  Shape::volume() const
+  {
+    switch (kind)
+      {
+        case Kind::box:
+          return (upper - lower).prod();
+        case Kind::sphere:
+          return 4.0 / 3.0 * M_PI * radius * radius * radius;
+        case Kind::cylinder:
+          return M_PI * radius * radius * length;
+      }
+    return 0;
+  }
+
+  void
+  Shape::bounding_box(Eigen::Vector3d &lo, Eigen::Vector3d &hi) const
+  {
+    switch (kind)
+      {
+        case Kind::box:
+          lo = lower, hi = upper;
+          return;
+        case Kind::sphere:
+          lo = centre.array() - radius, hi = centre.array() + radius;
+          return;
+        case Kind::cylinder:
+          {
+            const Eigen::Vector3d top = centre + length * axis;
+            lo                        = centre.cwiseMin(top).array() - radius;
+            hi                        = centre.cwiseMax(top).array() + radius;
+            return;
+          }
+      }
+  }
+
+  void
+  Shape::validate() const
+  {
+    switch (kind)
+      {
+        case Kind::box:
+          if (!((upper - lower).minCoeff() > 0))
+            throw std::invalid_argument("a box needs its upper corner above its lower corner in every direction");
+          return;
+        case Kind::sphere:
+          if (!(radius > 0))
+            throw std::invalid_argument("a sphere needs a positive radius");
+          return;
+        case Kind::cylinder:
+          if (!(radius > 0 && length > 0))
+            throw std::invalid_argument("a cylinder needs a positive radius and length");
+          if (!(std::abs(axis.norm() - 1.0) < 1e-12))
+            throw std::invalid_argument("a cylinder axis must be a unit vector");
+          return;
+      }
+  }
+
+  std::size_t
+  fill_shape(Particles &p, const Shape &shape, const double dx, const LatticeAlignment alignment, const int body,
+             const int material, const unsigned int dimension, const double thickness)
+  {
+    require_spacing(dx);
+    shape.validate();
+    if (dimension != 2 && dimension != 3)
+      throw std::invalid_argument("fill_shape: the dimension must be 2 or 3");
+    Eigen::Vector3d lo, hi;
+    shape.bounding_box(lo, hi);
+    const unsigned int dims = dimension;
+    const std::size_t  first = p.size();
+    if (alignment == LatticeAlignment::origin)
+      {
+        // Integer lattice indices covering the bounding box; a point counts if it lies in the
+        // shape up to round-off (LAMMPS includes surface points).
+        const double    tol = 1e-9 * dx;
+        Eigen::Vector3i a = Eigen::Vector3i::Zero(), b = Eigen::Vector3i::Zero();
+        for (unsigned int d = 0; d < dims; ++d)
+          {
+            a[d] = static_cast<int>(std::floor(lo[d] / dx - 1e-9));
+            b[d] = static_cast<int>(std::ceil(hi[d] / dx + 1e-9));
+          }
+        const double V = dims == 3 ? dx * dx * dx : dx * dx * thickness;
+        for (int k = a[2]; k <= b[2]; ++k)
+          for (int j = a[1]; j <= b[1]; ++j)
+            for (int i = a[0]; i <= b[0]; ++i)
+              {
+                Eigen::Vector3d r(i * dx, j * dx, k * dx);
+                if (dims == 2)
+                  r[2] = 0;
+                if (shape.contains(r, tol))
+                  p.add(r, V, body, material);
+              }
+        return p.size() - first;
+      }
+    Eigen::Vector3i n = Eigen::Vector3i::Ones();
+    Eigen::Vector3d h = Eigen::Vector3d::Constant(dx);
+    for (unsigned int d = 0; d < dims; ++d)
+      {
+        const double L = hi[d] - lo[d];
+        if (shape.kind == Shape::Kind::box)
+          {
+            n[d] = std::max(1, static_cast<int>(std::lround(L / dx)));
+            h[d] = L / n[d];
+          }
+        else
+          n[d] = std::max(1, static_cast<int>(std::ceil(L / dx - 1e-9)));
+      }
+    for (int k = 0; k < n[2]; ++k)
+      for (int j = 0; j < n[1]; ++j)
+        for (int i = 0; i < n[0]; ++i)
+          {
+            Eigen::Vector3d r = lo + Eigen::Vector3d((i + 0.5) * h[0], (j + 0.5) * h[1], (k + 0.5) * h[2]);
+            if (dims == 2)
+              r[2] = 0;
+            if (shape.kind == Shape::Kind::box || shape.contains(r))
+              p.add(r, 0.0, body, material);
+          }
+    const std::size_t added = p.size() - first;
+    // Exact total: the shape's volume (3D) or its cross-section area in the plane times the thickness.
+    double exact = shape.volume();
+    if (dims == 2)
+      {
+        if (shape.kind == Shape::Kind::box)
+          exact = (shape.upper[0] - shape.lower[0]) * (shape.upper[1] - shape.lower[1]) * thickness;
+        else if (shape.kind == Shape::Kind::sphere)
+          exact = M_PI * shape.radius * shape.radius * thickness; // a disc
+        else
+          exact = static_cast<double>(added) * h[0] * h[1] * thickness; // cylinder cut by the plane: lattice area
+      }
+    for (std::size_t q = first; q < p.size(); ++q)
+      p.volume[q] = added > 0 ? exact / static_cast<double>(added) : 0.0;
+    return added;
+  }
+
   namespace
   {
     /// Interleave the low 21 bits of three integers (Morton code).

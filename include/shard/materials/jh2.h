@@ -104,6 +104,8 @@ namespace shard::materials
     void   initialise(double *state) const override;
     void   update(const Increment &increment, const double *state_old, double *state_new) const override;
     double density() const override { return p.density; }
+    double reference_bulk_modulus() const override { return p.K1; }
+    double reference_shear_modulus() const override { return p.shear_modulus; }
     /// sqrt((dP/dmu + 4 G / 3) / rho_0) with the EOS tangent at the current mu (physics.md sec. 1).
     double wave_speed(const double *state) const override;
 

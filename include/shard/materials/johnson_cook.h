@@ -53,6 +53,8 @@ namespace shard::materials
     void   initialise(double *state) const override;
     void   update(const Increment &increment, const double *state_old, double *state_new) const override;
     double density() const override { return p.density; }
+    double reference_bulk_modulus() const override { return p.youngs_modulus / (3 * (1 - 2 * p.poisson_ratio)); }
+    double reference_shear_modulus() const override { return p.youngs_modulus / (2 * (1 + p.poisson_ratio)); }
     double wave_speed(const double *) const override;
     double equivalent_plastic_strain(const double *state) const override { return state[eq_plastic_strain_slot]; }
     double yield_strength(const double *state) const override { return state[yield_slot]; }
@@ -73,6 +75,8 @@ namespace shard::materials
     std::vector<std::string> state_names() const override;
     void   update(const Increment &, const double *state_old, double *state_new) const override;
     double density() const override { return rho; }
+    double reference_bulk_modulus() const override { return 0.0; }
+    double reference_shear_modulus() const override { return 0.0; }
     /// A rigid body does not limit the time step.
     double wave_speed(const double *) const override { return 0.0; }
 

@@ -26,6 +26,8 @@ namespace shard::materials
     std::vector<std::string> state_names() const override;
     void   update(const Increment &increment, const double *state_old, double *state_new) const override;
     double density() const override { return p.density; }
+    double reference_bulk_modulus() const override { return p.bulk_modulus; }
+    double reference_shear_modulus() const override { return p.shear_modulus; }
     double wave_speed(const double *) const override;
 
     const ElasticParameters &parameters() const { return p; }

@@ -63,6 +63,11 @@ namespace shard::materials
     /// Longitudinal wave speed at the current state, for the stable time step [m/s].
     virtual double wave_speed(const double *state) const = 0;
 
+    /// Small-strain bulk and shear moduli of the reference state [Pa] (0 for a rigid law): the
+    /// scales of peridynamic micromoduli, stabilisation, contact and critical stretch.
+    virtual double reference_bulk_modulus() const  = 0;
+    virtual double reference_shear_modulus() const = 0;
+
     /// Scalar outputs every law defines (NaN where a law has no such quantity).
     virtual double pressure(const double *state) const;          ///< -tr(sigma)/3 [Pa]
     virtual double equivalent_plastic_strain(const double *) const; ///< [-]

@@ -1,4 +1,5 @@
-// Peridynamic families H_i = { j != i : |x_j - x_i| <= delta } (physics.md Sec. 1), found in
+// Peridynamic families H_i = { j != i : |x_j - x_i| <= delta, same body } (physics.md Sec. 1;
+// different bodies, e.g. target and projectile, interact by contact only), found in
 // O(N) with a cell list of cell size delta, stored as CSR with int32 indices and one byte of
 // bond state per bond (1 intact, 0 broken). Bonds are stored from both ends (j in H_i and
 // i in H_j), as the correspondence force needs each particle's own family.

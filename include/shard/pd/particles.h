@@ -47,6 +47,47 @@ namespace shard::pd
   std::size_t fill_sphere(Particles &p, const Eigen::Vector3d &centre, double radius, double dx, int body,
                           int material);
 
+  /// A region of space: particles are created in it, conditions act on it.
+  struct Shape
+  {
+    enum class Kind
+    {
+      box,
+      cylinder, ///< flat-ended, axis from `centre` (centre of the base face) along `axis`
+      sphere
+    };
+    Kind            kind = Kind::box;
+    Eigen::Vector3d lower  = Eigen::Vector3d::Zero(); ///< box
+    Eigen::Vector3d upper  = Eigen::Vector3d::Zero(); ///< box
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero(); ///< sphere centre, cylinder base centre
+    Eigen::Vector3d axis   = Eigen::Vector3d::UnitZ(); ///< cylinder (unit vector)
+    double          radius = 0;
+    double          length = 0;
+
+    /// Inside or within `tolerance` of the surface.
+    bool   contains(const Eigen::Vector3d &r, double tolerance = 0) const;
+    double volume() const;
+    /// Axis-aligned bounding box.
+    void bounding_box(Eigen::Vector3d &lo, Eigen::Vector3d &hi) const;
+    /// Throws std::invalid_argument if a size is not positive or the axis is zero.
+    void validate() const;
+  };
+
+  enum class LatticeAlignment
+  {
+    /// Points at (i + 1/2) dx from the lower corner of the bounding box, volumes scaled so that
+    /// they sum to the exact volume of the shape (boxes: the spacing adjusted to fill exactly).
+    centred,
+    /// Points at integer multiples of dx (LAMMPS `lattice sc dx` + `create_atoms region`),
+    /// points on the surface included, each of volume dx^3: for running LAMMPS's problems.
+    origin
+  };
+
+  /// Fill a shape with a cubic lattice (dimension 3), or a square lattice in the plane z = 0
+  /// (dimension 2, volume dx^2 * thickness). Returns the number of particles added.
+  std::size_t fill_shape(Particles &p, const Shape &shape, double dx, LatticeAlignment alignment, int body,
+                         int material, unsigned int dimension = 3, double thickness = 1.0);
+
   /// Order of the particles along a Morton curve over cells of size `cell` (stable for ties).
   std::vector<std::size_t> morton_order(const Particles &p, double cell);
 } // namespace shard::pd

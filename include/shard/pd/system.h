@@ -1,0 +1,257 @@
+// The peridynamic region as one ExplicitSystem (docs/architecture.md): particles, families and
+// bond states, the force models (non-ordinary state-based correspondence with any registered
+// material law, and the bond-based PMB in the form of LAMMPS `pair peri/pmb`), zero-energy-mode
+// control, bond breaking, particle-particle contact, rigid bodies and particle-set conditions.
+// Equations: physics.md Sec. 1 and 3; the variants chosen are named in docs/theory.md.
+//
+// Storage is structure of arrays. A bond costs 5 bytes (int32 neighbour index + one state byte);
+// everything else a bond needs (|xi|, omega, the partial volume) is recomputed from the reference
+// positions in the loop. Force loops are gathers over each particle's own family (bonds are
+// stored from both ends), so they need no atomics and extend to ghost particles of other ranks.
+#pragma once
+
+#include <shard/materials/kinematics.h>
+#include <shard/materials/material.h>
+#include <shard/pd/families.h>
+#include <shard/pd/influence.h>
+#include <shard/pd/particles.h>
+#include <shard/time/explicit_system.h>
+
+#include <array>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace shard::pd
+{
+  enum class ModelKind
+  {
+    correspondence, ///< NOSB: shape tensor, F, its rate, the material law, force states
+    pmb             ///< bond-based prototype microelastic brittle (LAMMPS peri/pmb)
+  };
+
+  enum class Stabilisation
+  {
+    none,
+    /// Silling (2017), CMAME 322: T += G_s c (omega / |xi|) (Y - F xi), the full non-affine
+    /// part of the bond (vector), c = 18 M / (pi delta^4).
+    silling,
+    /// Littlewood (2011) / Peridigm: T += C_hg c (omega / |xi|) ((Y - F xi) . e) e along the
+    /// current bond direction e (central force).
+    hourglass
+  };
+
+  struct BondBreaking
+  {
+    double critical_stretch = 0; ///< s_c; 0 = no stretch criterion
+    bool   damage_driven    = false; ///< break when the law's damage at an end reaches the threshold
+    double damage_threshold = 1.0;   ///< D_crit
+    bool   tension_only     = false; ///< damage criterion only for stretched bonds
+  };
+
+  /// LAMMPS `pair_coeff * * c horizon s00 alpha`.
+  struct PmbParameters
+  {
+    double micromodulus = 0; ///< c [N/m^6]
+    double s00          = 0; ///< [-]
+    double alpha        = 0; ///< [-]
+  };
+
+  struct MaterialModel
+  {
+    int                                        id   = 1;
+    ModelKind                                  kind = ModelKind::correspondence;
+    std::shared_ptr<const materials::Material> law; ///< correspondence; gives the density for both
+    double                                     density = 0; ///< [kg/m^3]; 0: the law's
+    Influence                                  influence = Influence::constant;
+    Stabilisation                              stabilisation = Stabilisation::silling;
+    double                                     stabilisation_coefficient = 0.1; ///< G_s or C_hg
+    materials::RotationScheme                  rotation = materials::default_rotation_scheme;
+    /// cond(K) past which a particle becomes a free fragment (no stress, contact only).
+    double        maximum_condition = 1e4;
+    PmbParameters pmb;
+    BondBreaking  breaking;
+  };
+
+  struct ContactSettings
+  {
+    bool enabled = true;
+    /// r_c: pairs closer than this repel [m]; 0 = 0.9 dx (Silling & Askari 2005).
+    double radius = 0;
+    /// k_c = factor x c, force V_i V_j k_c (d - r) / delta (15: Silling's EMU manual, LAMMPS).
+    double stiffness_factor = 15;
+    /// Also between particles still bonded to each other, with d = min(0.9 |xi|, r_c) (LAMMPS).
+    bool bonded_pairs = false;
+    double       skin            = 0; ///< Verlet skin [m]; 0 = 0.5 dx
+    unsigned int search_interval = 1; ///< steps between displacement checks of the list
+  };
+
+  struct RigidBody
+  {
+    enum class Kind
+    {
+      sphere,
+      cylinder, ///< flat-ended; position = centre of the base face, axis along `axis`
+      plane     ///< position = a point on it, axis = normal pointing to where particles may be
+    };
+    enum class Law
+    {
+      linear,   ///< force density k p (penalty)
+      quadratic ///< force density k p^2 (LAMMPS `fix indent`: K (R - r)^2)
+    };
+    std::string     name;
+    Kind            kind = Kind::sphere;
+    Eigen::Vector3d position = Eigen::Vector3d::Zero();
+    Eigen::Vector3d velocity = Eigen::Vector3d::Zero();
+    Eigen::Vector3d axis     = Eigen::Vector3d::UnitZ();
+    double          radius = 0, length = 0;
+    double          mass = 0;            ///< [kg]; free bodies only
+    bool            prescribed = false;  ///< moves at constant velocity whatever the reaction
+    Law             law        = Law::linear;
+    double          stiffness  = 0;      ///< k [N/m^4] (linear) or [N/m^5] (quadratic)
+
+    // Run-time values.
+    Eigen::Vector3d force          = Eigen::Vector3d::Zero(); ///< contact force on the body [N]
+    double          contact_energy = 0;                       ///< penalty energy [J]
+    double          work           = 0; ///< work of a prescribed body on the particles [J]
+  };
+
+  struct ParticleCondition
+  {
+    enum class Type
+    {
+      fixed,
+      velocity
+    };
+    std::string         name;
+    Shape               region;
+    Type                type = Type::fixed;
+    std::array<bool, 3> components{{true, true, true}};
+    /// Prescribed velocity v(x, t) (reference position) for Type::velocity.
+    std::function<Eigen::Vector3d(const Eigen::Vector3d &, double)> value;
+  };
+
+  struct Settings
+  {
+    unsigned int    dimension      = 3;
+    double          dx             = 0; ///< lattice spacing [m]
+    double          delta          = 0; ///< horizon [m]
+    bool            partial_volume = true;
+    ContactSettings contact;
+  };
+
+  /// Run-time totals for history.csv.
+  struct Totals
+  {
+    double        contact_energy    = 0; ///< particle-particle + rigid penalty [J]
+    double        dissipated_energy = 0; ///< material dissipation + energy of broken PMB bonds [J]
+    unsigned long broken_bonds      = 0; ///< bonds counted from both ends, as stored
+    unsigned long bonds             = 0;
+    double        damaged_fraction  = 0; ///< particles with phi > 0 / all particles
+    unsigned long fragments         = 0;
+  };
+
+  class PeridynamicSystem : public time::ExplicitSystem
+  {
+  public:
+    /// Builds the families (same body only) and the particle-set lists. Throws
+    /// std::invalid_argument on inconsistent input (missing material model, delta <= 0, ...).
+    PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models,
+                      std::vector<RigidBody> rigid_bodies = {}, std::vector<ParticleCondition> conditions = {});
+    ~PeridynamicSystem() override;
+
+    // ExplicitSystem.
+    double stable_time_step() const override;
+    void   kick(double h) override;
+    void   apply_kinematic_conditions(double t, double dt) override;
+    void   drift(double dt) override;
+    void   update_ghosts() override {}
+    void   compute_accelerations(double t) override;
+    void   finish_step(double t, double dt) override;
+    bool   state_is_finite() const override;
+    time::Energies energies() const override;
+
+    const Particles &particles() const { return p; }
+    const Families  &families() const { return fam; }
+    const Settings  &settings() const { return cfg; }
+    std::size_t      size() const { return p.size(); }
+    const std::vector<RigidBody> &rigid_bodies() const { return rigid; }
+    std::vector<RigidBody>       &rigid_bodies() { return rigid; }
+    Totals                        totals() const;
+
+    /// Displacement, velocity, acceleration, force [N] per particle (SoA, 3 arrays each).
+    std::array<std::vector<double>, 3> u, v, a, f;
+
+    double mass(std::size_t i) const { return p.volume[i] * rho[i]; }
+    Eigen::Vector3d displacement(std::size_t i) const { return {u[0][i], u[1][i], u[2][i]}; }
+    Eigen::Vector3d velocity(std::size_t i) const { return {v[0][i], v[1][i], v[2][i]}; }
+    Eigen::Vector3d force(std::size_t i) const { return {f[0][i], f[1][i], f[2][i]}; }
+    /// Deformation gradient of the last force evaluation (identity for PMB particles).
+    Eigen::Matrix3d deformation_gradient(std::size_t i) const;
+    /// Cauchy stress (zero for PMB particles and fragments).
+    Eigen::Matrix3d stress(std::size_t i) const;
+    double          local_damage(std::size_t i) const; ///< phi = 1 - intact / initial weighted volume
+    double          material_damage(std::size_t i) const;  ///< the law's damage (NaN if none)
+    double          pressure(std::size_t i) const;
+    double          plastic_strain(std::size_t i) const;
+    bool            is_fragment(std::size_t i) const { return fragment[i] != 0; }
+    const MaterialModel &model_of(std::size_t i) const { return models[model_index[i]]; }
+
+    /// Total linear momentum of particles and free rigid bodies [kg m/s].
+    Eigen::Vector3d momentum() const;
+    /// Sum of the internal (bond) forces only, without contact or rigid bodies [N].
+    Eigen::Vector3d internal_force_sum() const;
+
+    /// Break every bond for which `keep(i, j)` is false (both ends), e.g. a pre-notch.
+    void break_bonds(const std::function<bool(std::size_t, std::size_t)> &keep);
+
+    /// Set an affine deformation y = A x + c (u = (A - I) x + c) and velocity v = B x: for tests.
+    void set_affine_state(const Eigen::Matrix3d &A, const Eigen::Vector3d &c, const Eigen::Matrix3d &B);
+
+  private:
+    Particles                      p;
+    Settings                       cfg;
+    std::vector<MaterialModel>     models;
+    std::vector<RigidBody>         rigid;
+    std::vector<ParticleCondition> conditions;
+    Families                       fam;
+
+    std::vector<std::uint16_t> model_index;
+    std::vector<double>        rho;
+    // Correspondence per particle: K^-1, F, A = P K^-1 (9 each, row-major), law state.
+    std::vector<double>        Kinv, Fdef, Apk;
+    std::vector<double>        state;          ///< state_stride doubles per particle
+    unsigned int               state_stride = 0;
+    std::vector<double>        stab_vector;     ///< Silling: G_s c per particle (0 if off)
+    std::vector<double>        stab_axial;      ///< hourglass: C_hg c per particle (0 if off)
+    std::vector<double>        weighted_volume0; ///< sum_j omega V_j over the initial family
+    std::vector<double>        weighted_volume;  ///< the same over intact bonds
+    std::vector<std::uint8_t>  dirty;           ///< K must be rebuilt (a bond broke)
+    std::vector<std::uint8_t>  fragment;
+    std::vector<double>        s0;              ///< PMB critical stretch of the last step
+    std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
+    std::vector<std::vector<std::size_t>> condition_particles;
+
+    double last_time = 0;
+    bool   initialised = false;
+    double dissipated_bonds = 0;  ///< energy of broken PMB bonds [J]
+    double strain_energy_stab = 0, strain_energy_pmb = 0;
+    double support_work = 0, work_magnitude = 0;
+    std::vector<double> constrained_force_old;  ///< forces on constrained particles at the last step
+
+    struct ContactList;
+    std::unique_ptr<ContactList> contact;
+    double contact_energy = 0;
+
+    void   setup_particle_data();
+    void   rebuild_shape(std::size_t i);
+    void   correspondence_kinematics(double dt);
+    void   correspondence_forces();
+    void   pmb_forces();
+    void   contact_forces();
+    void   rigid_body_forces(double t);
+    void   break_bonds_by_criteria();
+    double law_damage(std::size_t i) const;
+  };
+} // namespace shard::pd

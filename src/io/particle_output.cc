@@ -1,0 +1,207 @@
+// Particle output through VTK: the .vtp file of one rank's peridynamic particles (vertex cells
+// and Float64 point data, written by vtkXMLPolyDataWriter as zlib-compressed appended binary
+// under a temporary name, then renamed), and the .vtm index that groups particle and FE mesh
+// files into the blocks of one multiblock dataset (plain XML text through AtomicFile).
+#include <shard/base/atomic_file.h>
+#include <shard/io/particle_output.h>
+
+#include <vtkCallbackCommand.h>
+#include <vtkCellArray.h>
+#include <vtkCommand.h>
+#include <vtkDoubleArray.h>
+#include <vtkErrorCode.h>
+#include <vtkIdTypeArray.h>
+#include <vtkNew.h>
+#include <vtkPointData.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkXMLPolyDataWriter.h>
+
+#include <filesystem>
+#include <set>
+#include <stdexcept>
+#include <system_error>
+#include <unistd.h>
+
+namespace shard::io
+{
+  namespace
+  {
+    void
+    check_fields(const std::string &path, const std::size_t n, const std::vector<ParticleField> &fields)
+    {
+      std::set<std::string> names;
+      for (const auto &f : fields)
+        {
+          const std::string what = "particle field '" + f.name + "' for '" + path + "'";
+          if (f.name.empty())
+            throw std::invalid_argument("a particle field for '" + path + "' has no name");
+          if (!names.insert(f.name).second)
+            throw std::invalid_argument(what + " is given twice");
+          if (f.components != 1 && f.components != 3 && f.components != 6 && f.components != 9)
+            throw std::invalid_argument(what + " has " + std::to_string(f.components) +
+                                        " components (1, 3, 6 or 9 are supported)");
+          if (f.values.size() != n * f.components)
+            throw std::invalid_argument(what + " has " + std::to_string(f.values.size()) +
+                                        " values, expected " + std::to_string(n) + " points x " +
+                                        std::to_string(f.components) + " components");
+        }
+    }
+
+    /// The component names ParaView shows; its own convention for 6 and 9 components.
+    std::vector<const char *>
+    component_names(const unsigned int components)
+    {
+      switch (components)
+        {
+          case 3:
+            return {"X", "Y", "Z"};
+          case 6:
+            return {"XX", "YY", "ZZ", "XY", "YZ", "XZ"};
+          case 9:
+            return {"XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ"};
+          default:
+            return {};
+        }
+    }
+
+    /// A Float64 array that uses `values` in place (the writer only reads it), so that large
+    /// particle sets are not copied once more on output.
+    vtkNew<vtkDoubleArray>
+    wrap(const std::vector<double> &values, const unsigned int components)
+    {
+      vtkNew<vtkDoubleArray> a;
+      a->SetNumberOfComponents(static_cast<int>(components));
+      if (!values.empty())
+        a->SetArray(const_cast<double *>(values.data()), static_cast<vtkIdType>(values.size()), 1);
+      return a;
+    }
+
+    /// Collects VTK's error messages instead of letting them go to the terminal.
+    void
+    collect_error(vtkObject *, unsigned long, void *client_data, void *call_data)
+    {
+      auto &messages = *static_cast<std::string *>(client_data);
+      if (call_data)
+        messages += (messages.empty() ? "" : "; ") + std::string(static_cast<const char *>(call_data));
+    }
+
+    std::string
+    xml_attribute(const std::string &text)
+    {
+      std::string out;
+      for (const char c : text)
+        switch (c)
+          {
+            case '&':
+              out += "&amp;";
+              break;
+            case '<':
+              out += "&lt;";
+              break;
+            case '>':
+              out += "&gt;";
+              break;
+            case '"':
+              out += "&quot;";
+              break;
+            default:
+              out += c;
+          }
+      return out;
+    }
+  } // namespace
+
+  void
+  write_particles_vtp(const std::string                &path,
+                      const std::vector<double>        &points,
+                      const std::vector<ParticleField> &fields)
+  {
+    if (points.size() % 3 != 0)
+      throw std::invalid_argument("particle coordinates for '" + path + "': " +
+                                  std::to_string(points.size()) + " values are not a multiple of 3");
+    const std::size_t n = points.size() / 3;
+    check_fields(path, n, fields);
+
+    vtkNew<vtkPolyData> poly;
+    vtkNew<vtkPoints>   coordinates;
+    coordinates->SetData(wrap(points, 3));
+    poly->SetPoints(coordinates);
+
+    // One vertex per particle: offsets 0..n, connectivity 0..n-1.
+    vtkNew<vtkIdTypeArray> offsets;
+    vtkNew<vtkIdTypeArray> connectivity;
+    offsets->SetNumberOfValues(static_cast<vtkIdType>(n + 1));
+    connectivity->SetNumberOfValues(static_cast<vtkIdType>(n));
+    for (vtkIdType i = 0; i <= static_cast<vtkIdType>(n); ++i)
+      {
+        offsets->SetValue(i, i);
+        if (i < static_cast<vtkIdType>(n))
+          connectivity->SetValue(i, i);
+      }
+    vtkNew<vtkCellArray> vertices;
+    vertices->SetData(offsets.Get(), connectivity.Get());
+    poly->SetVerts(vertices);
+
+    for (const auto &f : fields)
+      {
+        auto array = wrap(f.values, f.components);
+        array->SetName(f.name.c_str());
+        const auto names = component_names(f.components);
+        for (std::size_t c = 0; c < names.size(); ++c)
+          array->SetComponentName(static_cast<vtkIdType>(c), names[c]);
+        poly->GetPointData()->AddArray(array);
+      }
+
+    const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+    std::string       errors;
+    vtkNew<vtkCallbackCommand> on_error;
+    on_error->SetCallback(collect_error);
+    on_error->SetClientData(&errors);
+
+    vtkNew<vtkXMLPolyDataWriter> writer;
+    writer->AddObserver(vtkCommand::ErrorEvent, on_error);
+    writer->SetFileName(tmp.c_str());
+    writer->SetInputData(poly);
+    writer->SetDataModeToAppended();
+    writer->EncodeAppendedDataOff();
+    writer->SetCompressorTypeToZLib();
+    writer->SetHeaderTypeToUInt64();
+    const int ok = writer->Write();
+
+    std::error_code ec;
+    if (ok != 1 || writer->GetErrorCode() != vtkErrorCode::NoError || !errors.empty())
+      {
+        std::filesystem::remove(tmp, ec);
+        throw std::runtime_error("cannot write particle file '" + path + "'" +
+                                 (errors.empty() ? "" : ": " + errors));
+      }
+    std::filesystem::rename(tmp, path, ec);
+    if (ec)
+      {
+        std::error_code ignored;
+        std::filesystem::remove(tmp, ignored);
+        throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+      }
+  }
+
+  void
+  write_multiblock_index(const std::string &path, const std::vector<MultiblockEntry> &blocks)
+  {
+    AtomicFile out(path);
+    auto      &s = out.stream();
+    s << "<?xml version=\"1.0\"?>\n"
+      << "<VTKFile type=\"vtkMultiBlockDataSet\" version=\"1.0\" byte_order=\"LittleEndian\">\n"
+      << "  <vtkMultiBlockDataSet>\n";
+    for (std::size_t b = 0; b < blocks.size(); ++b)
+      {
+        s << "    <Block index=\"" << b << "\" name=\"" << xml_attribute(blocks[b].name) << "\">\n";
+        for (std::size_t p = 0; p < blocks[b].files.size(); ++p)
+          s << "      <DataSet index=\"" << p << "\" file=\"" << xml_attribute(blocks[b].files[p])
+            << "\"/>\n";
+        s << "    </Block>\n";
+      }
+    s << "  </vtkMultiBlockDataSet>\n</VTKFile>\n";
+    out.commit();
+  }
+} // namespace shard::io

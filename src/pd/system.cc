@@ -1,0 +1,994 @@
+#include <shard/pd/system.h>
+
+#include <Eigen/Dense>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <stdexcept>
+#include <unordered_map>
+
+namespace shard::pd
+{
+  using Eigen::Matrix3d;
+  using Eigen::Vector3d;
+  using RowMatrix3 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+
+  namespace
+  {
+    Eigen::Map<RowMatrix3>
+    mat(std::vector<double> &data, const std::size_t i)
+    {
+      return Eigen::Map<RowMatrix3>(data.data() + 9 * i);
+    }
+    Eigen::Map<const RowMatrix3>
+    mat(const std::vector<double> &data, const std::size_t i)
+    {
+      return Eigen::Map<const RowMatrix3>(data.data() + 9 * i);
+    }
+
+    /// Bond-based micromodulus scale c = 18 M / (pi delta^4) (3D, Silling & Askari 2005, with the
+    /// P-wave modulus M = K + 4G/3 standing for K so that it bounds the stiffness of the
+    /// correspondence law), 2D: 12 M / (pi delta^3) per unit thickness... expressed per volume.
+    double
+    micromodulus_scale(const MaterialModel &m, const Settings &s)
+    {
+      if (m.kind == ModelKind::pmb)
+        return m.pmb.micromodulus;
+      const double M = m.law->reference_bulk_modulus() + 4.0 / 3.0 * m.law->reference_shear_modulus();
+      const double d = s.delta;
+      return s.dimension == 3 ? 18.0 * M / (M_PI * d * d * d * d) : 12.0 * M / (M_PI * d * d * d);
+    }
+  } // namespace
+
+  // ---------------------------------------------------------------------------------------------
+  // Contact pairs: a Verlet list of particle pairs (i < j) within r_c + skin, from a cell list
+  // over the current positions, rebuilt when any particle has moved more than skin / 2 since the
+  // last build (checked every search_interval steps).
+  struct PeridynamicSystem::ContactList
+  {
+    std::vector<std::int32_t> first, second;
+    std::vector<std::int32_t> bond; ///< index of the bond i -> j in the families, -1 if none
+    std::array<std::vector<double>, 3> y_at_build;
+    double        cutoff = 0, radius = 0, skin = 0;
+    unsigned long checks = 0, builds = 0;
+  };
+
+  PeridynamicSystem::PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models_,
+                                       std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds)
+    : p(std::move(particles))
+    , cfg(std::move(settings))
+    , models(std::move(models_))
+    , rigid(std::move(rigid_bodies))
+    , conditions(std::move(conds))
+  {
+    if (!(cfg.dx > 0 && cfg.delta > 0))
+      throw std::invalid_argument("peridynamics: the lattice spacing and the horizon must be positive");
+    if (cfg.dimension != 2 && cfg.dimension != 3)
+      throw std::invalid_argument("peridynamics: the dimension must be 2 or 3");
+    if (models.empty() || models.size() > 65535)
+      throw std::invalid_argument("peridynamics: between 1 and 65535 material models are needed");
+    for (auto &m : models)
+      {
+        if (m.kind == ModelKind::correspondence && !m.law)
+          throw std::invalid_argument("peridynamics: material " + std::to_string(m.id) +
+                                      " uses correspondence but has no constitutive law");
+        if (m.density <= 0)
+          m.density = m.law ? m.law->density() : 0;
+        if (!(m.density > 0))
+          throw std::invalid_argument("peridynamics: material " + std::to_string(m.id) + " needs a positive density");
+        if (m.kind == ModelKind::pmb && !(m.pmb.micromodulus > 0))
+          throw std::invalid_argument("peridynamics: material " + std::to_string(m.id) +
+                                      " (pmb) needs a positive micromodulus");
+      }
+    for (auto &r : rigid)
+      {
+        if (r.kind != RigidBody::Kind::sphere && !(std::abs(r.axis.norm() - 1) < 1e-12))
+          throw std::invalid_argument("rigid body '" + r.name + "': the axis must be a unit vector");
+        if (!r.prescribed && !(r.mass > 0))
+          throw std::invalid_argument("rigid body '" + r.name + "': a free body needs a positive mass");
+        if (!(r.stiffness > 0))
+          throw std::invalid_argument("rigid body '" + r.name + "': the penalty stiffness must be positive");
+      }
+    fam = build_families(p, cfg.delta);
+    setup_particle_data();
+  }
+
+  PeridynamicSystem::~PeridynamicSystem() = default;
+
+  void
+  PeridynamicSystem::setup_particle_data()
+  {
+    const std::size_t n = p.size();
+    std::map<int, std::uint16_t> index_of;
+    for (std::size_t k = 0; k < models.size(); ++k)
+      index_of[models[k].id] = static_cast<std::uint16_t>(k);
+    model_index.resize(n);
+    rho.resize(n);
+    std::map<int, ModelKind> body_kind;
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto it = index_of.find(p.material[i]);
+        if (it == index_of.end())
+          throw std::invalid_argument("peridynamics: particles of material " + std::to_string(p.material[i]) +
+                                      " have no material model");
+        model_index[i] = it->second;
+        rho[i]         = models[it->second].density;
+        const auto kind = models[it->second].kind;
+        const auto [b, inserted] = body_kind.emplace(p.body[i], kind);
+        if (!inserted && b->second != kind)
+          throw std::invalid_argument("peridynamics: body " + std::to_string(p.body[i]) +
+                                      " mixes correspondence and pmb materials");
+      }
+    for (auto &c : u)
+      c.assign(n, 0.0);
+    for (auto &c : v)
+      c.assign(n, 0.0);
+    for (auto &c : a)
+      c.assign(n, 0.0);
+    for (auto &c : f)
+      c.assign(n, 0.0);
+
+    state_stride = materials::slot::n_common;
+    for (const auto &m : models)
+      if (m.law)
+        state_stride = std::max(state_stride, m.law->n_state());
+    state.assign(n * state_stride, 0.0);
+    Kinv.assign(9 * n, 0.0);
+    Fdef.assign(9 * n, 0.0);
+    Apk.assign(9 * n, 0.0);
+    stab_vector.assign(n, 0.0);
+    stab_axial.assign(n, 0.0);
+    bond_scale.resize(n);
+    weighted_volume0.assign(n, 0.0);
+    weighted_volume.assign(n, 0.0);
+    dirty.assign(n, 1);
+    fragment.assign(n, 0);
+    s0.assign(n, std::numeric_limits<double>::max());
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto &m = models[model_index[i]];
+        bond_scale[i] = micromodulus_scale(m, cfg);
+        mat(Fdef, i).setIdentity();
+        if (m.law)
+          m.law->initialise(state.data() + i * state_stride);
+        if (m.kind == ModelKind::correspondence)
+          {
+            if (m.stabilisation == Stabilisation::silling)
+              stab_vector[i] = m.stabilisation_coefficient * bond_scale[i];
+            else if (m.stabilisation == Stabilisation::hourglass)
+              stab_axial[i] = m.stabilisation_coefficient * bond_scale[i];
+          }
+        // Initial weighted volume (for phi).
+        double w0 = 0;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          {
+            const auto   j = fam.neighbours[b];
+            const double r = (p.position(j) - p.position(i)).norm();
+            w0 += influence_value(m.influence, r, cfg.delta) *
+                  (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+          }
+        weighted_volume0[i] = w0;
+        rebuild_shape(i);
+      }
+
+    condition_particles.assign(conditions.size(), {});
+    for (std::size_t c = 0; c < conditions.size(); ++c)
+      {
+        for (std::size_t i = 0; i < n; ++i)
+          if (conditions[c].region.contains(p.position(i), 1e-9 * cfg.dx))
+            condition_particles[c].push_back(i);
+        if (conditions[c].type == ParticleCondition::Type::velocity && !conditions[c].value)
+          throw std::invalid_argument("particle condition '" + conditions[c].name + "' has no velocity");
+      }
+    constrained_force_old.clear();
+
+    if (cfg.contact.enabled)
+      {
+        contact         = std::make_unique<ContactList>();
+        contact->radius = cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx;
+        contact->skin   = cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx;
+        contact->cutoff = contact->radius + contact->skin;
+      }
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // Shape tensor K_i = sum_j omega mu xi (x) xi V_j (seed Eq. 5) over intact bonds, its inverse,
+  // and the fragment test. 2D: K_zz = 1 (plane strain, F_zz = 1).
+  void
+  PeridynamicSystem::rebuild_shape(const std::size_t i)
+  {
+    dirty[i] = 0;
+    const auto &m = models[model_index[i]];
+    Matrix3d    K = Matrix3d::Zero();
+    double      w = 0;
+    unsigned    intact = 0;
+    const Vector3d xi_i = p.position(i);
+    for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+      {
+        if (!fam.bond_state[b])
+          continue;
+        const auto     j  = fam.neighbours[b];
+        const Vector3d xi = p.position(j) - xi_i;
+        const double   r  = xi.norm();
+        const double   wv = influence_value(m.influence, r, cfg.delta) *
+                          (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+        K.noalias() += wv * xi * xi.transpose();
+        w += wv;
+        ++intact;
+      }
+    weighted_volume[i] = w;
+    if (m.kind != ModelKind::correspondence || fragment[i])
+      return;
+    if (cfg.dimension == 2)
+      K(2, 2) = 1.0, K(0, 2) = K(2, 0) = K(1, 2) = K(2, 1) = 0.0;
+    bool singular = intact < cfg.dimension;
+    if (!singular)
+      {
+        // Condition number of the symmetric positive semi-definite K from its eigenvalues; the
+        // in-plane block only in 2D.
+        Eigen::SelfAdjointEigenSolver<Matrix3d> eig;
+        if (cfg.dimension == 3)
+          eig.computeDirect(K, Eigen::EigenvaluesOnly);
+        else
+          {
+            Matrix3d K2 = K;
+            K2(2, 2)    = 0.5 * (K(0, 0) + K(1, 1));
+            eig.computeDirect(K2, Eigen::EigenvaluesOnly);
+          }
+        const auto   ev = eig.eigenvalues();
+        const double lo = ev.minCoeff(), hi = ev.maxCoeff();
+        singular        = !(lo > 0) || hi / lo > m.maximum_condition;
+      }
+    if (singular)
+      {
+        // A free fragment: no stress, mass kept; its remaining bonds break at the end of this
+        // step from both ends (break_bonds_by_criteria), after which only contact acts on it.
+        fragment[i] = 1;
+        mat(Kinv, i).setZero();
+        mat(Apk, i).setZero();
+        mat(Fdef, i).setIdentity();
+        return;
+      }
+    mat(Kinv, i) = K.inverse();
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // F_i = I + [sum omega mu (u_j - u_i) (x) xi V_j] K^-1 (the same as sum omega mu Y (x) xi V_j K^-1,
+  // written so that small displacements keep their digits), Fdot_i likewise from the mid-step
+  // velocities; the step's F_n = F - dt Fdot is the gradient of the positions at the start of the
+  // step seen through the current family (exact when no bond broke: u_{n+1} = u_n + dt v_{n+1/2}),
+  // so a bond that breaks changes K without a spurious strain jump. Then the objective update of
+  // the law (materials/kinematics.h) and A_i = P_i K_i^-1, P = J sigma F^-T (seed Eq. 6).
+  void
+  PeridynamicSystem::correspondence_kinematics(const double dt)
+  {
+    const std::size_t   n = p.size();
+    std::vector<double> scratch(state_stride);
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto &m = models[model_index[i]];
+        if (m.kind != ModelKind::correspondence)
+          continue;
+        if (dirty[i])
+          rebuild_shape(i);
+        if (fragment[i])
+          continue;
+        Matrix3d     H = Matrix3d::Zero(), Hd = Matrix3d::Zero();
+        const double xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
+        const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
+        const double vx = v[0][i], vy = v[1][i], vz = v[2][i];
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          {
+            if (!fam.bond_state[b])
+              continue;
+            const auto     j = fam.neighbours[b];
+            const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
+            const double   r  = xi.norm();
+            const double   wv = influence_value(m.influence, r, cfg.delta) *
+                              (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+            const Vector3d eta(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
+            const Vector3d vd(v[0][j] - vx, v[1][j] - vy, v[2][j] - vz);
+            H.noalias() += (wv * eta) * xi.transpose();
+            Hd.noalias() += (wv * vd) * xi.transpose();
+          }
+        const Matrix3d Ki   = mat(Kinv, i);
+        const Matrix3d F    = Matrix3d::Identity() + H * Ki;
+        const Matrix3d Fdot = Hd * Ki;
+        mat(Fdef, i)        = F;
+        double *s           = state.data() + i * state_stride;
+        if (dt > 0)
+          {
+            try
+              {
+                materials::objective_update(*m.law, m.rotation, F - dt * Fdot, F, dt, s, s, scratch.data());
+              }
+            catch (const std::domain_error &)
+              {
+                // det F <= 0 (a particle turned inside out): it leaves the continuum as a fragment.
+                fragment[i] = 1;
+                mat(Apk, i).setZero();
+                mat(Fdef, i).setIdentity();
+                continue;
+              }
+          }
+        const Matrix3d sigma = materials::stress_of(s);
+        const double   J     = F.determinant();
+        const Matrix3d P     = J * sigma * F.inverse().transpose();
+        mat(Apk, i)          = P * Ki;
+      }
+  }
+
+  // rho_i a_i = sum_j omega mu (A_i + A_j) xi V_j (seed Eq. 3-4) plus the stabilisation of both
+  // ends; force f_i = V_i rho_i a_i. Gather over i's family only.
+  void
+  PeridynamicSystem::correspondence_forces()
+  {
+    const std::size_t n = p.size();
+    double            e_stab = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto &m = models[model_index[i]];
+        if (m.kind != ModelKind::correspondence)
+          continue;
+        const Matrix3d Ai = mat(Apk, i);
+        const Matrix3d Fi = mat(Fdef, i);
+        const double   gi = stab_vector[i], hi = stab_axial[i];
+        Vector3d       acc = Vector3d::Zero();
+        const double   xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
+        const double   ux = u[0][i], uy = u[1][i], uz = u[2][i];
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          {
+            if (!fam.bond_state[b])
+              continue;
+            const auto     j = fam.neighbours[b];
+            const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
+            const double   r     = xi.norm();
+            const double   omega = influence_value(m.influence, r, cfg.delta);
+            const double   wv    = omega * (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+            acc.noalias() += wv * ((Ai + mat(Apk, j)) * xi);
+            const double gj = stab_vector[j], hj = stab_axial[j];
+            if (gi != 0 || gj != 0 || hi != 0 || hj != 0)
+              {
+                const Vector3d Y = xi + Vector3d(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
+                const Vector3d zi = Y - Fi * xi;
+                const Vector3d zj = Y - mat(Fdef, j) * xi;
+                acc.noalias() += (wv / r) * (gi * zi + gj * zj);
+                e_stab += 0.25 * (wv / r) * gi * zi.squaredNorm() * p.volume[i];
+                if (hi != 0 || hj != 0)
+                  {
+                    const double   len = Y.norm();
+                    const Vector3d e   = len > 0 ? Vector3d(Y / len) : Vector3d::Zero();
+                    acc.noalias() += (wv / r) * (hi * zi.dot(e) + hj * zj.dot(e)) * e;
+                    e_stab += 0.25 * (wv / r) * hi * zi.dot(e) * zi.dot(e) * p.volume[i];
+                  }
+              }
+          }
+        for (int d = 0; d < 3; ++d)
+          f[d][i] += p.volume[i] * acc[d];
+      }
+    strain_energy_stab = e_stab;
+  }
+
+  // LAMMPS `pair peri/pmb` (Parks et al., LAMMPS PERI documentation; Silling & Askari 2005):
+  // rho a_i = sum_j c mu lambda(|xi|) s e V_j, s = (|Y| - |xi|) / |xi|, lambda the partial volume;
+  // the bond breaks when s > min(s0_i, s0_j) with s0 of the previous step, and
+  // s0_i = s00 - alpha min_j s_ij over the bonds intact at the start of the step.
+  void
+  PeridynamicSystem::pmb_forces()
+  {
+    const std::size_t   n = p.size();
+    std::vector<double> s0_new(s0);
+    double              energy = 0;
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto &m = models[model_index[i]];
+        if (m.kind != ModelKind::pmb)
+          continue;
+        const double c   = m.pmb.micromodulus;
+        Vector3d     acc = Vector3d::Zero();
+        bool         first = true;
+        const double xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
+        const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          {
+            if (!fam.bond_state[b])
+              continue;
+            const auto     j = fam.neighbours[b];
+            const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
+            const Vector3d Y   = xi + Vector3d(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
+            const double   r0  = xi.norm();
+            const double   r   = Y.norm();
+            double         dr  = r - r0;
+            if (std::abs(dr) < std::numeric_limits<double>::epsilon())
+              dr = 0;
+            const double lambda  = cfg.partial_volume ? partial_volume(r0, cfg.delta, cfg.dx) : 1.0;
+            const double stretch = dr / r0;
+            const double rk      = c * p.volume[j] * lambda * stretch;
+            if (r > 0)
+              acc.noalias() += (rk / r) * Y;
+            const double e_bond = 0.25 * rk * dr * p.volume[i];
+            energy += e_bond;
+            if (stretch > std::min(s0[i], s0[j]))
+              {
+                fam.bond_state[b] = 0;
+                dissipated_bonds += e_bond;
+              }
+            const double s0_bond = m.pmb.s00 - m.pmb.alpha * stretch;
+            s0_new[i]            = first ? s0_bond : std::max(s0_new[i], s0_bond);
+            first                = false;
+          }
+        for (int d = 0; d < 3; ++d)
+          f[d][i] += p.volume[i] * acc[d];
+      }
+    // As LAMMPS, whose bond list appears only after the force call of step 0: no bond can break
+    // in step 1 (s0 stays unbounded until the first step's stretches are known).
+    if (initialised)
+      s0.swap(s0_new);
+    strain_energy_pmb = energy;
+  }
+
+  // Short-range repulsion between particles of different bodies and unbonded particles of one
+  // body (Silling & Askari 2005; LAMMPS PERI; Peridigm's short-range force contact):
+  // |f| = k_c V_i V_j (d - r) / delta for r < d, d = r_c (or min(0.9 |xi|, r_c) when bonded
+  // pairs are included, as LAMMPS does), k_c = factor x max(c_i, c_j).
+  void
+  PeridynamicSystem::contact_forces()
+  {
+    if (!contact)
+      return;
+    auto &c = *contact;
+    const std::size_t n = p.size();
+    // Displacement check and rebuild.
+    bool rebuild = c.y_at_build[0].size() != n;
+    if (!rebuild && (c.checks++ % std::max(1u, cfg.contact.search_interval)) == 0)
+      {
+        const double limit2 = 0.25 * c.skin * c.skin;
+        for (std::size_t i = 0; i < n && !rebuild; ++i)
+          {
+            const double dx = u[0][i] + p.x[i] - c.y_at_build[0][i], dy = u[1][i] + p.y[i] - c.y_at_build[1][i],
+                         dz = u[2][i] + p.z[i] - c.y_at_build[2][i];
+            rebuild = dx * dx + dy * dy + dz * dz > limit2;
+          }
+      }
+    if (rebuild)
+      {
+        ++c.builds;
+        for (int d = 0; d < 3; ++d)
+          c.y_at_build[d].resize(n);
+        for (std::size_t i = 0; i < n; ++i)
+          {
+            c.y_at_build[0][i] = p.x[i] + u[0][i];
+            c.y_at_build[1][i] = p.y[i] + u[1][i];
+            c.y_at_build[2][i] = p.z[i] + u[2][i];
+          }
+        c.first.clear(), c.second.clear(), c.bond.clear();
+        const double h = c.cutoff;
+        std::unordered_map<long long, std::vector<std::int32_t>> cells;
+        cells.reserve(n);
+        auto cell_index = [&](const double q) { return static_cast<long long>(std::floor(q / h)); };
+        auto key = [](const long long a, const long long b, const long long d) {
+          return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
+        };
+        for (std::size_t i = 0; i < n; ++i)
+          cells[key(cell_index(c.y_at_build[0][i]), cell_index(c.y_at_build[1][i]), cell_index(c.y_at_build[2][i]))]
+            .push_back(static_cast<std::int32_t>(i));
+        std::vector<std::int32_t> candidates;
+        for (std::size_t i = 0; i < n; ++i)
+          {
+            candidates.clear();
+            const long long ci = cell_index(c.y_at_build[0][i]), cj = cell_index(c.y_at_build[1][i]),
+                            ck = cell_index(c.y_at_build[2][i]);
+            for (long long A = -1; A <= 1; ++A)
+              for (long long B = -1; B <= 1; ++B)
+                for (long long C = -1; C <= 1; ++C)
+                  {
+                    const auto it = cells.find(key(ci + A, cj + B, ck + C));
+                    if (it == cells.end())
+                      continue;
+                    for (const auto j : it->second)
+                      if (static_cast<std::size_t>(j) > i)
+                        {
+                          const double dx = c.y_at_build[0][j] - c.y_at_build[0][i],
+                                       dy = c.y_at_build[1][j] - c.y_at_build[1][i],
+                                       dz = c.y_at_build[2][j] - c.y_at_build[2][i];
+                          if (dx * dx + dy * dy + dz * dz <= h * h)
+                            candidates.push_back(j);
+                        }
+                  }
+            std::sort(candidates.begin(), candidates.end());
+            candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+            for (const auto j : candidates)
+              {
+                // The bond i -> j if they share a family (families are sorted by index).
+                std::int32_t bond = -1;
+                if (p.body[i] == p.body[j])
+                  {
+                    const auto begin = fam.neighbours.begin() + fam.offsets[i];
+                    const auto end   = fam.neighbours.begin() + fam.offsets[i + 1];
+                    const auto it    = std::lower_bound(begin, end, j);
+                    if (it != end && *it == j)
+                      bond = static_cast<std::int32_t>(it - fam.neighbours.begin());
+                  }
+                c.first.push_back(static_cast<std::int32_t>(i));
+                c.second.push_back(j);
+                c.bond.push_back(bond);
+              }
+          }
+      }
+
+    double energy = 0;
+    for (std::size_t k = 0; k < c.first.size(); ++k)
+      {
+        const auto i = c.first[k], j = c.second[k];
+        double     d = c.radius;
+        if (c.bond[k] >= 0 && fam.bond_state[c.bond[k]])
+          {
+            if (!cfg.contact.bonded_pairs)
+              continue;
+            const double r0 = (p.position(j) - p.position(i)).norm();
+            d               = std::min(0.9 * r0, c.radius);
+          }
+        else if (cfg.contact.bonded_pairs && p.body[i] == p.body[j])
+          d = std::min(0.9 * (p.position(j) - p.position(i)).norm(), c.radius);
+        const Vector3d Y(p.x[j] + u[0][j] - p.x[i] - u[0][i], p.y[j] + u[1][j] - p.y[i] - u[1][i],
+                         p.z[j] + u[2][j] - p.z[i] - u[2][i]);
+        const double r = Y.norm();
+        if (r >= d)
+          continue;
+        const double   k_c = cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]);
+        const double   mag = k_c * p.volume[i] * p.volume[j] * (d - r) / cfg.delta;
+        const Vector3d e   = r > 0 ? Vector3d(Y / r) : Vector3d::Zero();
+        for (int q = 0; q < 3; ++q)
+          {
+            f[q][i] -= mag * e[q];
+            f[q][j] += mag * e[q];
+          }
+        energy += 0.5 * mag * (d - r);
+      }
+    contact_energy = energy;
+  }
+
+  // Penalty contact of rigid bodies with particles: force density k p (or k p^2) along the
+  // outward surface normal of the body at the particle, p the penetration depth.
+  void
+  PeridynamicSystem::rigid_body_forces(const double t)
+  {
+    (void)t;
+    const std::size_t n = p.size();
+    for (auto &body : rigid)
+      {
+        Vector3d total = Vector3d::Zero();
+        double   energy = 0;
+        for (std::size_t i = 0; i < n; ++i)
+          {
+            const Vector3d y = p.position(i) + displacement(i);
+            double         pen = 0;
+            Vector3d       normal;
+            switch (body.kind)
+              {
+                case RigidBody::Kind::sphere:
+                  {
+                    const Vector3d d = y - body.position;
+                    const double   r = d.norm();
+                    if (r >= body.radius || r == 0)
+                      continue;
+                    pen    = body.radius - r;
+                    normal = d / r;
+                    break;
+                  }
+                case RigidBody::Kind::plane:
+                  {
+                    pen = -(y - body.position).dot(body.axis);
+                    if (pen <= 0)
+                      continue;
+                    normal = body.axis;
+                    break;
+                  }
+                case RigidBody::Kind::cylinder:
+                  {
+                    const Vector3d d      = y - body.position;
+                    const double   along  = d.dot(body.axis);
+                    const Vector3d radial = d - along * body.axis;
+                    const double   rho_r  = radial.norm();
+                    if (along <= 0 || along >= body.length || rho_r >= body.radius)
+                      continue;
+                    // The nearest face: the side, the base or the top.
+                    pen    = body.radius - rho_r;
+                    normal = rho_r > 0 ? Vector3d(radial / rho_r) : Vector3d(body.axis.unitOrthogonal());
+                    if (along < pen)
+                      pen = along, normal = -body.axis;
+                    if (body.length - along < pen)
+                      pen = body.length - along, normal = body.axis;
+                    break;
+                  }
+              }
+            const double density = body.law == RigidBody::Law::linear ? body.stiffness * pen
+                                                                      : body.stiffness * pen * pen;
+            const double mag = density * p.volume[i];
+            for (int q = 0; q < 3; ++q)
+              f[q][i] += mag * normal[q];
+            total -= mag * normal;
+            energy += body.law == RigidBody::Law::linear ? 0.5 * mag * pen : mag * pen / 3.0;
+          }
+        body.force          = total;
+        body.contact_energy = energy;
+      }
+  }
+
+  // Bond breaking at the end of the force evaluation (the new states act from the next step):
+  // the critical stretch, the law's damage at either end, and bonds of fragments. Each end
+  // decides its own copy of the bond from the same symmetric criterion.
+  void
+  PeridynamicSystem::break_bonds_by_criteria()
+  {
+    const std::size_t n = p.size();
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto &m = models[model_index[i]];
+        const auto &br = m.breaking;
+        const bool  by_damage  = br.damage_driven && m.law;
+        const bool  by_stretch = br.critical_stretch > 0 && m.kind == ModelKind::correspondence;
+        if (!by_damage && !by_stretch && !fragment[i])
+          continue;
+        const double Di = by_damage ? law_damage(i) : 0;
+        bool         broke = false;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          {
+            if (!fam.bond_state[b])
+              continue;
+            const auto j = fam.neighbours[b];
+            bool       cut = fragment[i] || fragment[j];
+            if (!cut && (by_stretch || by_damage))
+              {
+                const Vector3d xi = p.position(j) - p.position(i);
+                const Vector3d Y  = xi + displacement(j) - displacement(i);
+                const double   s  = (Y.norm() - xi.norm()) / xi.norm();
+                if (by_stretch && s > br.critical_stretch)
+                  cut = true;
+                if (by_damage && (!br.tension_only || s > 0))
+                  {
+                    const double Dj = law_damage(j);
+                    if (std::max(Di, Dj) >= br.damage_threshold - 1e-12)
+                      cut = true;
+                  }
+              }
+            if (cut)
+              {
+                fam.bond_state[b] = 0;
+                broke             = true;
+              }
+          }
+        if (broke)
+          dirty[i] = 1;
+      }
+    // PMB bonds broken in pmb_forces need no K; fragments' K is gone for good.
+  }
+
+  double
+  PeridynamicSystem::law_damage(const std::size_t i) const
+  {
+    const auto &m = models[model_index[i]];
+    if (!m.law)
+      return 0;
+    const double D = m.law->damage(state.data() + i * state_stride);
+    return std::isfinite(D) ? D : 0.0;
+  }
+
+  void
+  PeridynamicSystem::compute_accelerations(const double t)
+  {
+    const double dt = initialised ? t - last_time : 0.0;
+    for (auto &c : f)
+      std::fill(c.begin(), c.end(), 0.0);
+    correspondence_kinematics(dt);
+    correspondence_forces();
+    pmb_forces();
+    contact_forces();
+    rigid_body_forces(t);
+    break_bonds_by_criteria();
+
+    // Work of prescribed-velocity supports: the reaction -f over the step at the mid-step
+    // velocity, trapezoidal in the force.
+    std::size_t k = 0;
+    std::vector<double> f_now;
+    for (std::size_t c = 0; c < conditions.size(); ++c)
+      for (const auto i : condition_particles[c])
+        for (int d = 0; d < 3; ++d)
+          if (conditions[c].components[d])
+            {
+              f_now.push_back(f[d][i]);
+              if (initialised && conditions[c].type == ParticleCondition::Type::velocity)
+                {
+                  const double dW = -0.5 * (constrained_force_old[k] + f[d][i]) * v[d][i] * dt;
+                  support_work += dW;
+                  work_magnitude += std::abs(dW);
+                }
+              ++k;
+            }
+    constrained_force_old.swap(f_now);
+
+    const std::size_t n = p.size();
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const double inv_m = 1.0 / (rho[i] * p.volume[i]);
+        for (int d = 0; d < 3; ++d)
+          a[d][i] = f[d][i] * inv_m;
+      }
+    for (std::size_t c = 0; c < conditions.size(); ++c)
+      for (const auto i : condition_particles[c])
+        for (int d = 0; d < 3; ++d)
+          if (conditions[c].components[d])
+            a[d][i] = 0;
+    if (cfg.dimension == 2)
+      std::fill(a[2].begin(), a[2].end(), 0.0);
+    last_time   = t;
+    initialised = true;
+  }
+
+  void
+  PeridynamicSystem::kick(const double h)
+  {
+    const std::size_t n = p.size();
+    for (int d = 0; d < 3; ++d)
+      for (std::size_t i = 0; i < n; ++i)
+        v[d][i] += h * a[d][i];
+    for (auto &r : rigid)
+      if (!r.prescribed)
+        r.velocity += h * r.force / r.mass;
+  }
+
+  void
+  PeridynamicSystem::apply_kinematic_conditions(const double t, const double dt)
+  {
+    for (std::size_t c = 0; c < conditions.size(); ++c)
+      for (const auto i : condition_particles[c])
+        {
+          const Vector3d value = conditions[c].type == ParticleCondition::Type::velocity
+                                   ? conditions[c].value(p.position(i), t + 0.5 * dt)
+                                   : Vector3d::Zero();
+          for (int d = 0; d < 3; ++d)
+            if (conditions[c].components[d])
+              v[d][i] = value[d];
+        }
+  }
+
+  void
+  PeridynamicSystem::drift(const double dt)
+  {
+    const std::size_t n = p.size();
+    for (int d = 0; d < 3; ++d)
+      for (std::size_t i = 0; i < n; ++i)
+        u[d][i] += dt * v[d][i];
+    for (auto &r : rigid)
+      {
+        if (r.prescribed)
+          {
+            // Work of a prescribed body on the particles: -F_body . V dt (F_body = reaction on it).
+            const double dW = -r.force.dot(r.velocity) * dt;
+            r.work += dW;
+            work_magnitude += std::abs(dW);
+          }
+        r.position += dt * r.velocity;
+      }
+  }
+
+  void
+  PeridynamicSystem::finish_step(const double t, const double dt)
+  {
+    (void)dt;
+    for (std::size_t c = 0; c < conditions.size(); ++c)
+      for (const auto i : condition_particles[c])
+        {
+          const Vector3d value = conditions[c].type == ParticleCondition::Type::velocity
+                                   ? conditions[c].value(p.position(i), t)
+                                   : Vector3d::Zero();
+          for (int d = 0; d < 3; ++d)
+            if (conditions[c].components[d])
+              v[d][i] = value[d];
+        }
+  }
+
+  bool
+  PeridynamicSystem::state_is_finite() const
+  {
+    for (int d = 0; d < 3; ++d)
+      for (std::size_t i = 0; i < p.size(); ++i)
+        if (!std::isfinite(u[d][i]) || !std::isfinite(v[d][i]))
+          return false;
+    for (const auto &r : rigid)
+      if (!r.position.allFinite() || !r.velocity.allFinite())
+        return false;
+    return true;
+  }
+
+  time::Energies
+  PeridynamicSystem::energies() const
+  {
+    time::Energies e;
+    const std::size_t n = p.size();
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        e.kinetic += 0.5 * mass(i) * (v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i]);
+        if (models[model_index[i]].kind == ModelKind::correspondence && !fragment[i])
+          e.strain += p.volume[i] * state[i * state_stride + materials::slot::elastic_energy];
+      }
+    e.strain += strain_energy_stab + strain_energy_pmb + contact_energy;
+    for (const auto &r : rigid)
+      {
+        e.strain += r.contact_energy;
+        if (!r.prescribed)
+          e.kinetic += 0.5 * r.mass * r.velocity.squaredNorm();
+        else
+          e.external_work += r.work;
+      }
+    e.external_work += support_work;
+    e.work_magnitude = work_magnitude;
+    return e;
+  }
+
+  Totals
+  PeridynamicSystem::totals() const
+  {
+    Totals t;
+    t.contact_energy = contact_energy;
+    for (const auto &r : rigid)
+      t.contact_energy += r.contact_energy;
+    t.bonds = fam.n_bonds();
+    for (const auto s : fam.bond_state)
+      t.broken_bonds += s ? 0 : 1;
+    double dissipated = dissipated_bonds;
+    unsigned long damaged = 0;
+    for (std::size_t i = 0; i < p.size(); ++i)
+      {
+        if (models[model_index[i]].law)
+          dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
+        damaged += local_damage(i) > 1e-12 ? 1 : 0;
+        t.fragments += fragment[i];
+      }
+    t.dissipated_energy = dissipated;
+    t.damaged_fraction  = p.size() ? static_cast<double>(damaged) / p.size() : 0.0;
+    return t;
+  }
+
+  Eigen::Matrix3d
+  PeridynamicSystem::deformation_gradient(const std::size_t i) const
+  {
+    return mat(Fdef, i);
+  }
+
+  Eigen::Matrix3d
+  PeridynamicSystem::stress(const std::size_t i) const
+  {
+    if (models[model_index[i]].kind != ModelKind::correspondence || fragment[i])
+      return Matrix3d::Zero();
+    return materials::stress_of(state.data() + i * state_stride);
+  }
+
+  double
+  PeridynamicSystem::local_damage(const std::size_t i) const
+  {
+    if (!(weighted_volume0[i] > 0))
+      return 0;
+    // weighted_volume is refreshed with K; PMB particles count their intact bonds here.
+    const auto &m = models[model_index[i]];
+    double      w = 0;
+    for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+      if (fam.bond_state[b])
+        {
+          const double r = (p.position(fam.neighbours[b]) - p.position(i)).norm();
+          w += influence_value(m.influence, r, cfg.delta) *
+               (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[fam.neighbours[b]];
+        }
+    return 1.0 - w / weighted_volume0[i];
+  }
+
+  double
+  PeridynamicSystem::material_damage(const std::size_t i) const
+  {
+    const auto &m = models[model_index[i]];
+    return m.law ? m.law->damage(state.data() + i * state_stride) : std::nan("");
+  }
+
+  double
+  PeridynamicSystem::pressure(const std::size_t i) const
+  {
+    return -stress(i).trace() / 3.0;
+  }
+
+  double
+  PeridynamicSystem::plastic_strain(const std::size_t i) const
+  {
+    const auto &m = models[model_index[i]];
+    return m.law ? m.law->equivalent_plastic_strain(state.data() + i * state_stride) : std::nan("");
+  }
+
+  Eigen::Vector3d
+  PeridynamicSystem::momentum() const
+  {
+    Vector3d P = Vector3d::Zero();
+    for (std::size_t i = 0; i < p.size(); ++i)
+      P += mass(i) * velocity(i);
+    for (const auto &r : rigid)
+      if (!r.prescribed)
+        P += r.mass * r.velocity;
+    return P;
+  }
+
+  Eigen::Vector3d
+  PeridynamicSystem::internal_force_sum() const
+  {
+    Vector3d s = Vector3d::Zero();
+    for (std::size_t i = 0; i < p.size(); ++i)
+      s += force(i);
+    return s;
+  }
+
+  void
+  PeridynamicSystem::break_bonds(const std::function<bool(std::size_t, std::size_t)> &keep)
+  {
+    for (std::size_t i = 0; i < p.size(); ++i)
+      for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+        if (fam.bond_state[b] && !keep(i, fam.neighbours[b]))
+          {
+            fam.bond_state[b] = 0;
+            dirty[i]          = 1;
+          }
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (dirty[i])
+        rebuild_shape(i);
+  }
+
+  void
+  PeridynamicSystem::set_affine_state(const Eigen::Matrix3d &A, const Eigen::Vector3d &c, const Eigen::Matrix3d &B)
+  {
+    for (std::size_t i = 0; i < p.size(); ++i)
+      {
+        const Vector3d x  = p.position(i);
+        const Vector3d uu = (A - Matrix3d::Identity()) * x + c;
+        const Vector3d vv = B * x;
+        for (int d = 0; d < 3; ++d)
+          u[d][i] = uu[d], v[d][i] = vv[d];
+      }
+  }
+
+  double
+  PeridynamicSystem::stable_time_step() const
+  {
+    // Silling & Askari (2005): dt_i = sqrt(2 rho_i / sum_j V_j C_ij), C_ij = c / |xi| for the
+    // bond-based model; for correspondence c = 18 M / (pi delta^4) with the stabilisation added
+    // (C_ij = c (1 + G) omega-normalised / |xi|); plus six contact neighbours at k_c V_j / delta.
+    double dt = std::numeric_limits<double>::max();
+    for (std::size_t i = 0; i < p.size(); ++i)
+      {
+        const auto &m = models[model_index[i]];
+        // sum_j V_j lambda omega / |xi|, and the influence normalised to unit mean over the
+        // family (weighted by |xi|^2 V_j, as K weighs the bonds), so that omega only shifts the
+        // stiffness between bonds.
+        double sum = 0, w_r2 = 0, r2 = 0;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          {
+            const auto   j      = fam.neighbours[b];
+            const double r      = (p.position(j) - p.position(i)).norm();
+            const double lambda = cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0;
+            const double omega  = m.kind == ModelKind::correspondence ? influence_value(m.influence, r, cfg.delta) : 1.0;
+            sum += p.volume[j] * lambda * omega / r;
+            w_r2 += omega * lambda * p.volume[j] * r * r;
+            r2 += lambda * p.volume[j] * r * r;
+          }
+        double C = bond_scale[i] * sum * (w_r2 > 0 ? r2 / w_r2 : 1.0);
+        if (m.kind == ModelKind::correspondence && m.stabilisation != Stabilisation::none)
+          C *= 1.0 + m.stabilisation_coefficient;
+        if (contact)
+          C += 6.0 * cfg.contact.stiffness_factor * bond_scale[i] * p.volume[i] / cfg.delta;
+        if (C > 0)
+          dt = std::min(dt, std::sqrt(2.0 * rho[i] / C));
+        for (const auto &r : rigid)
+          if (r.law == RigidBody::Law::linear)
+            dt = std::min(dt, std::sqrt(2.0 * rho[i] / r.stiffness));
+      }
+    return dt;
+  }
+} // namespace shard::pd
