@@ -48,10 +48,18 @@ set(SHARD_PLAIN_RELEASE_FLAGS $<$<CONFIG:Release>:-O2 -DNDEBUG> $<$<CONFIG:Debug
 target_compile_options(shard_materials PUBLIC ${SHARD_PLAIN_RELEASE_FLAGS})
 set_target_properties(shard_materials PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
+# The explicit integrator and the error types: plain C++, shared by every model.
+file(GLOB_RECURSE SHARD_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/time/*.cc)
+add_library(shard_core ${SHARD_CORE_SOURCES} ${CMAKE_SOURCE_DIR}/src/base/errors.cc)
+target_include_directories(shard_core PUBLIC ${CMAKE_SOURCE_DIR}/include)
+target_compile_options(shard_core PRIVATE -Wall -Wextra -Wpedantic)
+target_compile_options(shard_core PUBLIC ${SHARD_PLAIN_RELEASE_FLAGS})
+set_target_properties(shard_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+
 # The peridynamic core: Eigen only as well (it must not know FE or coupling).
 file(GLOB_RECURSE SHARD_PD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/pd/*.cc)
 add_library(shard_pd ${SHARD_PD_SOURCES})
-target_link_libraries(shard_pd PUBLIC shard_materials)
+target_link_libraries(shard_pd PUBLIC shard_materials shard_core)
 target_compile_options(shard_pd PRIVATE -Wall -Wextra -Wpedantic)
 set_target_properties(shard_pd PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
@@ -59,18 +67,20 @@ file(GLOB_RECURSE SHARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cc)
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cc$")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/materials/.*")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/pd/.*")
+list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/time/.*")
+list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/base/errors\\.cc$")
 
 add_library(shard_lib ${SHARD_SOURCES} ${CMAKE_BINARY_DIR}/generated/default_example.cc)
 target_include_directories(shard_lib PUBLIC
   ${CMAKE_SOURCE_DIR}/include ${CMAKE_BINARY_DIR}/generated)
 add_dependencies(shard_lib shard_version)
 deal_ii_setup_target(shard_lib)
-target_link_libraries(shard_lib shard_pd shard_materials Eigen3::Eigen MPI::MPI_CXX ${VTK_LIBRARIES})
+target_link_libraries(shard_lib shard_pd shard_materials shard_core Eigen3::Eigen MPI::MPI_CXX ${VTK_LIBRARIES})
 target_compile_options(shard_lib PRIVATE -Wall -Wextra -Wpedantic)
 set_target_properties(shard_lib PROPERTIES OUTPUT_NAME shard)
 
 if(SHARD_SANITIZE)
-  foreach(t shard_materials shard_pd shard_lib)
+  foreach(t shard_materials shard_core shard_pd shard_lib)
     target_compile_options(${t} PUBLIC -fsanitize=address,undefined -fno-omit-frame-pointer)
     target_link_options(${t} PUBLIC -fsanitize=address,undefined)
   endforeach()

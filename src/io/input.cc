@@ -32,16 +32,20 @@ namespace shard::io
       std::vector<std::string> materials;
       std::vector<std::string> boundaries;
       std::vector<std::string> probes;
+      std::vector<std::string> bodies;
+      std::vector<std::string> rigid_bodies;
+      std::vector<std::string> particle_sets;
     };
-
-    const std::array<std::string, 3> repeated_kinds{{"Material", "Boundary", "Probe"}};
 
     void
     add_section_name(SectionNames &names, const std::string &kind, const std::string &name)
     {
-      auto &list = kind == "Material" ? names.materials :
-                   kind == "Boundary" ? names.boundaries :
-                                        names.probes;
+      auto &list = kind == "Material"     ? names.materials :
+                   kind == "Boundary"     ? names.boundaries :
+                   kind == "Probe"        ? names.probes :
+                   kind == "Body"         ? names.bodies :
+                   kind == "Rigid body"   ? names.rigid_bodies :
+                                            names.particle_sets;
       if (std::find(list.begin(), list.end(), name) == list.end())
         list.push_back(name);
     }
@@ -52,7 +56,8 @@ namespace shard::io
     scan_prm(const std::string &text)
     {
       SectionNames       names;
-      const std::regex   opening(R"(^\s*subsection\s+(Material|Boundary|Probe)\s+(.*?)\s*$)");
+      const std::regex   opening(
+        R"(^\s*subsection\s+(Material|Boundary|Probe|Body|Rigid body|Particle set)\s+(.*?)\s*$)");
       std::istringstream in(text);
       std::string        line;
       while (std::getline(in, line))
@@ -114,6 +119,108 @@ namespace shard::io
       prm.declare_entry("end time", "1e-5", Patterns::Double(0, max_double),
                         "Simulated time at which the run stops [s]");
       prm.declare_entry("title", "", Patterns::Anything(), "Free text describing the run");
+      prm.declare_entry("model", "fe", Patterns::Selection("fe|pd"),
+                        "What carries the solid: fe (deal.II finite elements on the mesh) or pd "
+                        "(peridynamic particles of the 'Body <name>' subsections only; the Mesh "
+                        "section is not used)");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_peridynamics(ParameterHandler &prm)
+    {
+      prm.enter_subsection("Peridynamics");
+      prm.declare_entry("lattice spacing", "0", Patterns::Double(0, max_double),
+                        "Particle spacing dx of the cubic (3D) or square (2D) lattice; > 0 for model = pd [m]");
+      prm.declare_entry("horizon", "0", Patterns::Double(0, max_double),
+                        "Horizon delta; give this or 'horizon factor', not both [m]");
+      prm.declare_entry("horizon factor", "0", Patterns::Double(0, max_double),
+                        "m in delta = m dx (3.015 is common: no lattice point on the horizon) [-]");
+      prm.declare_entry("partial volume", "true", Patterns::Bool(),
+                        "Scale neighbours cut by the horizon sphere by their volume fraction inside it "
+                        "(linear rule of Hu, Ha & Bobaru 2010, as LAMMPS)");
+      prm.declare_entry("lattice", "centred", Patterns::Selection("centred|origin"),
+                        "centred: points at (i + 1/2) dx in each shape's bounding box, volumes scaled to the "
+                        "exact volume of the shape; origin: points at integer multiples of dx with surface "
+                        "points included and volume dx^3 each (LAMMPS lattice sc + create_atoms)");
+      prm.declare_entry("thickness", "1", Patterns::Double(0, max_double),
+                        "Out-of-plane thickness of a 2D (plane strain) particle [m]");
+      prm.enter_subsection("Contact");
+      prm.declare_entry("enabled", "true", Patterns::Bool(),
+                        "Short-range repulsion between particles of different bodies and unbonded "
+                        "particles of one body (fragments)");
+      prm.declare_entry("radius", "0", Patterns::Double(0, max_double),
+                        "Contact distance r_c; 0 = 0.9 dx (Silling & Askari 2005) [m]");
+      prm.declare_entry("stiffness factor", "15", Patterns::Double(0, max_double),
+                        "Force V_i V_j k (r_c - r) / delta with k = factor x c, c the bond micromodulus "
+                        "(18 M / (pi delta^4) for correspondence); 15 as Silling's EMU manual and LAMMPS [-]");
+      prm.declare_entry("bonded pairs", "false", Patterns::Bool(),
+                        "Also repel particles still bonded to each other, closer than min(0.9 |xi|, r_c) "
+                        "(what LAMMPS peri/pmb does)");
+      prm.declare_entry("skin", "0", Patterns::Double(0, max_double),
+                        "Verlet-list skin: the list is rebuilt when a particle has moved skin/2; 0 = 0.5 dx [m]");
+      prm.declare_entry("search interval", "1", Patterns::Integer(1),
+                        "Steps between checks of the contact list [-]");
+      prm.leave_subsection();
+      prm.leave_subsection();
+    }
+
+    void
+    declare_shape(ParameterHandler &prm, const std::string &kinds, const std::string &default_kind,
+                  const std::string &what)
+    {
+      prm.declare_entry("shape", default_kind, Patterns::Selection(kinds), "Shape of the " + what);
+      prm.declare_entry("lower corner", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3), "box: lower corner [m]");
+      prm.declare_entry("upper corner", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3), "box: upper corner [m]");
+      prm.declare_entry("centre", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3),
+                        "sphere: centre; cylinder: centre of the base face; plane: a point on it [m]");
+      prm.declare_entry("axis", "0, 0, 1", Patterns::List(Patterns::Double(), 2, 3),
+                        "cylinder: axis direction; plane: normal pointing to the side where the particles are "
+                        "(normalised) [-]");
+      prm.declare_entry("radius", "0", Patterns::Double(0, max_double), "sphere, cylinder: radius [m]");
+      prm.declare_entry("length", "0", Patterns::Double(0, max_double), "cylinder: length along the axis [m]");
+    }
+
+    void
+    declare_body(ParameterHandler &prm, const std::string &name)
+    {
+      prm.enter_subsection("Body " + name);
+      declare_shape(prm, "box|cylinder|sphere", "box", "body, filled with particles");
+      prm.declare_entry("material id", "1", Patterns::Integer(0, 65535),
+                        "Material of the particles ('Material <id>') [-]");
+      prm.declare_entry("initial velocity", "", Patterns::Anything(),
+                        "dim muParser expressions in x, y, z separated by ';'; empty = at rest [m/s]");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_rigid_body(ParameterHandler &prm, const std::string &name)
+    {
+      prm.enter_subsection("Rigid body " + name);
+      declare_shape(prm, "sphere|cylinder|plane", "sphere", "rigid body");
+      prm.declare_entry("velocity", "0, 0, 0", Patterns::List(Patterns::Double(), 2, 3), "Initial velocity [m/s]");
+      prm.declare_entry("mass", "0", Patterns::Double(0, max_double), "Mass of a free body, > 0 [kg]");
+      prm.declare_entry("motion", "free", Patterns::Selection("free|prescribed"),
+                        "free: moves under the contact reaction; prescribed: keeps its velocity (an indenter)");
+      prm.declare_entry("contact law", "linear", Patterns::Selection("linear|quadratic"),
+                        "Force density on a particle at penetration p: k p (penalty) or k p^2 (LAMMPS fix indent)");
+      prm.declare_entry("stiffness", "0", Patterns::Double(0, max_double),
+                        "k; 0 = automatic for the linear law (15 c dx^3 / delta, as a contact neighbour) "
+                        "[N/m^4 linear, N/m^5 quadratic]");
+      prm.leave_subsection();
+    }
+
+    void
+    declare_particle_set(ParameterHandler &prm, const std::string &name)
+    {
+      prm.enter_subsection("Particle set " + name);
+      declare_shape(prm, "box|cylinder|sphere", "box", "region whose particles the condition holds");
+      prm.declare_entry("type", "fixed", Patterns::Selection("fixed|velocity"),
+                        "fixed (zero velocity of the chosen components) or velocity (prescribed)");
+      prm.declare_entry("components", "", Patterns::List(Patterns::Selection("x|y|z"), 0, 3),
+                        "Components the condition acts on; empty = all");
+      prm.declare_entry("value", "", Patterns::Anything(),
+                        "type = velocity: dim muParser expressions in x, y, z, t separated by ';' [m/s]");
       prm.leave_subsection();
     }
 
@@ -215,6 +322,47 @@ namespace shard::io
       prm.declare_entry("initial velocity", "", Patterns::Anything(),
                         "Initial velocity of this material's nodes: dim muParser expressions in "
                         "x, y, z separated by ';'; empty = at rest [m/s]");
+      prm.declare_entry("model", "elastic", Patterns::Anything(),
+                        "Constitutive model of peridynamic particles by its registered name (elastic, jh2, "
+                        "johnson-cook; see docs/material_input.md); the FE far field is elastic");
+      prm.declare_entry("parameter set", "", Patterns::Anything(),
+                        "model != elastic: named set shipped in data/materials (e.g. aluminium_nitride)");
+      prm.declare_entry("parameters", "", Patterns::Map(Patterns::Anything(), Patterns::Double()),
+                        "model != elastic: values overriding the set, 'key: value, ...' (Shard or LS-DYNA "
+                        "names, SI)");
+      prm.declare_entry("rotation scheme", "hughes-winget", Patterns::Selection("hughes-winget|polar"),
+                        "Objective stress update of peridynamic particles");
+      prm.enter_subsection("Peridynamics");
+      prm.declare_entry("model", "correspondence", Patterns::Selection("correspondence|pmb"),
+                        "correspondence (non-ordinary state-based, any constitutive model) or pmb (bond-based, "
+                        "LAMMPS peri/pmb form)");
+      prm.declare_entry("influence function", "constant",
+                        Patterns::Selection("constant|inverse-distance|gaussian|cubic-spline"),
+                        "omega(|xi|): 1, delta/|xi|, exp(-(|xi|/delta)^2), or the cubic B-spline of |xi|/delta");
+      prm.declare_entry("stabilisation", "silling", Patterns::Selection("none|silling|hourglass"),
+                        "Zero-energy-mode control: Silling 2017 (the full non-affine bond vector) or "
+                        "Littlewood/Peridigm hourglass force (its bond-axial part)");
+      prm.declare_entry("stabilisation coefficient", "0.1", Patterns::Double(0, max_double),
+                        "G_s (silling) or C_hg (hourglass), in units of the micromodulus 18 M / (pi delta^4) [-]");
+      prm.declare_entry("maximum condition", "1e4", Patterns::Double(1, max_double),
+                        "cond(K) past which a particle becomes a free fragment (no stress, contact only) [-]");
+      prm.declare_entry("critical stretch", "0", Patterns::Double(0, max_double),
+                        "Bonds break past this stretch; 0 = from 'fracture energy' if given, else no stretch "
+                        "criterion (correspondence) [-]");
+      prm.declare_entry("fracture energy", "0", Patterns::Double(0, max_double),
+                        "G_c giving s_c = sqrt(5 G_c / (9 K delta)) in 3D, sqrt(4 pi G_c / (9 E delta)) in 2D "
+                        "(Silling & Askari 2005) [J/m^2]");
+      prm.declare_entry("damage breaking", "false", Patterns::Bool(),
+                        "Break a bond when the model's damage at either end reaches 'damage threshold'");
+      prm.declare_entry("damage threshold", "1", Patterns::Double(0, 1), "D_crit [-]");
+      prm.declare_entry("tension only", "false", Patterns::Bool(),
+                        "Damage breaking only for stretched bonds");
+      prm.declare_entry("micromodulus", "0", Patterns::Double(0, max_double),
+                        "pmb: c (LAMMPS pair_coeff c); 0 = 18 K / (pi delta^4) [N/m^6]");
+      prm.declare_entry("s00", "0", Patterns::Double(0, max_double),
+                        "pmb: critical stretch s00 of s0 = s00 - alpha s_min (LAMMPS) [-]");
+      prm.declare_entry("alpha", "0", Patterns::Double(0, max_double), "pmb: alpha of s0 = s00 - alpha s_min [-]");
+      prm.leave_subsection();
       prm.leave_subsection();
     }
 
@@ -253,6 +401,13 @@ namespace shard::io
       declare_problem(prm);
       declare_mesh(prm);
       declare_numerics(prm);
+      declare_peridynamics(prm);
+      for (const auto &n : names.bodies)
+        declare_body(prm, n);
+      for (const auto &n : names.rigid_bodies)
+        declare_rigid_body(prm, n);
+      for (const auto &n : names.particle_sets)
+        declare_particle_set(prm, n);
       for (const auto &n : names.materials)
         declare_material(prm, n);
       for (const auto &n : names.boundaries)
@@ -338,11 +493,51 @@ namespace shard::io
       const double K     = prm.get_double("bulk modulus");
       const double G     = prm.get_double("shear modulus");
       m.initial_velocity = zero_if_empty(prm.get("initial velocity"), dim);
+      m.model            = prm.get("model");
+      m.parameter_set    = prm.get("parameter set");
+      m.rotation_scheme  = prm.get("rotation scheme");
+      for (const auto &entry : dealii::Utilities::split_string_list(prm.get("parameters"), ','))
+        {
+          const auto pieces = dealii::Utilities::split_string_list(entry, ':');
+          m.parameters.emplace_back(pieces.at(0), dealii::Utilities::string_to_double(pieces.at(1)));
+        }
+      prm.enter_subsection("Peridynamics");
+      auto &pd                     = m.pd;
+      pd.model                     = prm.get("model");
+      pd.influence                 = prm.get("influence function");
+      pd.stabilisation             = prm.get("stabilisation");
+      pd.stabilisation_coefficient = prm.get_double("stabilisation coefficient");
+      pd.maximum_condition         = prm.get_double("maximum condition");
+      pd.critical_stretch          = prm.get_double("critical stretch");
+      pd.fracture_energy           = prm.get_double("fracture energy");
+      pd.damage_breaking           = prm.get_bool("damage breaking");
+      pd.damage_threshold          = prm.get_double("damage threshold");
+      pd.tension_only              = prm.get_bool("tension only");
+      pd.micromodulus              = prm.get_double("micromodulus");
+      pd.s00                       = prm.get_double("s00");
+      pd.alpha                     = prm.get_double("alpha");
+      prm.leave_subsection();
       prm.leave_subsection();
 
-      require_positive(file, section + "/density", m.density);
       const bool by_E = E != 0 || nu != 0;
       const bool by_K = K != 0 || G != 0;
+      if (m.model != "elastic")
+        {
+          // The constitutive library reads its own parameters (checked when the law is created);
+          // a density or elastic constants given here would be silently ignored: refuse them.
+          if (by_E || by_K || m.density != 0)
+            throw InputError(file, section + "/model",
+                             "model = " + m.model + " takes its constants from 'parameter set' and "
+                             "'parameters'; remove density, Young's modulus, Poisson ratio, bulk and shear modulus");
+          if (split_expressions(m.initial_velocity).size() != dim)
+            throw InputError(file, section + "/initial velocity",
+                             "expected " + std::to_string(dim) + " expressions separated by ';'");
+          return m;
+        }
+      if (!m.parameters.empty() || !m.parameter_set.empty())
+        throw InputError(file, section + "/parameters",
+                         "model = elastic takes density and elastic constants from this subsection's own keys");
+      require_positive(file, section + "/density", m.density);
       if (by_E == by_K)
         throw InputError(file, section,
                          "give either 'Young's modulus' and 'Poisson ratio' or 'bulk modulus' "
@@ -419,6 +614,164 @@ namespace shard::io
                                       std::to_string(size));
     }
 
+    std::array<double, 3>
+    point(ParameterHandler &prm, const std::string &file, const std::string &section, const std::string &key,
+          const unsigned int dim)
+    {
+      const auto values = doubles(prm.get(key));
+      check_length(file, section + "/" + key, values.size(), dim);
+      std::array<double, 3> x{{0, 0, 0}};
+      std::copy(values.begin(), values.end(), x.begin());
+      return x;
+    }
+
+    ShapeInput
+    read_shape(ParameterHandler &prm, const std::string &file, const std::string &section, const unsigned int dim)
+    {
+      ShapeInput sh;
+      sh.kind   = prm.get("shape");
+      sh.lower  = point(prm, file, section, "lower corner", dim);
+      sh.upper  = point(prm, file, section, "upper corner", dim);
+      sh.centre = point(prm, file, section, "centre", dim);
+      sh.axis   = point(prm, file, section, "axis", dim);
+      sh.radius = prm.get_double("radius");
+      sh.length = prm.get_double("length");
+      if (sh.kind == "box")
+        {
+          for (unsigned int d = 0; d < dim; ++d)
+            if (!(sh.upper[d] > sh.lower[d]))
+              throw InputError(file, section + "/upper corner", "expected every coordinate above the lower corner's");
+        }
+      else
+        {
+          if (sh.kind != "plane")
+            require_positive(file, section + "/radius", sh.radius);
+          if (sh.kind == "cylinder")
+            require_positive(file, section + "/length", sh.length);
+          if (sh.kind != "sphere")
+            {
+              const double norm = std::sqrt(sh.axis[0] * sh.axis[0] + sh.axis[1] * sh.axis[1] + sh.axis[2] * sh.axis[2]);
+              if (!(norm > 0))
+                throw InputError(file, section + "/axis", "expected a non-zero direction");
+              for (auto &a : sh.axis)
+                a /= norm;
+            }
+        }
+      return sh;
+    }
+
+    std::array<bool, 3>
+    read_components(const std::string &text, const std::string &file, const std::string &key, const unsigned int dim)
+    {
+      std::array<bool, 3> on{{false, false, false}};
+      auto                components = dealii::Utilities::split_string_list(text, ',');
+      if (components.empty())
+        components = dim == 2 ? std::vector<std::string>{"x", "y"} : std::vector<std::string>{"x", "y", "z"};
+      for (const auto &c : components)
+        {
+          const unsigned int k = c == "x" ? 0 : c == "y" ? 1 : 2;
+          if (k >= dim)
+            throw InputError(file, key, "component '" + c + "' does not exist in " + std::to_string(dim) + "D");
+          on[k] = true;
+        }
+      return on;
+    }
+
+    void
+    read_peridynamics(ParameterHandler &prm, const SectionNames &names, Input &in)
+    {
+      const std::string &file = in.file;
+      const unsigned int dim  = in.dimension;
+      auto              &pd   = in.peridynamics;
+      prm.enter_subsection("Peridynamics");
+      pd.lattice_spacing = prm.get_double("lattice spacing");
+      pd.horizon         = prm.get_double("horizon");
+      pd.horizon_factor  = prm.get_double("horizon factor");
+      pd.partial_volume  = prm.get_bool("partial volume");
+      pd.lattice         = prm.get("lattice");
+      pd.thickness       = prm.get_double("thickness");
+      prm.enter_subsection("Contact");
+      pd.contact                  = prm.get_bool("enabled");
+      pd.contact_radius           = prm.get_double("radius");
+      pd.contact_stiffness_factor = prm.get_double("stiffness factor");
+      pd.contact_bonded_pairs     = prm.get_bool("bonded pairs");
+      pd.contact_skin             = prm.get_double("skin");
+      pd.contact_search_interval  = prm.get_integer("search interval");
+      prm.leave_subsection();
+      prm.leave_subsection();
+
+      for (const auto &n : names.bodies)
+        {
+          const std::string section = "Body " + n;
+          BodyInput         b;
+          b.name = n;
+          prm.enter_subsection(section);
+          b.shape = read_shape(prm, file, section, dim);
+          if (b.shape.kind == "plane")
+            throw InputError(file, section + "/shape", "a body must enclose a volume (box, cylinder or sphere)");
+          b.material_id      = prm.get_integer("material id");
+          b.initial_velocity = zero_if_empty(prm.get("initial velocity"), dim);
+          prm.leave_subsection();
+          if (split_expressions(b.initial_velocity).size() != dim)
+            throw InputError(file, section + "/initial velocity",
+                             "expected " + std::to_string(dim) + " expressions separated by ';'");
+          in.bodies.push_back(b);
+        }
+      for (const auto &n : names.rigid_bodies)
+        {
+          const std::string section = "Rigid body " + n;
+          RigidBodyInput    r;
+          r.name = n;
+          prm.enter_subsection(section);
+          r.shape      = read_shape(prm, file, section, dim);
+          r.velocity   = point(prm, file, section, "velocity", dim);
+          r.mass       = prm.get_double("mass");
+          r.prescribed = prm.get("motion") == "prescribed";
+          r.law        = prm.get("contact law");
+          r.stiffness  = prm.get_double("stiffness");
+          prm.leave_subsection();
+          if (!r.prescribed)
+            require_positive(file, section + "/mass", r.mass);
+          if (r.law == "quadratic" && !(r.stiffness > 0))
+            throw InputError(file, section + "/stiffness", "the quadratic law needs a positive stiffness");
+          in.rigid_bodies.push_back(r);
+        }
+      for (const auto &n : names.particle_sets)
+        {
+          const std::string section = "Particle set " + n;
+          ParticleSetInput  c;
+          c.name = n;
+          prm.enter_subsection(section);
+          c.region     = read_shape(prm, file, section, dim);
+          c.type       = prm.get("type");
+          c.components = read_components(prm.get("components"), file, section + "/components", dim);
+          c.value      = zero_if_empty(prm.get("value"), dim);
+          prm.leave_subsection();
+          if (split_expressions(c.value).size() != dim)
+            throw InputError(file, section + "/value",
+                             "expected " + std::to_string(dim) + " expressions separated by ';'");
+          in.particle_sets.push_back(c);
+        }
+
+      if (in.model != "pd")
+        {
+          if (!in.bodies.empty() || !in.rigid_bodies.empty() || !in.particle_sets.empty())
+            throw InputError(file, "Problem/model",
+                             "'Body', 'Rigid body' and 'Particle set' subsections need model = pd");
+          return;
+        }
+      require_positive(file, "Peridynamics/lattice spacing", pd.lattice_spacing);
+      if ((pd.horizon > 0) == (pd.horizon_factor > 0))
+        throw InputError(file, "Peridynamics/horizon", "give either 'horizon' or 'horizon factor' (not both)");
+      if (in.bodies.empty())
+        throw InputError(file, "", "model = pd needs at least one 'Body <name>' subsection");
+      for (const auto &b : in.bodies)
+        if (std::none_of(in.materials.begin(), in.materials.end(),
+                         [&](const MaterialInput &m) { return m.id == b.material_id; }))
+          throw InputError(file, "Body " + b.name + "/material id",
+                           "no 'Material " + std::to_string(b.material_id) + "' subsection");
+    }
+
     Input
     read_parsed(ParameterHandler &prm, const SectionNames &names, Input in)
     {
@@ -427,6 +780,7 @@ namespace shard::io
       in.dimension = prm.get_integer("dimension");
       in.end_time  = prm.get_double("end time");
       in.title     = prm.get("title");
+      in.model     = prm.get("model");
       prm.leave_subsection();
       const unsigned int dim = in.dimension;
 
@@ -529,6 +883,12 @@ namespace shard::io
       if (in.materials.empty())
         throw InputError(file, "", "no 'Material <id>' subsection: every material id of the "
                                    "mesh needs its elastic constants");
+      if (in.model == "fe")
+        for (const auto &mat : in.materials)
+          if (mat.model != "elastic")
+            throw InputError(file, "Material " + std::to_string(mat.id) + "/model",
+                             "the FE far field is linear elastic: model = " + mat.model + " needs Problem/model = pd");
+      read_peridynamics(prm, names, in);
 
       std::ostringstream echo;
       prm.print_parameters(echo, ParameterHandler::PRM);
@@ -663,13 +1023,18 @@ namespace shard::io
     examples.materials  = {"<id>"};
     examples.boundaries = {"<id>"};
     examples.probes     = {"<name>"};
+    examples.bodies        = {"<name>"};
+    examples.rigid_bodies  = {"<name>"};
+    examples.particle_sets = {"<name>"};
     ParameterHandler prm;
     declare_all(prm, examples);
     return describe_parameters(prm, format, "Input reference",
                                "Generated by `shard print-parameters --format markdown`; do not edit by hand.\n"
                                "An input file is a deal.II parameter file (`.prm`) or the same keys as JSON. "
                                "Units are SI. `Material <id>` and `Boundary <id>` may appear once per material "
-                               "or boundary id of the mesh, `Probe <name>` once per probe.");
+                               "or boundary id of the mesh, `Probe <name>` once per probe; `Body <name>`, "
+                               "`Rigid body <name>` and `Particle set <name>` (peridynamic runs, Problem/model = pd) "
+                               "once per body, rigid body and particle condition.");
   }
 
   std::string

@@ -10,6 +10,7 @@
 #include <vtkCommand.h>
 #include <vtkDoubleArray.h>
 #include <vtkErrorCode.h>
+#include <vtkExecutive.h>
 #include <vtkIdTypeArray.h>
 #include <vtkNew.h>
 #include <vtkPointData.h>
@@ -77,13 +78,22 @@ namespace shard::io
       return a;
     }
 
-    /// Collects VTK's error messages instead of letting them go to the terminal.
+    /// Collects VTK's error messages instead of letting them go to the terminal, without VTK's
+    /// "ERROR: In <source>, line <n>" line and "<class> (<address>): " prefix. A null client
+    /// drops them (the executive's report of the failed request repeats the writer's).
     void
     collect_error(vtkObject *, unsigned long, void *client_data, void *call_data)
     {
+      if (!client_data || !call_data)
+        return;
+      std::string message(static_cast<const char *>(call_data));
+      if (message.rfind("ERROR: In ", 0) == 0 && message.find('\n') != std::string::npos)
+        message.erase(0, message.find('\n') + 1);
+      if (const auto colon = message.find("): "); colon != std::string::npos && colon < message.find('\n'))
+        message.erase(0, colon + 3);
+      message.erase(message.find_last_not_of(" \n") + 1);
       auto &messages = *static_cast<std::string *>(client_data);
-      if (call_data)
-        messages += (messages.empty() ? "" : "; ") + std::string(static_cast<const char *>(call_data));
+      messages += (messages.empty() ? "" : "; ") + message;
     }
 
     std::string
@@ -155,12 +165,16 @@ namespace shard::io
 
     const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
     std::string       errors;
+
     vtkNew<vtkCallbackCommand> on_error;
     on_error->SetCallback(collect_error);
     on_error->SetClientData(&errors);
+    vtkNew<vtkCallbackCommand> silence;
+    silence->SetCallback(collect_error);
 
     vtkNew<vtkXMLPolyDataWriter> writer;
     writer->AddObserver(vtkCommand::ErrorEvent, on_error);
+    writer->GetExecutive()->AddObserver(vtkCommand::ErrorEvent, silence);
     writer->SetFileName(tmp.c_str());
     writer->SetInputData(poly);
     writer->SetDataModeToAppended();

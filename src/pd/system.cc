@@ -51,6 +51,7 @@ namespace shard::pd
   {
     std::vector<std::int32_t> first, second;
     std::vector<std::int32_t> bond; ///< index of the bond i -> j in the families, -1 if none
+    std::vector<double>       distance; ///< contact distance d of the pair [m]
     std::array<std::vector<double>, 3> y_at_build;
     double        cutoff = 0, radius = 0, skin = 0;
     unsigned long checks = 0, builds = 0;
@@ -93,6 +94,11 @@ namespace shard::pd
           throw std::invalid_argument("rigid body '" + r.name + "': the penalty stiffness must be positive");
       }
     fam = build_families(p, cfg.delta);
+    // Reference bond lengths |xi| per bond (8 bytes: a bond costs 13 in all).
+    bond_length.resize(fam.n_bonds());
+    for (std::size_t i = 0; i < p.size(); ++i)
+      for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+        bond_length[b] = (p.position(fam.neighbours[b]) - p.position(i)).norm();
     setup_particle_data();
   }
 
@@ -212,7 +218,7 @@ namespace shard::pd
           continue;
         const auto     j  = fam.neighbours[b];
         const Vector3d xi = p.position(j) - xi_i;
-        const double   r  = xi.norm();
+        const double   r  = bond_length[b];
         const double   wv = influence_value(m.influence, r, cfg.delta) *
                           (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
         K.noalias() += wv * xi * xi.transpose();
@@ -286,7 +292,7 @@ namespace shard::pd
               continue;
             const auto     j = fam.neighbours[b];
             const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
-            const double   r  = xi.norm();
+            const double   r  = bond_length[b];
             const double   wv = influence_value(m.influence, r, cfg.delta) *
                               (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
             const Vector3d eta(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
@@ -345,7 +351,7 @@ namespace shard::pd
               continue;
             const auto     j = fam.neighbours[b];
             const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
-            const double   r     = xi.norm();
+            const double   r     = bond_length[b];
             const double   omega = influence_value(m.influence, r, cfg.delta);
             const double   wv    = omega * (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
             acc.noalias() += wv * ((Ai + mat(Apk, j)) * xi);
@@ -379,50 +385,74 @@ namespace shard::pd
   void
   PeridynamicSystem::pmb_forces()
   {
-    const std::size_t   n = p.size();
-    std::vector<double> s0_new(s0);
-    double              energy = 0;
+    const std::size_t n = p.size();
+    // Current positions once per step, so the bond loop reads 3 arrays instead of 6.
+    for (int d = 0; d < 3; ++d)
+      current[d].resize(n);
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        current[0][i] = p.x[i] + u[0][i];
+        current[1][i] = p.y[i] + u[1][i];
+        current[2][i] = p.z[i] + u[2][i];
+      }
+    const double *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
+    const double *V = p.volume.data();
+    const double  upper = cfg.delta + 0.5 * cfg.dx, inv_dx = 1.0 / cfg.dx;
+    const bool    pv    = cfg.partial_volume;
+    s0_new.resize(n);
+    double energy = 0, lost = 0;
     for (std::size_t i = 0; i < n; ++i)
       {
         const auto &m = models[model_index[i]];
         if (m.kind != ModelKind::pmb)
-          continue;
-        const double c   = m.pmb.micromodulus;
-        Vector3d     acc = Vector3d::Zero();
-        bool         first = true;
-        const double xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
-        const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
+          {
+            s0_new[i] = s0[i];
+            continue;
+          }
+        const double c = m.pmb.micromodulus, s00 = m.pmb.s00, alpha = m.pmb.alpha;
+        const double s0i = s0[i];
+        double       fx = 0, fy = 0, fz = 0, e_i = 0, lost_i = 0;
+        double       s0_max = -std::numeric_limits<double>::max();
+        bool         any    = false;
+        const double yx = cx[i], yy = cy[i], yz = cz[i];
         for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
           {
             if (!fam.bond_state[b])
               continue;
-            const auto     j = fam.neighbours[b];
-            const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
-            const Vector3d Y   = xi + Vector3d(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
-            const double   r0  = xi.norm();
-            const double   r   = Y.norm();
-            double         dr  = r - r0;
+            const auto   j  = fam.neighbours[b];
+            const double bx = cx[j] - yx, by = cy[j] - yy, bz = cz[j] - yz;
+            const double r0 = bond_length[b];
+            const double r  = std::sqrt(bx * bx + by * by + bz * bz);
+            double       dr = r - r0;
             if (std::abs(dr) < std::numeric_limits<double>::epsilon())
               dr = 0;
-            const double lambda  = cfg.partial_volume ? partial_volume(r0, cfg.delta, cfg.dx) : 1.0;
-            const double stretch = dr / r0;
-            const double rk      = c * p.volume[j] * lambda * stretch;
-            if (r > 0)
-              acc.noalias() += (rk / r) * Y;
-            const double e_bond = 0.25 * rk * dr * p.volume[i];
-            energy += e_bond;
-            if (stretch > std::min(s0[i], s0[j]))
+            // Branch-free partial volume (min(1, ...) is the same rule as partial_volume()); one
+            // division for both the stretch dr / r0 and the direction 1 / r.
+            const double lambda  = pv ? std::min(1.0, (upper - r0) * inv_dx) : 1.0;
+            const double inv     = r > 0 ? 1.0 / (r0 * r) : 0.0;
+            const double stretch = r > 0 ? dr * r * inv : -1.0;
+            const double ck      = c * V[j] * lambda;
+            const double rk      = ck * stretch;
+            const double g       = ck * dr * inv;
+            fx += g * bx, fy += g * by, fz += g * bz;
+            const double e_bond = 0.25 * rk * dr;
+            e_i += e_bond;
+            if (stretch > std::min(s0i, s0[j]))
               {
                 fam.bond_state[b] = 0;
-                dissipated_bonds += e_bond;
+                lost_i += e_bond;
               }
-            const double s0_bond = m.pmb.s00 - m.pmb.alpha * stretch;
-            s0_new[i]            = first ? s0_bond : std::max(s0_new[i], s0_bond);
-            first                = false;
+            s0_max = std::max(s0_max, s00 - alpha * stretch);
+            any    = true;
           }
-        for (int d = 0; d < 3; ++d)
-          f[d][i] += p.volume[i] * acc[d];
+        s0_new[i] = any ? s0_max : std::numeric_limits<double>::max();
+        f[0][i] += V[i] * fx;
+        f[1][i] += V[i] * fy;
+        f[2][i] += V[i] * fz;
+        energy += V[i] * e_i;
+        lost += V[i] * lost_i;
       }
+    dissipated_bonds += lost;
     // As LAMMPS, whose bond list appears only after the force call of step 0: no bond can break
     // in step 1 (s0 stays unbounded until the first step's stretches are known).
     if (initialised)
@@ -464,7 +494,7 @@ namespace shard::pd
             c.y_at_build[1][i] = p.y[i] + u[1][i];
             c.y_at_build[2][i] = p.z[i] + u[2][i];
           }
-        c.first.clear(), c.second.clear(), c.bond.clear();
+        c.first.clear(), c.second.clear(), c.bond.clear(), c.distance.clear();
         const double h = c.cutoff;
         std::unordered_map<long long, std::vector<std::int32_t>> cells;
         cells.reserve(n);
@@ -512,40 +542,42 @@ namespace shard::pd
                     if (it != end && *it == j)
                       bond = static_cast<std::int32_t>(it - fam.neighbours.begin());
                   }
+                // d = r_c, or min(0.9 |xi|, r_c) for pairs of one body when bonded pairs count
+                // (LAMMPS: all pairs, from the creation positions).
+                double d = c.radius;
+                if (cfg.contact.bonded_pairs && p.body[i] == p.body[j])
+                  d = std::min(0.9 * (p.position(j) - p.position(i)).norm(), c.radius);
                 c.first.push_back(static_cast<std::int32_t>(i));
                 c.second.push_back(j);
                 c.bond.push_back(bond);
+                c.distance.push_back(d);
               }
           }
       }
 
-    double energy = 0;
+    // Per pair and step: one distance test against the pair's contact distance d (from the
+    // reference distance when bonded pairs count, fixed at the list build); a bonded pair is
+    // skipped while its bond is intact unless bonded pairs count.
+    double       energy = 0;
+    const bool   bonded = cfg.contact.bonded_pairs;
+    const double inv_delta = 1.0 / cfg.delta;
     for (std::size_t k = 0; k < c.first.size(); ++k)
       {
-        const auto i = c.first[k], j = c.second[k];
-        double     d = c.radius;
-        if (c.bond[k] >= 0 && fam.bond_state[c.bond[k]])
-          {
-            if (!cfg.contact.bonded_pairs)
-              continue;
-            const double r0 = (p.position(j) - p.position(i)).norm();
-            d               = std::min(0.9 * r0, c.radius);
-          }
-        else if (cfg.contact.bonded_pairs && p.body[i] == p.body[j])
-          d = std::min(0.9 * (p.position(j) - p.position(i)).norm(), c.radius);
-        const Vector3d Y(p.x[j] + u[0][j] - p.x[i] - u[0][i], p.y[j] + u[1][j] - p.y[i] - u[1][i],
-                         p.z[j] + u[2][j] - p.z[i] - u[2][i]);
-        const double r = Y.norm();
-        if (r >= d)
+        if (!bonded && c.bond[k] >= 0 && fam.bond_state[c.bond[k]])
           continue;
-        const double   k_c = cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]);
-        const double   mag = k_c * p.volume[i] * p.volume[j] * (d - r) / cfg.delta;
-        const Vector3d e   = r > 0 ? Vector3d(Y / r) : Vector3d::Zero();
-        for (int q = 0; q < 3; ++q)
-          {
-            f[q][i] -= mag * e[q];
-            f[q][j] += mag * e[q];
-          }
+        const auto   i = c.first[k], j = c.second[k];
+        const double d = c.distance[k];
+        const double bx = p.x[j] + u[0][j] - p.x[i] - u[0][i], by = p.y[j] + u[1][j] - p.y[i] - u[1][i],
+                     bz = p.z[j] + u[2][j] - p.z[i] - u[2][i];
+        const double r2 = bx * bx + by * by + bz * bz;
+        if (r2 >= d * d)
+          continue;
+        const double r   = std::sqrt(r2);
+        const double k_c = cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]);
+        const double mag = k_c * p.volume[i] * p.volume[j] * (d - r) * inv_delta;
+        const double g   = r > 0 ? mag / r : 0.0;
+        f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
+        f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
         energy += 0.5 * mag * (d - r);
       }
     contact_energy = energy;
@@ -645,7 +677,7 @@ namespace shard::pd
               {
                 const Vector3d xi = p.position(j) - p.position(i);
                 const Vector3d Y  = xi + displacement(j) - displacement(i);
-                const double   s  = (Y.norm() - xi.norm()) / xi.norm();
+                const double   s  = (Y.norm() - bond_length[b]) / bond_length[b];
                 if (by_stretch && s > br.critical_stretch)
                   cut = true;
                 if (by_damage && (!br.tension_only || s > 0))

@@ -211,6 +211,10 @@ TEST_F(ParticleOutput, ZeroParticlesGiveAReadableEmptyFile)
   const auto poly = read_vtp(path);
   EXPECT_EQ(poly->GetNumberOfPoints(), 0);
   EXPECT_EQ(poly->GetNumberOfCells(), 0);
+  vtkDataArray *stress = poly->GetPointData()->GetArray("stress");
+  ASSERT_NE(stress, nullptr);
+  EXPECT_EQ(stress->GetNumberOfComponents(), 6);
+  EXPECT_EQ(stress->GetNumberOfTuples(), 0);
   EXPECT_EQ(listing(), std::vector<std::string>{"empty.vtp"});
 
   write_particles_vtp(file("no_fields.vtp"), {}, {});

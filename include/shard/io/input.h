@@ -1,11 +1,12 @@
 // The input deck: every parameter of a run, declared once with a deal.II ParameterHandler
 // (type, range, unit and help text), read from a .prm or .json file and validated before
 // anything is computed. Repeated subsections ("Material <id>", "Boundary <id>",
-// "Probe <name>") are discovered by a first scan of the file, then declared and parsed.
+// "Probe <name>", "Body <name>", "Rigid body <name>", "Particle set <name>") are discovered by a first scan of the file, then declared and parsed.
 // docs/input.md is generated from these declarations by `shard print-parameters --format markdown`.
 #pragma once
 
 #include <array>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -16,10 +17,32 @@ namespace dealii
 
 namespace shard::io
 {
-  /// Elastic constants of one material id (the FE far field). Both pairs are filled.
+  /// Peridynamic settings of one material (subsection "Material <id>/Peridynamics").
+  struct PdMaterialInput
+  {
+    std::string model         = "correspondence"; ///< correspondence | pmb
+    std::string influence     = "constant";
+    std::string stabilisation = "silling"; ///< none | silling | hourglass
+    double      stabilisation_coefficient = 0.1;
+    double      maximum_condition         = 1e4;
+    double      critical_stretch          = 0; ///< 0: from the fracture energy, or none
+    double      fracture_energy           = 0; ///< G_c [J/m^2]; 0: no stretch criterion
+    bool        damage_breaking           = false;
+    double      damage_threshold          = 1.0;
+    bool        tension_only              = false;
+    double      micromodulus = 0, s00 = 0, alpha = 0; ///< pmb (LAMMPS pair_coeff c s00 alpha)
+  };
+
+  /// One material id: the FE far field uses its elastic constants; peridynamic particles use
+  /// the constitutive model (elastic from the same constants, or any registered law).
   struct MaterialInput
   {
     unsigned int id = 0;
+    std::string  model = "elastic"; ///< registered constitutive model
+    std::string  parameter_set;     ///< shipped set for model != elastic
+    std::vector<std::pair<std::string, double>> parameters; ///< overrides of the set
+    std::string  rotation_scheme = "hughes-winget";
+    PdMaterialInput pd;
     double       density         = 0; ///< [kg/m^3]
     double       youngs_modulus  = 0; ///< [Pa]
     double       poisson_ratio   = 0; ///< [-]
@@ -44,6 +67,61 @@ namespace shard::io
     BoundaryType        type = BoundaryType::free;
     std::array<bool, 3> components{{true, true, true}}; ///< which components are prescribed
     std::string         value; ///< dim muParser expressions in x,y,z,t separated by ';'
+  };
+
+  /// A geometric region: box (lower, upper), cylinder (centre of the base face, axis, radius,
+  /// length), sphere (centre, radius) or plane (a point = centre, normal = axis).
+  struct ShapeInput
+  {
+    std::string           kind = "box";
+    std::array<double, 3> lower{{0, 0, 0}}, upper{{0, 0, 0}}, centre{{0, 0, 0}}, axis{{0, 0, 1}};
+    double                radius = 0, length = 0;
+  };
+
+  /// A peridynamic body: particles of one material filling a shape.
+  struct BodyInput
+  {
+    std::string  name;
+    ShapeInput   shape;
+    unsigned int material_id = 1;
+    std::string  initial_velocity; ///< dim muParser expressions in x, y, z
+  };
+
+  struct RigidBodyInput
+  {
+    std::string           name;
+    ShapeInput            shape; ///< sphere, cylinder or plane
+    std::array<double, 3> velocity{{0, 0, 0}};
+    double                mass       = 0;
+    bool                  prescribed = false;
+    std::string           law        = "linear"; ///< linear | quadratic
+    double                stiffness  = 0;        ///< 0: automatic (linear only)
+  };
+
+  struct ParticleSetInput
+  {
+    std::string         name;
+    ShapeInput          region;
+    std::string         type = "fixed"; ///< fixed | velocity
+    std::array<bool, 3> components{{true, true, true}};
+    std::string         value; ///< dim muParser expressions in x, y, z, t
+  };
+
+  struct PeridynamicsInput
+  {
+    double       lattice_spacing = 0;
+    double       horizon         = 0; ///< [m]; or
+    double       horizon_factor  = 0; ///< m in delta = m dx
+    bool         partial_volume  = true;
+    std::string  lattice         = "centred"; ///< centred | origin
+    double       thickness       = 1.0;      ///< 2D [m]
+    bool         contact         = true;
+    double       contact_radius  = 0;
+    double       contact_stiffness_factor = 15;
+    bool         contact_bonded_pairs     = false;
+    double       contact_skin             = 0;
+    unsigned int contact_search_interval  = 1;
+    double       delta() const { return horizon > 0 ? horizon : horizon_factor * lattice_spacing; }
   };
 
   struct ProbeInput
@@ -95,6 +173,13 @@ namespace shard::io
     double      output_interval  = 0; ///< simulated time between VTU files
     double      history_interval = 0; ///< simulated time between history rows
     bool        write_vtu        = true;
+
+    std::string model = "fe"; ///< fe | pd
+
+    PeridynamicsInput             peridynamics;
+    std::vector<BodyInput>        bodies;
+    std::vector<RigidBodyInput>   rigid_bodies;
+    std::vector<ParticleSetInput> particle_sets;
 
     std::vector<MaterialInput> materials;
     std::vector<BoundaryInput> boundaries;

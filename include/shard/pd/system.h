@@ -4,9 +4,9 @@
 // control, bond breaking, particle-particle contact, rigid bodies and particle-set conditions.
 // Equations: physics.md Sec. 1 and 3; the variants chosen are named in docs/theory.md.
 //
-// Storage is structure of arrays. A bond costs 5 bytes (int32 neighbour index + one state byte);
-// everything else a bond needs (|xi|, omega, the partial volume) is recomputed from the reference
-// positions in the loop. Force loops are gathers over each particle's own family (bonds are
+// Storage is structure of arrays. A bond costs 13 bytes (int32 neighbour index, one state byte,
+// the reference length |xi| as a double); omega and the partial volume are recomputed from |xi|
+// in the loop. Force loops are gathers over each particle's own family (bonds are
 // stored from both ends), so they need no atomics and extend to ghost particles of other ranks.
 #pragma once
 
@@ -174,6 +174,8 @@ namespace shard::pd
 
     const Particles &particles() const { return p; }
     const Families  &families() const { return fam; }
+    /// Bytes of per-bond storage of this layout.
+    static constexpr std::size_t bytes_per_bond = Families::bytes_per_bond + sizeof(double);
     const Settings  &settings() const { return cfg; }
     std::size_t      size() const { return p.size(); }
     const std::vector<RigidBody> &rigid_bodies() const { return rigid; }
@@ -216,6 +218,7 @@ namespace shard::pd
     std::vector<RigidBody>         rigid;
     std::vector<ParticleCondition> conditions;
     Families                       fam;
+    std::vector<double>            bond_length; ///< |xi| per bond [m]
 
     std::vector<std::uint16_t> model_index;
     std::vector<double>        rho;
@@ -229,7 +232,8 @@ namespace shard::pd
     std::vector<double>        weighted_volume;  ///< the same over intact bonds
     std::vector<std::uint8_t>  dirty;           ///< K must be rebuilt (a bond broke)
     std::vector<std::uint8_t>  fragment;
-    std::vector<double>        s0;              ///< PMB critical stretch of the last step
+    std::vector<double>        s0, s0_new;      ///< PMB critical stretch of the last step, and the next
+    std::array<std::vector<double>, 3> current; ///< current positions x + u (scratch of a step)
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
     std::vector<std::vector<std::size_t>> condition_particles;
 
