@@ -8,3 +8,9 @@ target_compile_options(bench_fe_operator PRIVATE -Wall -Wextra -Wpedantic)
 add_executable(bench_material_point material_point.cc)
 target_link_libraries(bench_material_point shard_materials)
 target_compile_options(bench_material_point PRIVATE -Wall -Wextra -Wpedantic)
+
+# Peridynamic core throughput (correspondence + JH-2 + damage, family-bond evaluations per
+# second per core): the PD library only, no deal.II, no MPI.
+add_executable(bench_pd_throughput pd_throughput.cc)
+target_link_libraries(bench_pd_throughput shard_pd)
+target_compile_options(bench_pd_throughput PRIVATE -Wall -Wextra -Wpedantic)

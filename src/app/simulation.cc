@@ -1,3 +1,5 @@
+#include "run_model.h"
+
 #include <shard/app/simulation.h>
 #include <shard/base/atomic_file.h>
 #include <shard/base/errors.h>
@@ -104,7 +106,108 @@ namespace shard::app
       return out;
     }
 
+    /// The FE far field on the mesh, with its probes (Problem/model = fe).
     template <int dim>
+    class FeModel : public RunModel
+    {
+    public:
+      FeModel(const io::Input &input_, const MPI_Comm comm_)
+        : input(input_)
+        , comm(comm_)
+        , tria(comm_)
+        , probes(input_.output_folder + "/probes.csv",
+                 {"probe", "time", "x", "y", "z", "ux", "uy", "uz", "vx", "vy", "vz", "sxx", "syy", "szz", "sxy",
+                  "syz", "sxz"})
+      {
+        io::create_mesh(input, tria);
+        field = std::make_unique<fem::ElasticFarField<dim>>(input, tria);
+        mass  = field->total_mass(); // collective: here, on every rank, not in report()
+      }
+
+      time::ExplicitSystem &system() override { return *field; }
+
+      void
+      report(std::ostream &log) const override
+      {
+        log << "mesh        " << tria.n_global_active_cells() << " cells, " << dim << "D, FE_Q(" << input.fe_degree
+            << "), " << field->n_dofs() << " dofs, " << Utilities::MPI::n_mpi_processes(comm) << " rank(s)\n"
+            << "mass        " << mass << " kg, smallest cell " << field->minimum_cell_size() << " m\n";
+      }
+
+      void
+      summarise(RunSummary &s) const override
+      {
+        s.cells = tria.n_global_active_cells();
+        s.dofs  = field->n_dofs();
+        s.mass  = mass;
+        s.h_min = field->minimum_cell_size();
+      }
+
+      void
+      describe_json(std::ostream &j) const override
+      {
+        j << "  \"model\": \"fe\",\n"
+          << "  \"fe_degree\": " << input.fe_degree << ",\n"
+          << "  \"operator\": \"" << field->get_operator().name() << "\",\n"
+          << "  \"cells\": " << tria.n_global_active_cells() << ",\n"
+          << "  \"dofs\": " << field->n_dofs() << ",\n";
+      }
+
+      std::string
+      operator_name() const
+      {
+        return field->get_operator().name();
+      }
+
+      void
+      record(const double t) override
+      {
+        const auto values = field->probe_values();
+        for (unsigned int p = 0; p < values.size(); ++p)
+          {
+            std::vector<double> row{t};
+            row.insert(row.end(), input.probes[p].location.begin(), input.probes[p].location.end());
+            row.insert(row.end(), values[p].u.begin(), values[p].u.end());
+            row.insert(row.end(), values[p].v.begin(), values[p].v.end());
+            row.insert(row.end(), values[p].stress.begin(), values[p].stress.end());
+            probes.add_row(input.probes[p].name, row);
+          }
+      }
+
+      void
+      flush() const override
+      {
+        if (!input.probes.empty())
+          probes.flush();
+      }
+
+      std::string side_files() const override { return input.probes.empty() ? "" : ", probes.csv"; }
+
+      std::string
+      write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
+      {
+        return field->write_vtu(folder, counter, t);
+      }
+
+    private:
+      const io::Input                           &input;
+      MPI_Comm                                   comm;
+      parallel::distributed::Triangulation<dim>  tria;
+      std::unique_ptr<fem::ElasticFarField<dim>> field;
+      io::CsvTable                               probes;
+      double                                     mass = 0;
+    };
+
+    std::unique_ptr<RunModel>
+    make_model(const io::Input &input, const MPI_Comm comm)
+    {
+      if (input.model == "pd")
+        return make_pd_model(input, comm);
+      if (input.dimension == 2)
+        return std::make_unique<FeModel<2>>(input, comm);
+      return std::make_unique<FeModel<3>>(input, comm);
+    }
+
     class Driver
     {
     public:
@@ -113,18 +216,14 @@ namespace shard::app
         , comm(comm_)
         , rank(Utilities::MPI::this_mpi_process(comm_))
         , log(log_)
-        , tria(comm_)
       {
         const auto start = Clock::now();
-        io::create_mesh(input, tria);
-        field = std::make_unique<fem::ElasticFarField<dim>>(input, tria);
-        plan  = plan_steps(input, field->stable_time_step());
-        summary.dimension     = dim;
-        summary.cells         = tria.n_global_active_cells();
-        summary.dofs          = field->n_dofs();
-        summary.mass          = field->total_mass();
-        summary.h_min         = field->minimum_cell_size();
-        summary.stable_dt     = field->stable_time_step();
+        model            = make_model(input, comm);
+        const double stable = model->system().stable_time_step();
+        plan                = plan_steps(input, stable);
+        summary.dimension     = input.dimension;
+        model->summarise(summary);
+        summary.stable_dt     = stable;
         summary.dt            = plan.dt;
         summary.steps         = plan.steps;
         summary.end_time      = input.end_time;
@@ -137,14 +236,15 @@ namespace shard::app
       {
         if (rank != 0)
           return;
-        log << "input       " << input.file << "\n"
-            << "mesh        " << summary.cells << " cells, " << dim << "D, FE_Q(" << input.fe_degree << "), "
-            << summary.dofs << " dofs, " << Utilities::MPI::n_mpi_processes(comm) << " rank(s)\n"
-            << "mass        " << summary.mass << " kg, smallest cell " << summary.h_min << " m\n"
-            << "time step   stable " << summary.stable_dt << " s, used " << summary.dt << " s (safety "
+        log << "input       " << input.file << "\n";
+        model->report(log);
+        log << "time step   stable " << summary.stable_dt << " s, used " << summary.dt << " s (safety "
             << summary.dt / summary.stable_dt << "), " << summary.steps << " steps to t = "
-            << summary.steps * summary.dt << " s\n"
-            << "operator    " << field->get_operator().name() << "\n";
+            << summary.steps * summary.dt << " s\n";
+        if (const auto *fe2 = dynamic_cast<const FeModel<2> *>(model.get()))
+          log << "operator    " << fe2->operator_name() << "\n";
+        if (const auto *fe3 = dynamic_cast<const FeModel<3> *>(model.get()))
+          log << "operator    " << fe3->operator_name() << "\n";
       }
 
       RunSummary
@@ -155,52 +255,45 @@ namespace shard::app
         if (rank == 0)
           write_file_atomically(folder + "/parameters.prm", input.parameters_prm);
 
-        io::PvdSeries series(folder + "/solution.pvd");
-        io::CsvTable  history(folder + "/history.csv",
-                             {"step", "time", "dt", "kinetic_energy", "strain_energy", "external_work",
-                              "total_energy"});
-        io::CsvTable  probes(folder + "/probes.csv",
-                            {"probe", "time", "x", "y", "z", "ux", "uy", "uz", "vx", "vy", "vz", "sxx", "syy",
-                             "szz", "sxy", "syz", "sxz"});
+        auto &system = model->system();
+        io::PvdSeries            series(folder + "/solution.pvd");
+        std::vector<std::string> columns{"step",          "time",          "dt", "kinetic_energy", "strain_energy",
+                                         "external_work", "total_energy"};
+        for (const auto &c : model->history_columns())
+          columns.push_back(c);
+        io::CsvTable history(folder + "/history.csv", columns);
 
-        time::VelocityVerlet integrator(*field);
+        time::VelocityVerlet integrator(system);
         const auto           start_stepping = Clock::now();
         integrator.initialise(0.0);
-        summary.initial = field->energies();
+        summary.initial = system.energies();
 
-        unsigned int counter       = 0;
-        double       next_output   = 0;
-        double       next_history  = 0;
-        const double tolerance     = 1e-6 * plan.dt;
+        unsigned int counter      = 0;
+        double       next_output  = 0;
+        double       next_history = 0;
+        const double tolerance    = 1e-6 * plan.dt;
         Progress     progress(log, plan.steps * plan.dt, rank == 0);
 
         auto record_history = [&]() {
-          const auto e = field->energies();
-          history.add_row({static_cast<double>(integrator.n_steps()), integrator.time(), plan.dt, e.kinetic,
-                           e.strain, e.external_work, e.total()});
-          const auto values = field->probe_values();
-          for (unsigned int p = 0; p < values.size(); ++p)
-            {
-              std::vector<double> row{integrator.time()};
-              row.insert(row.end(), input.probes[p].location.begin(), input.probes[p].location.end());
-              row.insert(row.end(), values[p].u.begin(), values[p].u.end());
-              row.insert(row.end(), values[p].v.begin(), values[p].v.end());
-              row.insert(row.end(), values[p].stress.begin(), values[p].stress.end());
-              probes.add_row(input.probes[p].name, row);
-            }
+          const auto          e = system.energies();
+          std::vector<double> row{static_cast<double>(integrator.n_steps()), integrator.time(), plan.dt, e.kinetic,
+                                  e.strain, e.external_work, e.total()};
+          for (const double x : model->history_values())
+            row.push_back(x);
+          history.add_row(row);
+          model->record(integrator.time());
         };
         auto flush_tables = [&]() {
           if (rank != 0)
             return;
           history.flush();
-          if (!input.probes.empty())
-            probes.flush();
+          model->flush();
         };
         auto write_output = [&]() {
           const auto start = Clock::now();
           if (input.write_vtu)
             {
-              const std::string name = field->write_vtu(folder, counter++, integrator.time());
+              const std::string name = model->write_snapshot(folder, counter++, integrator.time());
               if (rank == 0)
                 series.add(integrator.time(), name);
             }
@@ -245,7 +338,7 @@ namespace shard::app
         progress.finish(integrator.n_steps(), integrator.time());
         wall_stepping = seconds_since(start_stepping) - wall_output;
         summary.steps = integrator.n_steps();
-        summary.final = field->energies();
+        summary.final = system.energies();
         write_run_json(integrator.n_steps(), "completed");
         // Every file is complete when run() returns on any rank (readers on other ranks).
         MPI_Barrier(comm);
@@ -259,7 +352,7 @@ namespace shard::app
                 << " J, external work " << summary.final.external_work << " J, balance error "
                 << drift / scale << " (relative)\n"
                 << "output      " << folder << "/solution.pvd (open in ParaView), history.csv"
-                << (input.probes.empty() ? "" : ", probes.csv") << ", run.json\n";
+                << model->side_files() << ", run.json\n";
           }
         return summary;
       }
@@ -267,13 +360,12 @@ namespace shard::app
       RunSummary summary;
 
     private:
-      const io::Input                           &input;
-      MPI_Comm                                   comm;
-      unsigned int                               rank;
-      std::ostream                              &log;
-      parallel::distributed::Triangulation<dim>  tria;
-      std::unique_ptr<fem::ElasticFarField<dim>> field;
-      Plan                                       plan;
+      const io::Input          &input;
+      MPI_Comm                  comm;
+      unsigned int              rank;
+      std::ostream             &log;
+      std::unique_ptr<RunModel> model;
+      Plan                      plan;
       double wall_setup = 0, wall_stepping = 0, wall_output = 0;
 
       void
@@ -289,12 +381,9 @@ namespace shard::app
           << "  \"input\": \"" << json_escape(input.file) << "\",\n"
           << "  \"status\": \"" << status << "\",\n"
           << "  \"ranks\": " << Utilities::MPI::n_mpi_processes(comm) << ",\n"
-          << "  \"dimension\": " << dim << ",\n"
-          << "  \"fe_degree\": " << input.fe_degree << ",\n"
-          << "  \"operator\": \"" << field->get_operator().name() << "\",\n"
-          << "  \"cells\": " << summary.cells << ",\n"
-          << "  \"dofs\": " << summary.dofs << ",\n"
-          << "  \"dt\": " << plan.dt << ",\n"
+          << "  \"dimension\": " << input.dimension << ",\n";
+        model->describe_json(j);
+        j << "  \"dt\": " << plan.dt << ",\n"
           << "  \"stable_dt\": " << summary.stable_dt << ",\n"
           << "  \"steps\": " << steps << ",\n"
           << "  \"wall_time\": {\"setup\": " << wall_setup << ", \"time_stepping\": " << wall_stepping
@@ -304,11 +393,10 @@ namespace shard::app
       }
     };
 
-    template <int dim>
     RunSummary
     execute(const io::Input &input, const MPI_Comm comm, std::ostream &log, const bool check_only)
     {
-      Driver<dim> driver(input, comm, log);
+      Driver driver(input, comm, log);
       driver.report();
       if (check_only)
         return driver.summary;
@@ -319,12 +407,12 @@ namespace shard::app
   RunSummary
   check(const io::Input &input, const MPI_Comm comm, std::ostream &log)
   {
-    return input.dimension == 2 ? execute<2>(input, comm, log, true) : execute<3>(input, comm, log, true);
+    return execute(input, comm, log, true);
   }
 
   RunSummary
   run(const io::Input &input, const MPI_Comm comm, std::ostream &log)
   {
-    return input.dimension == 2 ? execute<2>(input, comm, log, false) : execute<3>(input, comm, log, false);
+    return execute(input, comm, log, false);
   }
 } // namespace shard::app

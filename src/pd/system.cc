@@ -153,6 +153,22 @@ namespace shard::pd
     dirty.assign(n, 1);
     fragment.assign(n, 0);
     s0.assign(n, std::numeric_limits<double>::max());
+    // Particles whose bonds need the breaking test: their own model or a neighbour's has a
+    // criterion (a bond breaks by the criteria of both ends).
+    auto has_criterion = [&](const std::size_t k) {
+      const auto &m = models[model_index[k]];
+      return m.kind == ModelKind::correspondence &&
+             (m.breaking.critical_stretch > 0 || (m.breaking.damage_driven && m.law));
+    };
+    break_check.assign(n, 0);
+    damage_now.assign(n, 0.0);
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        bool any = has_criterion(i);
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1] && !any; ++b)
+          any = has_criterion(fam.neighbours[b]);
+        break_check[i] = any ? 1 : 0;
+      }
     for (std::size_t i = 0; i < n; ++i)
       {
         const auto &m = models[model_index[i]];
@@ -251,7 +267,7 @@ namespace shard::pd
     if (singular)
       {
         // A free fragment: no stress, mass kept; its remaining bonds break at the end of this
-        // step from both ends (break_bonds_by_criteria), after which only contact acts on it.
+        // step from both ends (correspondence_forces), after which only contact acts on it.
         fragment[i] = 1;
         mat(Kinv, i).setZero();
         mat(Apk, i).setZero();
@@ -320,6 +336,7 @@ namespace shard::pd
                 continue;
               }
           }
+        damage_now[i]        = law_damage(i);
         const Matrix3d sigma = materials::stress_of(s);
         const double   J     = F.determinant();
         const Matrix3d P     = J * sigma * F.inverse().transpose();
@@ -329,20 +346,43 @@ namespace shard::pd
 
   // rho_i a_i = sum_j omega mu (A_i + A_j) xi V_j (seed Eq. 3-4) plus the stabilisation of both
   // ends; force f_i = V_i rho_i a_i. Gather over i's family only.
+  //
+  // Stabilisation weights. Silling's term uses the weights of K (omega lambda V_j, over delta for
+  // the units): the stabilisation energy W_s = 1/2 sum G c (omega lambda / delta) |Y - F xi|^2 V_j
+  // is then stationary in F, because F is the weighted least-squares fit of the bonds
+  // (sum omega lambda V (Y - F xi) (x) xi = N - F K = 0), so the force (which holds F fixed) is the
+  // exact gradient of W_s and the scheme conserves energy. The hourglass term is axial and has no
+  // such property (it is the Peridigm/Littlewood form).
+  //
+  // Bond breaking is decided here, after every law update of the step, from a criterion symmetric
+  // in the two ends (the stretch limits and damage thresholds of both ends' models, fragments at
+  // either end), so both stored copies of a bond break in the same step; the bond still carries
+  // its force in that step (as LAMMPS), and K is rebuilt at the next step.
   void
   PeridynamicSystem::correspondence_forces()
   {
-    const std::size_t n = p.size();
-    double            e_stab = 0;
+    const std::size_t n         = p.size();
+    const double      inv_delta = 1.0 / cfg.delta;
+    double            e_stab    = 0;
     for (std::size_t i = 0; i < n; ++i)
       {
         const auto &m = models[model_index[i]];
         if (m.kind != ModelKind::correspondence)
           continue;
+        if (fragment[i])
+          {
+            // A fragment keeps no bond: cut its copies (the neighbours cut theirs in their loops).
+            for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+              fam.bond_state[b] = 0;
+            continue;
+          }
         const Matrix3d Ai = mat(Apk, i);
         const Matrix3d Fi = mat(Fdef, i);
         const double   gi = stab_vector[i], hi = stab_axial[i];
+        const bool     check_i = break_check[i] != 0;
         Vector3d       acc = Vector3d::Zero();
+        double         e_i = 0;
+        bool           broke = false;
         const double   xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
         const double   ux = u[0][i], uy = u[1][i], uz = u[2][i];
         for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
@@ -356,26 +396,54 @@ namespace shard::pd
             const double   wv    = omega * (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
             acc.noalias() += wv * ((Ai + mat(Apk, j)) * xi);
             const double gj = stab_vector[j], hj = stab_axial[j];
-            if (gi != 0 || gj != 0 || hi != 0 || hj != 0)
+            const bool   stabilised = gi != 0 || gj != 0 || hi != 0 || hj != 0;
+            if (!stabilised && !check_i && !fragment[j])
+              continue;
+            const Vector3d Y = xi + Vector3d(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
+            if (stabilised)
               {
-                const Vector3d Y = xi + Vector3d(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
                 const Vector3d zi = Y - Fi * xi;
                 const Vector3d zj = Y - mat(Fdef, j) * xi;
-                acc.noalias() += (wv / r) * (gi * zi + gj * zj);
-                e_stab += 0.25 * (wv / r) * gi * zi.squaredNorm() * p.volume[i];
+                const double   ws = wv * inv_delta;
+                acc.noalias() += ws * (gi * zi + gj * zj);
+                e_i += 0.5 * ws * gi * zi.squaredNorm();
                 if (hi != 0 || hj != 0)
                   {
                     const double   len = Y.norm();
                     const Vector3d e   = len > 0 ? Vector3d(Y / len) : Vector3d::Zero();
-                    acc.noalias() += (wv / r) * (hi * zi.dot(e) + hj * zj.dot(e)) * e;
-                    e_stab += 0.25 * (wv / r) * hi * zi.dot(e) * zi.dot(e) * p.volume[i];
+                    const double   ei = zi.dot(e), ej = zj.dot(e);
+                    acc.noalias() += ws * (hi * ei + hj * ej) * e;
+                    e_i += 0.5 * ws * hi * ei * ei;
                   }
+              }
+            if (fragment[j] || (check_i && bond_breaks(i, j, (Y.norm() - r) / r)))
+              {
+                fam.bond_state[b] = 0;
+                broke             = true;
               }
           }
         for (int d = 0; d < 3; ++d)
           f[d][i] += p.volume[i] * acc[d];
+        e_stab += p.volume[i] * e_i;
+        if (broke)
+          dirty[i] = 1;
       }
     strain_energy_stab = e_stab;
+  }
+
+  bool
+  PeridynamicSystem::bond_breaks(const std::size_t i, const std::size_t j, const double stretch) const
+  {
+    for (const auto k : {i, j})
+      {
+        const auto &br = models[model_index[k]].breaking;
+        if (br.critical_stretch > 0 && stretch > br.critical_stretch)
+          return true;
+        if (br.damage_driven && (!br.tension_only || stretch > 0) &&
+            std::max(damage_now[i], damage_now[j]) >= br.damage_threshold - 1e-12)
+          return true;
+      }
+    return false;
   }
 
   // LAMMPS `pair peri/pmb` (Parks et al., LAMMPS PERI documentation; Silling & Askari 2005):
@@ -650,55 +718,6 @@ namespace shard::pd
       }
   }
 
-  // Bond breaking at the end of the force evaluation (the new states act from the next step):
-  // the critical stretch, the law's damage at either end, and bonds of fragments. Each end
-  // decides its own copy of the bond from the same symmetric criterion.
-  void
-  PeridynamicSystem::break_bonds_by_criteria()
-  {
-    const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i)
-      {
-        const auto &m = models[model_index[i]];
-        const auto &br = m.breaking;
-        const bool  by_damage  = br.damage_driven && m.law;
-        const bool  by_stretch = br.critical_stretch > 0 && m.kind == ModelKind::correspondence;
-        if (!by_damage && !by_stretch && !fragment[i])
-          continue;
-        const double Di = by_damage ? law_damage(i) : 0;
-        bool         broke = false;
-        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
-          {
-            if (!fam.bond_state[b])
-              continue;
-            const auto j = fam.neighbours[b];
-            bool       cut = fragment[i] || fragment[j];
-            if (!cut && (by_stretch || by_damage))
-              {
-                const Vector3d xi = p.position(j) - p.position(i);
-                const Vector3d Y  = xi + displacement(j) - displacement(i);
-                const double   s  = (Y.norm() - bond_length[b]) / bond_length[b];
-                if (by_stretch && s > br.critical_stretch)
-                  cut = true;
-                if (by_damage && (!br.tension_only || s > 0))
-                  {
-                    const double Dj = law_damage(j);
-                    if (std::max(Di, Dj) >= br.damage_threshold - 1e-12)
-                      cut = true;
-                  }
-              }
-            if (cut)
-              {
-                fam.bond_state[b] = 0;
-                broke             = true;
-              }
-          }
-        if (broke)
-          dirty[i] = 1;
-      }
-    // PMB bonds broken in pmb_forces need no K; fragments' K is gone for good.
-  }
-
   double
   PeridynamicSystem::law_damage(const std::size_t i) const
   {
@@ -719,8 +738,19 @@ namespace shard::pd
     correspondence_forces();
     pmb_forces();
     contact_forces();
+    std::vector<Vector3d> rigid_force_old;
+    for (const auto &r : rigid)
+      rigid_force_old.push_back(r.force);
     rigid_body_forces(t);
-    break_bonds_by_criteria();
+    // Work of a prescribed body on the particles over the step: -F_body . V dt, trapezoidal in
+    // the reaction F_body.
+    for (std::size_t k = 0; k < rigid.size(); ++k)
+      if (rigid[k].prescribed && initialised)
+        {
+          const double dW = -0.5 * (rigid_force_old[k] + rigid[k].force).dot(rigid[k].velocity) * dt;
+          rigid[k].work += dW;
+          work_magnitude += std::abs(dW);
+        }
 
     // Work of prescribed-velocity supports: the reaction -f over the step at the mid-step
     // velocity, trapezoidal in the force.
@@ -773,18 +803,31 @@ namespace shard::pd
   }
 
   void
-  PeridynamicSystem::apply_kinematic_conditions(const double t, const double dt)
+  PeridynamicSystem::impose_conditions(const double t)
   {
+    // A change of a prescribed velocity is work of the support: 1/2 m (v_new^2 - v_old^2) (the
+    // force part of its work is booked in compute_accelerations).
     for (std::size_t c = 0; c < conditions.size(); ++c)
       for (const auto i : condition_particles[c])
         {
           const Vector3d value = conditions[c].type == ParticleCondition::Type::velocity
-                                   ? conditions[c].value(p.position(i), t + 0.5 * dt)
+                                   ? conditions[c].value(p.position(i), t)
                                    : Vector3d::Zero();
           for (int d = 0; d < 3; ++d)
             if (conditions[c].components[d])
-              v[d][i] = value[d];
+              {
+                const double dW = 0.5 * mass(i) * (value[d] * value[d] - v[d][i] * v[d][i]);
+                support_work += dW;
+                work_magnitude += std::abs(dW);
+                v[d][i] = value[d];
+              }
         }
+  }
+
+  void
+  PeridynamicSystem::apply_kinematic_conditions(const double t, const double dt)
+  {
+    impose_conditions(t + 0.5 * dt);
   }
 
   void
@@ -796,13 +839,6 @@ namespace shard::pd
         u[d][i] += dt * v[d][i];
     for (auto &r : rigid)
       {
-        if (r.prescribed)
-          {
-            // Work of a prescribed body on the particles: -F_body . V dt (F_body = reaction on it).
-            const double dW = -r.force.dot(r.velocity) * dt;
-            r.work += dW;
-            work_magnitude += std::abs(dW);
-          }
         r.position += dt * r.velocity;
       }
   }
@@ -811,16 +847,7 @@ namespace shard::pd
   PeridynamicSystem::finish_step(const double t, const double dt)
   {
     (void)dt;
-    for (std::size_t c = 0; c < conditions.size(); ++c)
-      for (const auto i : condition_particles[c])
-        {
-          const Vector3d value = conditions[c].type == ParticleCondition::Type::velocity
-                                   ? conditions[c].value(p.position(i), t)
-                                   : Vector3d::Zero();
-          for (int d = 0; d < 3; ++d)
-            if (conditions[c].components[d])
-              v[d][i] = value[d];
-        }
+    impose_conditions(t);
   }
 
   bool
@@ -858,6 +885,10 @@ namespace shard::pd
       }
     e.external_work += support_work;
     e.work_magnitude = work_magnitude;
+    e.dissipated     = dissipated_bonds;
+    for (std::size_t i = 0; i < n; ++i)
+      if (models[model_index[i]].law)
+        e.dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
     return e;
   }
 

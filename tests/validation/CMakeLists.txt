@@ -20,3 +20,16 @@ function(shard_compare_ranks name input)
 endfunction()
 shard_compare_ranks(wave_bar ranks_wave_bar.prm)
 shard_compare_ranks(refined_plate ranks_refined_plate.prm)
+
+# Peridynamic core (issue 4): V2, V6, bond breaking. Eigen only.
+add_executable(validation.pd test_pd_validation.cc)
+target_link_libraries(validation.pd shard_pd GTest::gtest GTest::gtest_main)
+add_test(NAME validation.pd COMMAND validation.pd)
+set_tests_properties(validation.pd PROPERTIES LABELS "validation" WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+
+# V9: LAMMPS's examples/peri/in.peri.pmb run by LAMMPS and by Shard in one test.
+find_program(SHARD_LAMMPS lmp REQUIRED)
+find_path(SHARD_LAMMPS_EXAMPLES in.peri.pmb PATHS /usr/share/lammps/examples/peri REQUIRED)
+shard_add_gtest(validation.v9_lammps LABELS validation SOURCES test_v9_lammps.cc)
+target_compile_definitions(validation.v9_lammps PRIVATE SHARD_LAMMPS="${SHARD_LAMMPS}"
+  SHARD_LAMMPS_EXAMPLES="${SHARD_LAMMPS_EXAMPLES}")

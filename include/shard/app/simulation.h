@@ -18,8 +18,10 @@ namespace shard::app
     unsigned int   dimension = 0;
     unsigned long  cells     = 0;
     unsigned long  dofs      = 0;
+    unsigned long  particles = 0;
+    unsigned long  bonds     = 0; ///< counted from both ends
     double         mass      = 0; ///< [kg]
-    double         h_min     = 0; ///< [m]
+    double         h_min     = 0; ///< smallest cell or lattice spacing [m]
     double         stable_dt = 0; ///< CFL limit before the safety factor [s]
     double         dt        = 0; ///< step used [s]
     unsigned long  steps     = 0; ///< steps planned (check) or taken (run)

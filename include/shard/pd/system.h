@@ -34,14 +34,17 @@ namespace shard::pd
   enum class Stabilisation
   {
     none,
-    /// Silling (2017), CMAME 322: T += G_s c (omega / |xi|) (Y - F xi), the full non-affine
-    /// part of the bond (vector), c = 18 M / (pi delta^4).
+    /// Silling (2017), CMAME 322: T += G_s c (omega lambda / delta) (Y - F xi), the full
+    /// non-affine part of the bond (vector), c = 18 M / (pi delta^4), weighted as K so that the
+    /// term derives from an energy (system.cc).
     silling,
-    /// Littlewood (2011) / Peridigm: T += C_hg c (omega / |xi|) ((Y - F xi) . e) e along the
-    /// current bond direction e (central force).
+    /// Littlewood (2011) / Peridigm: T += C_hg c (omega lambda / delta) ((Y - F xi) . e) e along
+    /// the current bond direction e (central force; not derived from an energy).
     hourglass
   };
 
+  /// Breaking criteria of correspondence bonds (PMB bonds break by PmbParameters, LAMMPS's rule).
+  /// A bond breaks when the criterion of either end's material says so.
   struct BondBreaking
   {
     double critical_stretch = 0; ///< s_c; 0 = no stretch criterion
@@ -232,6 +235,8 @@ namespace shard::pd
     std::vector<double>        weighted_volume;  ///< the same over intact bonds
     std::vector<std::uint8_t>  dirty;           ///< K must be rebuilt (a bond broke)
     std::vector<std::uint8_t>  fragment;
+    std::vector<std::uint8_t>  break_check;     ///< bonds of i need the breaking test
+    std::vector<double>        damage_now;      ///< the law's damage after this step's update
     std::vector<double>        s0, s0_new;      ///< PMB critical stretch of the last step, and the next
     std::array<std::vector<double>, 3> current; ///< current positions x + u (scratch of a step)
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
@@ -255,7 +260,8 @@ namespace shard::pd
     void   pmb_forces();
     void   contact_forces();
     void   rigid_body_forces(double t);
-    void   break_bonds_by_criteria();
+    bool   bond_breaks(std::size_t i, std::size_t j, double stretch) const;
+    void   impose_conditions(double t);
     double law_damage(std::size_t i) const;
   };
 } // namespace shard::pd

@@ -15,7 +15,10 @@ namespace shard::time
     /// Sum of |work increments|: an upper bound on the energy any load could have put in,
     /// used by the blow-up guard.
     double work_magnitude = 0;
-    double total() const { return kinetic + strain - external_work; }
+    /// Energy taken out of the mechanical balance by plasticity, damage and broken bonds.
+    double dissipated = 0;
+    /// Conserved: kinetic + strain + dissipated - work of the loads.
+    double total() const { return kinetic + strain + dissipated - external_work; }
   };
 
   class ExplicitSystem

@@ -1,0 +1,482 @@
+// Problem/model = pd: the peridynamic region built from the input deck (bodies filled with
+// particles, constitutive laws from the materials library, rigid bodies, particle sets), and its
+// output: particles as VTK PolyData in a VTK multiblock per snapshot of the solution.pvd series,
+// history columns for contact, dissipation and bond failure, and bodies.csv.
+#include "run_model.h"
+
+#include <shard/base/errors.h>
+#include <shard/io/output.h>
+#include <shard/io/particle_output.h>
+#include <shard/materials/linear_elastic.h>
+#include <shard/materials/material_library.h>
+#include <shard/pd/system.h>
+
+#include <deal.II/base/function_parser.h>
+#include <deal.II/base/mpi.h>
+#include <deal.II/base/utilities.h>
+#include <deal.II/lac/vector.h>
+
+#include <cmath>
+#include <map>
+#include <sstream>
+
+namespace shard::app
+{
+  namespace
+  {
+    using Eigen::Vector3d;
+
+    Vector3d
+    vec(const std::array<double, 3> &a)
+    {
+      return {a[0], a[1], a[2]};
+    }
+
+    pd::Shape
+    shape_of(const io::ShapeInput &in)
+    {
+      pd::Shape s;
+      s.kind   = in.kind == "box" ? pd::Shape::Kind::box : in.kind == "sphere" ? pd::Shape::Kind::sphere :
+                                                                                 pd::Shape::Kind::cylinder;
+      s.lower  = vec(in.lower);
+      s.upper  = vec(in.upper);
+      s.centre = vec(in.centre);
+      s.axis   = vec(in.axis);
+      s.radius = in.radius;
+      s.length = in.length;
+      return s;
+    }
+
+    /// dim muParser expressions in x, y, z (and t), evaluated at 3D points (z = 0 in 2D).
+    class Expressions
+    {
+    public:
+      Expressions(const std::string &text, const unsigned int dim, const bool time_dependent, const std::string &file,
+                  const std::string &key)
+        : parser(std::make_shared<dealii::FunctionParser<3>>(dim))
+        , dim(dim)
+      {
+        const std::string variables = time_dependent ? "x,y,z,t" : "x,y,z";
+        try
+          {
+            parser->initialize(variables, io::split_expressions(text), {{"pi", M_PI}}, time_dependent);
+            dealii::Vector<double> probe(dim);
+            parser->vector_value(dealii::Point<3>(), probe);
+          }
+        catch (const dealii::ExceptionBase &e)
+          {
+            std::ostringstream info;
+            e.print_info(info);
+            throw InputError(file, key,
+                             "cannot parse '" + text + "' as " + std::to_string(dim) + " muParser expressions in " +
+                               variables + ": " + info.str());
+          }
+      }
+
+      Vector3d
+      operator()(const Vector3d &x, const double t) const
+      {
+        parser->set_time(t);
+        dealii::Vector<double> v(dim);
+        parser->vector_value(dealii::Point<3>(x[0], x[1], x[2]), v);
+        Vector3d out = Vector3d::Zero();
+        for (unsigned int d = 0; d < dim; ++d)
+          out[d] = v[d];
+        return out;
+      }
+
+    private:
+      std::shared_ptr<dealii::FunctionParser<3>> parser;
+      unsigned int                                dim;
+    };
+
+    std::shared_ptr<const materials::Material>
+    make_law(const io::MaterialInput &m, const std::string &file)
+    {
+      const std::string section = "Material " + std::to_string(m.id);
+      if (m.model == "elastic")
+        {
+          materials::ElasticParameters e;
+          e.density       = m.density;
+          e.bulk_modulus  = m.bulk_modulus;
+          e.shear_modulus = m.shear_modulus;
+          return std::make_shared<materials::LinearElastic>(e);
+        }
+      std::map<std::string, double> overrides(m.parameters.begin(), m.parameters.end());
+      try
+        {
+          return materials::create_material(m.model, overrides, m.parameter_set);
+        }
+      catch (const std::exception &e)
+        {
+          const std::string what = e.what();
+          const std::string key  = what.find("unknown model") != std::string::npos ? "/model" :
+                                   what.find("parameter set") != std::string::npos ? "/parameter set" :
+                                                                                     "/parameters";
+          throw InputError(file, section + key, what);
+        }
+    }
+
+    class PdModel : public RunModel
+    {
+    public:
+      PdModel(const io::Input &input_, const MPI_Comm comm_)
+        : input(input_)
+        , comm(comm_)
+        , bodies_table(input_.output_folder + "/bodies.csv",
+                       {"body", "time", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"})
+      {
+        const std::string &file = input.file;
+        if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
+          throw InputError(file, "Problem/model",
+                           "model = pd runs on one MPI rank in this version (the particle halo exchange "
+                           "is not implemented yet); run without mpirun or with -np 1");
+        const auto        &in  = input.peridynamics;
+        const unsigned int dim = input.dimension;
+
+        pd::Settings settings;
+        settings.dimension      = dim;
+        settings.dx             = in.lattice_spacing;
+        settings.delta          = in.delta();
+        settings.partial_volume = in.partial_volume;
+        settings.contact.enabled          = in.contact;
+        settings.contact.radius           = in.contact_radius;
+        settings.contact.stiffness_factor = in.contact_stiffness_factor;
+        settings.contact.bonded_pairs     = in.contact_bonded_pairs;
+        settings.contact.skin             = in.contact_skin;
+        settings.contact.search_interval  = in.contact_search_interval;
+        const double delta                = settings.delta;
+
+        // Constitutive laws and peridynamic models, one per material id.
+        std::vector<pd::MaterialModel> models;
+        double                         stiffest = 0; // micromodulus scale for automatic penalties
+        for (const auto &m : input.materials)
+          {
+            const std::string section = "Material " + std::to_string(m.id) + "/Peridynamics";
+            pd::MaterialModel model;
+            model.id  = static_cast<int>(m.id);
+            model.law = make_law(m, file);
+            try
+              {
+                model.influence = pd::influence_from_name(m.pd.influence);
+                model.rotation  = materials::rotation_scheme_from_name(m.rotation_scheme);
+              }
+            catch (const std::exception &e)
+              {
+                throw InputError(file, section, e.what());
+              }
+            model.kind          = m.pd.model == "pmb" ? pd::ModelKind::pmb : pd::ModelKind::correspondence;
+            model.stabilisation = m.pd.stabilisation == "none"      ? pd::Stabilisation::none :
+                                  m.pd.stabilisation == "hourglass" ? pd::Stabilisation::hourglass :
+                                                                      pd::Stabilisation::silling;
+            model.stabilisation_coefficient = m.pd.stabilisation_coefficient;
+            model.maximum_condition         = m.pd.maximum_condition;
+            const double K = model.law->reference_bulk_modulus(), G = model.law->reference_shear_modulus();
+            if (!(K > 0))
+              throw InputError(file, "Material " + std::to_string(m.id) + "/model",
+                               "a peridynamic particle needs a deformable law (model = " + m.model + ")");
+            // Critical stretch from the fracture energy (Silling & Askari 2005; 2D: plane form).
+            double s_c = m.pd.critical_stretch;
+            if (s_c == 0 && m.pd.fracture_energy > 0)
+              {
+                const double E = 9 * K * G / (3 * K + G);
+                s_c = dim == 3 ? std::sqrt(5 * m.pd.fracture_energy / (9 * K * delta)) :
+                                 std::sqrt(4 * M_PI * m.pd.fracture_energy / (9 * E * delta));
+              }
+            model.breaking.critical_stretch = s_c;
+            model.breaking.damage_driven    = m.pd.damage_breaking;
+            model.breaking.damage_threshold = m.pd.damage_threshold;
+            model.breaking.tension_only     = m.pd.tension_only;
+            if (model.kind == pd::ModelKind::pmb)
+              {
+                model.pmb.micromodulus = m.pd.micromodulus > 0 ? m.pd.micromodulus :
+                                                                 18 * K / (M_PI * std::pow(delta, 4));
+                model.pmb.s00   = m.pd.s00 > 0 ? m.pd.s00 : s_c;
+                model.pmb.alpha = m.pd.alpha;
+                if (!(model.pmb.s00 > 0))
+                  throw InputError(file, section + "/s00",
+                                   "pmb needs a critical stretch: s00, 'critical stretch' or 'fracture energy'");
+                stiffest = std::max(stiffest, model.pmb.micromodulus);
+              }
+            else
+              stiffest = std::max(stiffest, 18 * (K + 4 * G / 3) / (M_PI * std::pow(delta, 4)));
+            models.push_back(model);
+          }
+
+        // Particles: each body fills its shape; body ids follow the input order.
+        pd::Particles particles;
+        const auto alignment = in.lattice == "origin" ? pd::LatticeAlignment::origin : pd::LatticeAlignment::centred;
+        std::vector<Expressions> initial_velocity;
+        for (std::size_t b = 0; b < input.bodies.size(); ++b)
+          {
+            const auto &body = input.bodies[b];
+            const std::string section = "Body " + body.name;
+            std::size_t added = 0;
+            try
+              {
+                added = pd::fill_shape(particles, shape_of(body.shape), in.lattice_spacing, alignment,
+                                       static_cast<int>(b), static_cast<int>(body.material_id), dim, in.thickness);
+              }
+            catch (const std::exception &e)
+              {
+                throw InputError(file, section, e.what());
+              }
+            if (added == 0)
+              throw InputError(file, section + "/shape", "no lattice point of spacing " +
+                                                           std::to_string(in.lattice_spacing) + " m lies in the shape");
+            initial_velocity.emplace_back(body.initial_velocity, dim, false, file, section + "/initial velocity");
+            names.push_back(body.name);
+          }
+        check_bodies_apart(particles);
+        particles.permute(pd::morton_order(particles, delta));
+
+        std::vector<pd::RigidBody> rigid;
+        for (const auto &r : input.rigid_bodies)
+          {
+            pd::RigidBody body;
+            body.name       = r.name;
+            body.kind       = r.shape.kind == "sphere" ? pd::RigidBody::Kind::sphere :
+                              r.shape.kind == "plane"  ? pd::RigidBody::Kind::plane :
+                                                         pd::RigidBody::Kind::cylinder;
+            body.position   = vec(r.shape.centre);
+            body.axis       = vec(r.shape.axis);
+            body.radius     = r.shape.radius;
+            body.length     = r.shape.length;
+            body.velocity   = vec(r.velocity);
+            body.mass       = r.mass;
+            body.prescribed = r.prescribed;
+            body.law        = r.law == "quadratic" ? pd::RigidBody::Law::quadratic : pd::RigidBody::Law::linear;
+            // Automatic penalty: one contact neighbour's stiffness, 15 c dx^3 / delta.
+            body.stiffness = r.stiffness > 0 ? r.stiffness : 15 * stiffest * std::pow(in.lattice_spacing, 3) / delta;
+            rigid.push_back(body);
+          }
+
+        std::vector<pd::ParticleCondition> conditions;
+        for (const auto &c : input.particle_sets)
+          {
+            pd::ParticleCondition cond;
+            cond.name       = c.name;
+            cond.region     = shape_of(c.region);
+            cond.type       = c.type == "velocity" ? pd::ParticleCondition::Type::velocity :
+                                                     pd::ParticleCondition::Type::fixed;
+            cond.components = c.components;
+            if (cond.type == pd::ParticleCondition::Type::velocity)
+              {
+                Expressions value(c.value, dim, true, file, "Particle set " + c.name + "/value");
+                cond.value = [value](const Vector3d &x, const double t) { return value(x, t); };
+              }
+            conditions.push_back(cond);
+          }
+
+        try
+          {
+            pd_system = std::make_unique<pd::PeridynamicSystem>(std::move(particles), settings, models, rigid, conditions);
+          }
+        catch (const std::invalid_argument &e)
+          {
+            throw InputError(file, "Peridynamics", e.what());
+          }
+        const auto &p = pd_system->particles();
+        for (std::size_t i = 0; i < p.size(); ++i)
+          {
+            const Vector3d v0 = initial_velocity[p.body[i]](p.position(i), 0.0);
+            for (int d = 0; d < 3; ++d)
+              pd_system->v[d][i] = v0[d];
+          }
+      }
+
+      time::ExplicitSystem &system() override { return *pd_system; }
+
+      void
+      report(std::ostream &log) const override
+      {
+        const auto &p = pd_system->particles();
+        double      mass = 0;
+        for (std::size_t i = 0; i < p.size(); ++i)
+          mass += pd_system->mass(i);
+        log << "particles   " << p.size() << " in " << input.bodies.size() << " bodies, " << input.dimension
+            << "D, dx " << input.peridynamics.lattice_spacing << " m, horizon " << pd_system->settings().delta << " m, "
+            << pd_system->families().n_bonds() << " bonds (" << pd::PeridynamicSystem::bytes_per_bond
+            << " bytes each)\n"
+            << "mass        " << mass << " kg";
+        if (!input.rigid_bodies.empty())
+          log << ", " << input.rigid_bodies.size() << " rigid bod" << (input.rigid_bodies.size() == 1 ? "y" : "ies");
+        log << "\n";
+      }
+
+      void
+      summarise(RunSummary &s) const override
+      {
+        const auto &p = pd_system->particles();
+        s.particles   = p.size();
+        s.bonds       = pd_system->families().n_bonds();
+        s.h_min       = input.peridynamics.lattice_spacing;
+        s.mass        = 0;
+        for (std::size_t i = 0; i < p.size(); ++i)
+          s.mass += pd_system->mass(i);
+      }
+
+      void
+      describe_json(std::ostream &j) const override
+      {
+        const auto t = pd_system->totals();
+        j << "  \"model\": \"pd\",\n"
+          << "  \"particles\": " << pd_system->size() << ",\n"
+          << "  \"bonds\": " << t.bonds << ",\n"
+          << "  \"broken_bonds\": " << t.broken_bonds << ",\n"
+          << "  \"bytes_per_bond\": " << pd::PeridynamicSystem::bytes_per_bond << ",\n";
+      }
+
+      std::vector<std::string>
+      history_columns() const override
+      {
+        return {"contact_energy", "dissipated_energy", "broken_bonds", "broken_bond_fraction", "damaged_fraction",
+                "fragments"};
+      }
+
+      std::vector<double>
+      history_values() const override
+      {
+        const auto t = pd_system->totals();
+        return {t.contact_energy,
+                t.dissipated_energy,
+                static_cast<double>(t.broken_bonds),
+                t.bonds ? static_cast<double>(t.broken_bonds) / t.bonds : 0.0,
+                t.damaged_fraction,
+                static_cast<double>(t.fragments)};
+      }
+
+      void
+      record(const double t) override
+      {
+        // Each particle body: centre of mass, mean velocity, total force; each rigid body: its state.
+        const auto         &p = pd_system->particles();
+        const std::size_t   nb = names.size();
+        std::vector<double> m(nb, 0.0);
+        std::vector<Vector3d> x(nb, Vector3d::Zero()), mv(nb, Vector3d::Zero()), f(nb, Vector3d::Zero());
+        for (std::size_t i = 0; i < p.size(); ++i)
+          {
+            const auto   b  = static_cast<std::size_t>(p.body[i]);
+            const double mi = pd_system->mass(i);
+            m[b] += mi;
+            x[b] += mi * (p.position(i) + pd_system->displacement(i));
+            mv[b] += mi * pd_system->velocity(i);
+            f[b] += pd_system->force(i);
+          }
+        for (std::size_t b = 0; b < nb; ++b)
+          {
+            const Vector3d c = x[b] / m[b], v = mv[b] / m[b];
+            bodies_table.add_row(names[b], {t, c[0], c[1], c[2], v[0], v[1], v[2], f[b][0], f[b][1], f[b][2]});
+          }
+        for (const auto &r : pd_system->rigid_bodies())
+          bodies_table.add_row(r.name, {t, r.position[0], r.position[1], r.position[2], r.velocity[0], r.velocity[1],
+                                        r.velocity[2], r.force[0], r.force[1], r.force[2]});
+      }
+
+      void flush() const override { bodies_table.flush(); }
+      std::string side_files() const override { return ", bodies.csv"; }
+
+      std::string
+      write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
+      {
+        (void)t;
+        const auto       &p = pd_system->particles();
+        const std::size_t n = p.size();
+        std::vector<double> points(3 * n);
+        io::ParticleField displacement{"displacement", 3, std::vector<double>(3 * n)};
+        io::ParticleField velocity{"velocity", 3, std::vector<double>(3 * n)};
+        io::ParticleField damage{"damage", 1, std::vector<double>(n)};
+        io::ParticleField law_damage{"material_damage", 1, std::vector<double>(n)};
+        io::ParticleField pressure{"pressure", 1, std::vector<double>(n)};
+        io::ParticleField mises{"von_mises", 1, std::vector<double>(n)};
+        io::ParticleField stress{"stress", 6, std::vector<double>(6 * n)};
+        io::ParticleField plastic{"plastic_strain", 1, std::vector<double>(n)};
+        io::ParticleField body{"body", 1, std::vector<double>(n)};
+        io::ParticleField material{"material_id", 1, std::vector<double>(n)};
+        io::ParticleField fragment{"fragment", 1, std::vector<double>(n)};
+        io::ParticleField rank{"rank", 1, std::vector<double>(n, 0.0)};
+        auto finite = [](const double x) { return std::isfinite(x) ? x : 0.0; };
+        for (std::size_t i = 0; i < n; ++i)
+          {
+            const Vector3d u = pd_system->displacement(i), v = pd_system->velocity(i), x = p.position(i) + u;
+            for (int d = 0; d < 3; ++d)
+              {
+                points[3 * i + d]           = x[d];
+                displacement.values[3 * i + d] = u[d];
+                velocity.values[3 * i + d]     = v[d];
+              }
+            const Eigen::Matrix3d s = pd_system->stress(i);
+            const double voigt[6]   = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
+            std::copy(voigt, voigt + 6, stress.values.begin() + 6 * i);
+            damage.values[i]     = pd_system->local_damage(i);
+            law_damage.values[i] = finite(pd_system->material_damage(i));
+            pressure.values[i]   = -s.trace() / 3;
+            mises.values[i]      = materials::von_mises(s);
+            plastic.values[i]    = finite(pd_system->plastic_strain(i));
+            body.values[i]       = p.body[i];
+            material.values[i]   = p.material[i];
+            fragment.values[i]   = pd_system->is_fragment(i) ? 1 : 0;
+          }
+        const std::string stem = "particles_" + dealii::Utilities::int_to_string(counter, 4);
+        const std::string vtp  = stem + ".vtp";
+        const std::string vtm  = "solution_" + dealii::Utilities::int_to_string(counter, 4) + ".vtm";
+        io::write_particles_vtp(folder + "/" + vtp, points,
+                                {displacement, velocity, damage, law_damage, pressure, mises, stress, plastic, body,
+                                 material, fragment, rank});
+        io::write_multiblock_index(folder + "/" + vtm, {{"particles", {vtp}}});
+        return vtm;
+      }
+
+    private:
+      const io::Input                        &input;
+      MPI_Comm                                comm;
+      std::unique_ptr<pd::PeridynamicSystem>  pd_system;
+      std::vector<std::string>                names;
+      io::CsvTable                            bodies_table;
+
+      /// Bodies must not overlap at the start: the closest particles of two bodies must be at
+      /// least one lattice spacing apart (contact would otherwise fire at full force).
+      void
+      check_bodies_apart(const pd::Particles &p) const
+      {
+        if (input.bodies.size() < 2)
+          return;
+        const double dx = input.peridynamics.lattice_spacing;
+        // A cell grid of size dx: pairs of different bodies closer than 0.99 dx.
+        std::map<std::array<long long, 3>, std::vector<std::size_t>> cells;
+        auto cell = [&](const std::size_t i) {
+          return std::array<long long, 3>{static_cast<long long>(std::floor(p.x[i] / dx)),
+                                          static_cast<long long>(std::floor(p.y[i] / dx)),
+                                          static_cast<long long>(std::floor(p.z[i] / dx))};
+        };
+        for (std::size_t i = 0; i < p.size(); ++i)
+          cells[cell(i)].push_back(i);
+        for (std::size_t i = 0; i < p.size(); ++i)
+          {
+            const auto c = cell(i);
+            for (long long a = -1; a <= 1; ++a)
+              for (long long b = -1; b <= 1; ++b)
+                for (long long d = -1; d <= 1; ++d)
+                  {
+                    const auto it = cells.find({c[0] + a, c[1] + b, c[2] + d});
+                    if (it == cells.end())
+                      continue;
+                    for (const auto j : it->second)
+                      if (p.body[j] != p.body[i] && (p.position(j) - p.position(i)).norm() < 0.99 * dx)
+                        throw InputError(input.file, "Body " + input.bodies[p.body[j]].name,
+                                         "overlaps body '" + input.bodies[p.body[i]].name +
+                                           "' at the start (particles closer than dx at " +
+                                           std::to_string(p.x[i]) + ", " + std::to_string(p.y[i]) + ", " +
+                                           std::to_string(p.z[i]) + ")");
+                  }
+          }
+      }
+    };
+  } // namespace
+
+  std::unique_ptr<RunModel>
+  make_pd_model(const io::Input &input, const MPI_Comm comm)
+  {
+    return std::make_unique<PdModel>(input, comm);
+  }
+} // namespace shard::app

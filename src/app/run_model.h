@@ -1,0 +1,50 @@
+// What the run loop of simulation.cc advances and writes (internal to src/app): the FE far field
+// or the peridynamic region today, the coupled pair later. The loop (time-step plan, history and
+// output cadence, blow-up handling, run.json) is written once in simulation.cc; a model supplies
+// its ExplicitSystem, its report lines, its extra history columns, its side tables (probes.csv,
+// bodies.csv) and one output file per snapshot for the solution.pvd series.
+#pragma once
+
+#include <shard/app/simulation.h>
+#include <shard/io/input.h>
+#include <shard/time/explicit_system.h>
+
+#include <mpi.h>
+
+#include <iosfwd>
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace shard::app
+{
+  class RunModel
+  {
+  public:
+    virtual ~RunModel() = default;
+
+    virtual time::ExplicitSystem &system() = 0;
+
+    /// Lines of the start-up report that describe the model (rank 0 prints them).
+    virtual void report(std::ostream &log) const = 0;
+    /// Sizes for the RunSummary (cells, dofs, particles, bonds, mass, smallest spacing).
+    virtual void summarise(RunSummary &summary) const = 0;
+    /// "key": value pairs for run.json (each line ends with ",\n").
+    virtual void describe_json(std::ostream &json) const = 0;
+
+    virtual std::vector<std::string> history_columns() const { return {}; }
+    virtual std::vector<double>      history_values() const { return {}; }
+
+    /// Rows of the side tables at time t; written to disk by flush() (rank 0).
+    virtual void record(double t) { (void)t; }
+    virtual void flush() const {}
+    /// The output files named in the final log line besides solution.pvd and history.csv.
+    virtual std::string side_files() const { return ""; }
+
+    /// Write the snapshot `counter` at time t (collective); returns the file the .pvd names.
+    virtual std::string write_snapshot(const std::string &folder, unsigned int counter, double t) = 0;
+  };
+
+  /// The all-peridynamic model of Problem/model = pd (src/app/pd_model.cc).
+  std::unique_ptr<RunModel> make_pd_model(const io::Input &input, MPI_Comm comm);
+} // namespace shard::app
