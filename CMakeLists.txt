@@ -59,7 +59,7 @@ set_target_properties(shard_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # The peridynamic core: Eigen only as well (it must not know FE or coupling).
 file(GLOB_RECURSE SHARD_PD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/pd/*.cc)
 add_library(shard_pd ${SHARD_PD_SOURCES})
-target_link_libraries(shard_pd PUBLIC shard_materials shard_core)
+target_link_libraries(shard_pd PUBLIC shard_materials shard_core MPI::MPI_CXX)
 target_compile_options(shard_pd PRIVATE -Wall -Wextra -Wpedantic)
 set_target_properties(shard_pd PROPERTIES POSITION_INDEPENDENT_CODE ON)
 

@@ -3,14 +3,20 @@
 // per core. Target: at least 5e7. Report bytes of per-bond storage (target at most 16) and peak
 // memory per bond").
 //
-// Problem: a cube of n^3 particles (--particles-per-side, lattice spacing dx = 0.25 mm), one
-// body, non-ordinary state-based correspondence with JH-2 (aluminium_nitride), constant
-// influence, partial volumes, the default Silling stabilisation, delta = 3.015 dx, damage-driven
-// bond breaking (D >= 1 at either end), contact at its defaults (on). No supports. At t = 0 the
-// particles get the affine velocity field v = rate (S + c_v I) (x - centre), S the simple shear
-// e_x (x) e_y (with spin) and c_v the volumetric part (--volumetric; < 0 compression), so that the
-// law does real work: the surfaces release the pressure, JH-2 yields and fails there, bonds
-// break, shape tensors are rebuilt.
+// Problem: a cube of n^3 particles (--particles-per-side 48: 110,592 particles, 12.5 million
+// bonds; 44^3 gives only 9.6 million because surface families are truncated), lattice spacing
+// dx = 1 mm (--dx), one body, non-ordinary state-based correspondence with JH-2
+// (aluminium_nitride), constant influence, partial volumes, the default Silling stabilisation,
+// delta = 3.015 dx, damage-driven bond breaking (D >= 1 at either end), contact at its defaults
+// (on), lattice order of fill_box (--order morton: Morton order with cells of dx). No supports.
+// At t = 0 the particles get the affine velocity field v = rate (S + c_v I) (x - centre), S the
+// simple shear e_x (x) e_y (with spin), c_v the volumetric part (--volumetric; < 0 compression).
+// With the defaults (rate 3e4 /s, c_v = -0.4, 50 steps of 27 ns, i.e. 8e-4 shear strain per
+// step) the law does real work: the body is elastic for about 20 steps, then JH-2 yields and
+// fails first where the free surfaces release the pressure, later also in the compressed
+// interior (partial damage); bonds break and shape tensors are rebuilt. An affine field over
+// the whole body drives all interior particles alike, so the regimes change in bursts (--trace
+// prints them after every step).
 //
 // Method (docs/performance.md, "Peridynamic core"):
 //  - one repeat = a fresh PeridynamicSystem (construction and VelocityVerlet::initialise not
@@ -30,7 +36,8 @@
 //    process (getrusage ru_maxrss, construction included) per stored bond, and the resident
 //    size while stepping (VmRSS) per bond;
 //  - regimes at the end of the last repeat: particles yielded (eps_p > 0), damaged by the law
-//    (D > 0), failed (D >= 1), with local damage phi > 0, fragments, broken bonds.
+//    (D > 0, and 0 < D < 1), failed (D >= 1), with local damage phi > 0, fragments, broken bonds;
+//  - also: the rate per CPU second of this process (robust to time slicing on a loaded node).
 //
 // Usage: bench_pd_throughput [--particles-per-side 48] [--steps 50] [--repeats 3]
 //                            [--rate 3e4] [--volumetric -0.4] [--order lattice|morton]

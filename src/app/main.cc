@@ -1,5 +1,6 @@
 // The shard command: run, check, material (later), print-parameters, --version, --help.
 #include <shard/app/material_command.h>
+#include <shard/io/particle_output.h>
 #include <shard/app/simulation.h>
 #include <shard/base/errors.h>
 #include <shard/base/version.h>
@@ -22,6 +23,8 @@ commands:
                           the stable time step; runs nothing
   material INPUT          drive one material point along a path (uniaxial strain or stress,
                           hydrostatic, simple or pure shear, rotated, or an F(t) table); CSV out
+  particles FILE          peridynamic particles of a snapshot (.vtm or .vtp) as CSV on stdout
+                          (positions, then every field), e.g. for plotting
   print-parameters [--format prm|json|markdown] [--material]
                           every input key with its default, allowed values, unit and help
                           (--material: the keys of a `shard material` input)
@@ -71,6 +74,23 @@ exit codes: 0 success, 1 internal failure, 2 bad input, 3 numerical blow-up
           material ? shard::app::material_parameter_reference(format) : shard::io::parameter_reference(format);
         if (root)
           std::cout << text;
+        return shard::exit_code::success;
+      }
+    if (command == "particles")
+      {
+        if (args.size() != 2)
+          throw shard::InputError("", "", "usage: shard particles FILE.vtm|FILE.vtp");
+        shard::io::ParticleData data;
+        try
+          {
+            data = shard::io::read_particles(args[1]);
+          }
+        catch (const std::runtime_error &e)
+          {
+            throw shard::InputError(args[1], "", e.what());
+          }
+        if (root)
+          shard::io::write_particles_csv(std::cout, data);
         return shard::exit_code::success;
       }
     if (command == "material")

@@ -2,6 +2,12 @@
 // particles, constitutive laws from the materials library, rigid bodies, particle sets), and its
 // output: particles as VTK PolyData in a VTK multiblock per snapshot of the solution.pvd series,
 // history columns for contact, dissipation and bond failure, and bodies.csv.
+//
+// On more than one MPI rank every rank builds the same global particle set and the system keeps
+// its own part (pd/halo.h); every rank writes the piece particles_XXXX_rRRRR.vtp of its owned
+// particles, rank 0 the .vtm that lists all pieces in one block; bodies.csv and the history
+// columns come from values reduced over the ranks (history_values and record are collective;
+// report and describe_json, rank 0 only, use values cached by collective calls).
 #include "run_model.h"
 
 #include <shard/base/errors.h>
@@ -127,10 +133,7 @@ namespace shard::app
                        {"body", "time", "x", "y", "z", "vx", "vy", "vz", "fx", "fy", "fz"})
       {
         const std::string &file = input.file;
-        if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
-          throw InputError(file, "Problem/model",
-                           "model = pd runs on one MPI rank in this version (the particle halo exchange "
-                           "is not implemented yet); run without mpirun or with -np 1");
+        const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
         const auto        &in  = input.peridynamics;
         const unsigned int dim = input.dimension;
 
@@ -270,7 +273,8 @@ namespace shard::app
 
         try
           {
-            pd_system = std::make_unique<pd::PeridynamicSystem>(std::move(particles), settings, models, rigid, conditions);
+            pd_system = std::make_unique<pd::PeridynamicSystem>(std::move(particles), settings, models, rigid, conditions,
+                                                                ranks > 1 ? comm : MPI_COMM_NULL);
           }
         catch (const std::invalid_argument &e)
           {
@@ -283,6 +287,12 @@ namespace shard::app
             for (int d = 0; d < 3; ++d)
               pd_system->v[d][i] = v0[d];
           }
+        // Global sizes (collective here, so that report() and summarise() need no MPI).
+        double mass = 0;
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+          mass += pd_system->mass(i);
+        total_mass = pd_system->sum_over_ranks(std::vector<double>{mass})[0];
+        last_totals = pd_system->totals();
       }
 
       time::ExplicitSystem &system() override { return *pd_system; }
@@ -290,15 +300,11 @@ namespace shard::app
       void
       report(std::ostream &log) const override
       {
-        const auto &p = pd_system->particles();
-        double      mass = 0;
-        for (std::size_t i = 0; i < p.size(); ++i)
-          mass += pd_system->mass(i);
-        log << "particles   " << p.size() << " in " << input.bodies.size() << " bodies, " << input.dimension
-            << "D, dx " << input.peridynamics.lattice_spacing << " m, horizon " << pd_system->settings().delta << " m, "
-            << pd_system->families().n_bonds() << " bonds (" << pd::PeridynamicSystem::bytes_per_bond
-            << " bytes each)\n"
-            << "mass        " << mass << " kg";
+        log << "particles   " << pd_system->global_size() << " in " << input.bodies.size() << " bodies, "
+            << input.dimension << "D, dx " << input.peridynamics.lattice_spacing << " m, horizon "
+            << pd_system->settings().delta << " m, " << last_totals.bonds << " bonds ("
+            << pd::PeridynamicSystem::bytes_per_bond << " bytes each)\n"
+            << "mass        " << total_mass << " kg";
         if (!input.rigid_bodies.empty())
           log << ", " << input.rigid_bodies.size() << " rigid bod" << (input.rigid_bodies.size() == 1 ? "y" : "ies");
         log << "\n";
@@ -307,21 +313,18 @@ namespace shard::app
       void
       summarise(RunSummary &s) const override
       {
-        const auto &p = pd_system->particles();
-        s.particles   = p.size();
-        s.bonds       = pd_system->families().n_bonds();
-        s.h_min       = input.peridynamics.lattice_spacing;
-        s.mass        = 0;
-        for (std::size_t i = 0; i < p.size(); ++i)
-          s.mass += pd_system->mass(i);
+        s.particles = pd_system->global_size();
+        s.bonds     = last_totals.bonds;
+        s.h_min     = input.peridynamics.lattice_spacing;
+        s.mass      = total_mass;
       }
 
       void
       describe_json(std::ostream &j) const override
       {
-        const auto t = pd_system->totals();
+        const auto &t = last_totals; // of the last history row (this is called on rank 0 only)
         j << "  \"model\": \"pd\",\n"
-          << "  \"particles\": " << pd_system->size() << ",\n"
+          << "  \"particles\": " << pd_system->global_size() << ",\n"
           << "  \"bonds\": " << t.bonds << ",\n"
           << "  \"broken_bonds\": " << t.broken_bonds << ",\n"
           << "  \"bytes_per_bond\": " << pd::PeridynamicSystem::bytes_per_bond << ",\n";
@@ -338,6 +341,7 @@ namespace shard::app
       history_values() const override
       {
         const auto t = pd_system->totals();
+        last_totals  = t;
         return {t.contact_energy,
                 t.dissipated_energy,
                 static_cast<double>(t.broken_bonds),
@@ -354,7 +358,7 @@ namespace shard::app
         const std::size_t   nb = names.size();
         std::vector<double> m(nb, 0.0);
         std::vector<Vector3d> x(nb, Vector3d::Zero()), mv(nb, Vector3d::Zero()), f(nb, Vector3d::Zero());
-        for (std::size_t i = 0; i < p.size(); ++i)
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
           {
             const auto   b  = static_cast<std::size_t>(p.body[i]);
             const double mi = pd_system->mass(i);
@@ -362,6 +366,20 @@ namespace shard::app
             x[b] += mi * (p.position(i) + pd_system->displacement(i));
             mv[b] += mi * pd_system->velocity(i);
             f[b] += pd_system->force(i);
+          }
+        if (pd_system->distributed())
+          {
+            std::vector<double> partial;
+            for (std::size_t b = 0; b < nb; ++b)
+              partial.insert(partial.end(), {m[b], x[b][0], x[b][1], x[b][2], mv[b][0], mv[b][1], mv[b][2], f[b][0],
+                                             f[b][1], f[b][2]});
+            const auto s = pd_system->sum_over_ranks(partial);
+            for (std::size_t b = 0; b < nb; ++b)
+              {
+                const double *q = s.data() + 10 * b;
+                m[b] = q[0], x[b] = Vector3d(q[1], q[2], q[3]), mv[b] = Vector3d(q[4], q[5], q[6]);
+                f[b] = Vector3d(q[7], q[8], q[9]);
+              }
           }
         for (std::size_t b = 0; b < nb; ++b)
           {
@@ -380,8 +398,10 @@ namespace shard::app
       write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
       {
         (void)t;
-        const auto       &p = pd_system->particles();
-        const std::size_t n = p.size();
+        const auto       &p     = pd_system->particles();
+        const std::size_t first = pd_system->owned_begin();
+        const std::size_t n     = pd_system->owned_end() - first;
+        const auto        rank_id = dealii::Utilities::MPI::this_mpi_process(comm);
         std::vector<double> points(3 * n);
         io::ParticleField displacement{"displacement", 3, std::vector<double>(3 * n)};
         io::ParticleField velocity{"velocity", 3, std::vector<double>(3 * n)};
@@ -394,36 +414,47 @@ namespace shard::app
         io::ParticleField body{"body", 1, std::vector<double>(n)};
         io::ParticleField material{"material_id", 1, std::vector<double>(n)};
         io::ParticleField fragment{"fragment", 1, std::vector<double>(n)};
-        io::ParticleField rank{"rank", 1, std::vector<double>(n, 0.0)};
+        io::ParticleField rank{"rank", 1, std::vector<double>(n, static_cast<double>(rank_id))};
         auto finite = [](const double x) { return std::isfinite(x) ? x : 0.0; };
-        for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t k = 0; k < n; ++k)
           {
+            const std::size_t i = first + k; // local particle, output slot k
             const Vector3d u = pd_system->displacement(i), v = pd_system->velocity(i), x = p.position(i) + u;
             for (int d = 0; d < 3; ++d)
               {
-                points[3 * i + d]           = x[d];
-                displacement.values[3 * i + d] = u[d];
-                velocity.values[3 * i + d]     = v[d];
+                points[3 * k + d]           = x[d];
+                displacement.values[3 * k + d] = u[d];
+                velocity.values[3 * k + d]     = v[d];
               }
             const Eigen::Matrix3d s = pd_system->stress(i);
             const double voigt[6]   = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
-            std::copy(voigt, voigt + 6, stress.values.begin() + 6 * i);
-            damage.values[i]     = pd_system->local_damage(i);
-            law_damage.values[i] = finite(pd_system->material_damage(i));
-            pressure.values[i]   = -s.trace() / 3;
-            mises.values[i]      = materials::von_mises(s);
-            plastic.values[i]    = finite(pd_system->plastic_strain(i));
-            body.values[i]       = p.body[i];
-            material.values[i]   = p.material[i];
-            fragment.values[i]   = pd_system->is_fragment(i) ? 1 : 0;
+            std::copy(voigt, voigt + 6, stress.values.begin() + 6 * k);
+            damage.values[k]     = pd_system->local_damage(i);
+            law_damage.values[k] = finite(pd_system->material_damage(i));
+            pressure.values[k]   = -s.trace() / 3;
+            mises.values[k]      = materials::von_mises(s);
+            plastic.values[k]    = finite(pd_system->plastic_strain(i));
+            body.values[k]       = p.body[i];
+            material.values[k]   = p.material[i];
+            fragment.values[k]   = pd_system->is_fragment(i) ? 1 : 0;
           }
         const std::string stem = "particles_" + dealii::Utilities::int_to_string(counter, 4);
-        const std::string vtp  = stem + ".vtp";
         const std::string vtm  = "solution_" + dealii::Utilities::int_to_string(counter, 4) + ".vtm";
-        io::write_particles_vtp(folder + "/" + vtp, points,
+        const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
+        // One rank: particles_XXXX.vtp; several: one piece per rank, particles_XXXX_rRRRR.vtp.
+        auto piece = [&](const unsigned int r) {
+          return ranks == 1 ? stem + ".vtp" : stem + "_r" + dealii::Utilities::int_to_string(r, 4) + ".vtp";
+        };
+        io::write_particles_vtp(folder + "/" + piece(rank_id), points,
                                 {displacement, velocity, damage, law_damage, pressure, mises, stress, plastic, body,
                                  material, fragment, rank});
-        io::write_multiblock_index(folder + "/" + vtm, {{"particles", {vtp}}});
+        if (rank_id == 0)
+          {
+            std::vector<std::string> pieces;
+            for (unsigned int r = 0; r < ranks; ++r)
+              pieces.push_back(piece(r));
+            io::write_multiblock_index(folder + "/" + vtm, {{"particles", pieces}});
+          }
         return vtm;
       }
 
@@ -431,6 +462,8 @@ namespace shard::app
       const io::Input                        &input;
       MPI_Comm                                comm;
       std::unique_ptr<pd::PeridynamicSystem>  pd_system;
+      double                                  total_mass = 0;
+      mutable pd::Totals                      last_totals; ///< of the last collective totals() call
       std::vector<std::string>                names;
       io::CsvTable                            bodies_table;
 

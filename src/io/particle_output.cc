@@ -16,9 +16,14 @@
 #include <vtkPointData.h>
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
+#include <vtkXMLPolyDataReader.h>
 #include <vtkXMLPolyDataWriter.h>
 
 #include <filesystem>
+#include <fstream>
+#include <ostream>
+#include <regex>
+#include <sstream>
 #include <set>
 #include <stdexcept>
 #include <system_error>
@@ -217,5 +222,99 @@ namespace shard::io
       }
     s << "  </vtkMultiBlockDataSet>\n</VTKFile>\n";
     out.commit();
+  }
+  namespace
+  {
+    void
+    append_piece(const std::string &path, ParticleData &data)
+    {
+      if (!std::filesystem::is_regular_file(path))
+        throw std::runtime_error("cannot read particle file '" + path + "': no such file");
+      vtkNew<vtkXMLPolyDataReader> reader;
+      reader->SetFileName(path.c_str());
+      reader->Update();
+      vtkPolyData *poly = reader->GetOutput();
+      if (reader->GetErrorCode() != 0 || poly == nullptr)
+        throw std::runtime_error("cannot read particle file '" + path + "' as VTK PolyData");
+      const vtkIdType n = poly->GetNumberOfPoints();
+      for (vtkIdType i = 0; i < n; ++i)
+        {
+          double x[3];
+          poly->GetPoint(i, x);
+          data.points.insert(data.points.end(), x, x + 3);
+        }
+      vtkPointData *pd    = poly->GetPointData();
+      const bool    first = data.fields.empty();
+      for (int a = 0; a < pd->GetNumberOfArrays(); ++a)
+        {
+          vtkDataArray *array = pd->GetArray(a);
+          if (array == nullptr)
+            continue;
+          const std::string name = array->GetName() ? array->GetName() : "";
+          ParticleField    *field = nullptr;
+          if (first)
+            {
+              data.fields.push_back({name, static_cast<unsigned int>(array->GetNumberOfComponents()), {}});
+              field = &data.fields.back();
+            }
+          else
+            for (auto &f : data.fields)
+              if (f.name == name)
+                field = &f;
+          if (field == nullptr)
+            throw std::runtime_error("particle file '" + path + "' has an array '" + name + "' the first piece lacks");
+          for (vtkIdType i = 0; i < n; ++i)
+            for (unsigned int c = 0; c < field->components; ++c)
+              field->values.push_back(array->GetComponent(i, static_cast<int>(c)));
+        }
+    }
+  } // namespace
+
+  ParticleData
+  read_particles(const std::string &path)
+  {
+    ParticleData data;
+    if (path.size() > 4 && path.substr(path.size() - 4) == ".vtm")
+      {
+        // The index written by write_multiblock_index: DataSet file="..." entries.
+        std::ifstream in(path);
+        if (!in)
+          throw std::runtime_error("cannot read multiblock index '" + path + "'");
+        std::stringstream text;
+        text << in.rdbuf();
+        const std::string folder = std::filesystem::path(path).parent_path().string();
+        const std::regex  dataset(R"re(<DataSet[^>]*file="([^"]+\.vtp)")re");
+        const std::string body = text.str();
+        for (auto it = std::sregex_iterator(body.begin(), body.end(), dataset); it != std::sregex_iterator(); ++it)
+          append_piece((folder.empty() ? "" : folder + "/") + (*it)[1].str(), data);
+        return data;
+      }
+    append_piece(path, data);
+    return data;
+  }
+
+  void
+  write_particles_csv(std::ostream &out, const ParticleData &data)
+  {
+    static const char *vector_suffix[3] = {"_x", "_y", "_z"};
+    static const char *tensor_suffix[6] = {"_xx", "_yy", "_zz", "_xy", "_yz", "_xz"};
+    out << "x,y,z";
+    for (const auto &f : data.fields)
+      for (unsigned int c = 0; c < f.components; ++c)
+        out << "," << f.name
+            << (f.components == 1 ? "" :
+                f.components == 3 ? vector_suffix[c] :
+                f.components == 6 ? tensor_suffix[c] :
+                                    ("_" + std::to_string(c)).c_str());
+    out << "\n";
+    out.precision(10);
+    for (std::size_t i = 0; i < data.size(); ++i)
+      {
+        out << data.points[3 * i] << "," << data.points[3 * i + 1] << "," << data.points[3 * i + 2];
+        for (const auto &f : data.fields)
+          for (unsigned int c = 0; c < f.components; ++c)
+            out << "," << f.values[f.components * i + c];
+        out << "\n";
+      }
   }
 } // namespace shard::io

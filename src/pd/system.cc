@@ -1,3 +1,4 @@
+#include <shard/pd/halo.h>
 #include <shard/pd/system.h>
 
 #include <Eigen/Dense>
@@ -58,7 +59,8 @@ namespace shard::pd
   };
 
   PeridynamicSystem::PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models_,
-                                       std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds)
+                                       std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds,
+                                       const MPI_Comm comm)
     : p(std::move(particles))
     , cfg(std::move(settings))
     , models(std::move(models_))
@@ -93,6 +95,24 @@ namespace shard::pd
         if (!(r.stiffness > 0))
           throw std::invalid_argument("rigid body '" + r.name + "': the penalty stiffness must be positive");
       }
+    // More than one rank: keep this rank's owned particles and their ghosts (halo.h). No MPI
+    // call at all without a communicator.
+    if (comm != MPI_COMM_NULL)
+      {
+        int ranks = 1;
+        MPI_Comm_size(comm, &ranks);
+        if (ranks > 1)
+          {
+            double width = cfg.delta;
+            if (cfg.contact.enabled)
+              width += (cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx) +
+                       (cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx);
+            halo = std::make_unique<Halo>(comm, p, width);
+            p    = halo->local_particles(p);
+          }
+      }
+    own_lo = halo ? halo->owned_begin() : 0;
+    own_hi = halo ? halo->owned_end() : p.size();
     fam = build_families(p, cfg.delta);
     // Reference bond lengths |xi| per bond (8 bytes: a bond costs 13 in all).
     bond_length.resize(fam.n_bonds());
@@ -193,13 +213,16 @@ namespace shard::pd
                   (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
           }
         weighted_volume0[i] = w0;
-        rebuild_shape(i);
+        if (is_owned(i))
+          rebuild_shape(i); // a ghost's family is incomplete here: its owner decides
       }
+    for (const auto &m : models)
+      (m.kind == ModelKind::pmb ? has_pmb : has_correspondence) = true;
 
     condition_particles.assign(conditions.size(), {});
     for (std::size_t c = 0; c < conditions.size(); ++c)
       {
-        for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t i = own_lo; i < own_hi; ++i)
           if (conditions[c].region.contains(p.position(i), 1e-9 * cfg.dx))
             condition_particles[c].push_back(i);
         if (conditions[c].type == ParticleCondition::Type::velocity && !conditions[c].value)
@@ -287,9 +310,8 @@ namespace shard::pd
   void
   PeridynamicSystem::correspondence_kinematics(const double dt)
   {
-    const std::size_t   n = p.size();
     std::vector<double> scratch(state_stride);
-    for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
         if (m.kind != ModelKind::correspondence)
@@ -361,10 +383,9 @@ namespace shard::pd
   void
   PeridynamicSystem::correspondence_forces()
   {
-    const std::size_t n         = p.size();
-    const double      inv_delta = 1.0 / cfg.delta;
-    double            e_stab    = 0;
-    for (std::size_t i = 0; i < n; ++i)
+    const double inv_delta = 1.0 / cfg.delta;
+    double       e_stab    = 0;
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
         if (m.kind != ModelKind::correspondence)
@@ -469,7 +490,7 @@ namespace shard::pd
     const bool    pv    = cfg.partial_volume;
     s0_new.resize(n);
     double energy = 0, lost = 0;
-    for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
         if (m.kind != ModelKind::pmb)
@@ -525,6 +546,8 @@ namespace shard::pd
     // in step 1 (s0 stays unbounded until the first step's stretches are known).
     if (initialised)
       s0.swap(s0_new);
+    if (halo && has_pmb)
+      halo->exchange({{s0.data(), nullptr, 1}});
     strain_energy_pmb = energy;
   }
 
@@ -544,12 +567,28 @@ namespace shard::pd
     if (!rebuild && (c.checks++ % std::max(1u, cfg.contact.search_interval)) == 0)
       {
         const double limit2 = 0.25 * c.skin * c.skin;
-        for (std::size_t i = 0; i < n && !rebuild; ++i)
+        for (std::size_t i = own_lo; i < own_hi && !rebuild; ++i)
           {
             const double dx = u[0][i] + p.x[i] - c.y_at_build[0][i], dy = u[1][i] + p.y[i] - c.y_at_build[1][i],
                          dz = u[2][i] + p.z[i] - c.y_at_build[2][i];
             rebuild = dx * dx + dy * dy + dz * dz > limit2;
           }
+        if (halo)
+          rebuild = halo->any(rebuild);
+      }
+    if (rebuild && halo)
+      {
+        // The fixed reference halo holds every partner within the cut-off of an owned particle
+        // while no particle has moved more than delta / 2 (halo width delta + cut-off).
+        double umax2 = 0;
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          umax2 = std::max(umax2, u[0][i] * u[0][i] + u[1][i] * u[1][i] + u[2][i] * u[2][i]);
+        umax2 = -halo->min(-umax2);
+        if (std::sqrt(umax2) > 0.5 * cfg.delta)
+          throw std::runtime_error("peridynamics on " + std::to_string(halo->n_ranks()) +
+                                   " ranks: a particle has moved " + std::to_string(std::sqrt(umax2)) +
+                                   " m, more than half the horizon, so contact across rank boundaries could be "
+                                   "missed (the halo is fixed in the reference configuration); run on one rank");
       }
     if (rebuild)
       {
@@ -587,7 +626,7 @@ namespace shard::pd
                     if (it == cells.end())
                       continue;
                     for (const auto j : it->second)
-                      if (static_cast<std::size_t>(j) > i)
+                      if (static_cast<std::size_t>(j) > i && (is_owned(i) || is_owned(j)))
                         {
                           const double dx = c.y_at_build[0][j] - c.y_at_build[0][i],
                                        dy = c.y_at_build[1][j] - c.y_at_build[1][i],
@@ -600,14 +639,17 @@ namespace shard::pd
             candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
             for (const auto j : candidates)
               {
-                // The bond i -> j if they share a family (families are sorted by index).
+                // The bond i -> j if they share a family (families are sorted by index); seen
+                // from an owned end (a ghost's bond states are not kept on this rank).
                 std::int32_t bond = -1;
                 if (p.body[i] == p.body[j])
                   {
-                    const auto begin = fam.neighbours.begin() + fam.offsets[i];
-                    const auto end   = fam.neighbours.begin() + fam.offsets[i + 1];
-                    const auto it    = std::lower_bound(begin, end, j);
-                    if (it != end && *it == j)
+                    const std::size_t  from = is_owned(i) ? i : static_cast<std::size_t>(j);
+                    const std::int32_t to   = is_owned(i) ? j : static_cast<std::int32_t>(i);
+                    const auto begin = fam.neighbours.begin() + fam.offsets[from];
+                    const auto end   = fam.neighbours.begin() + fam.offsets[from + 1];
+                    const auto it    = std::lower_bound(begin, end, to);
+                    if (it != end && *it == to)
                       bond = static_cast<std::int32_t>(it - fam.neighbours.begin());
                   }
                 // d = r_c, or min(0.9 |xi|, r_c) for pairs of one body when bonded pairs count
@@ -644,9 +686,22 @@ namespace shard::pd
         const double k_c = cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]);
         const double mag = k_c * p.volume[i] * p.volume[j] * (d - r) * inv_delta;
         const double g   = r > 0 ? mag / r : 0.0;
-        f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
-        f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
-        energy += 0.5 * mag * (d - r);
+        if (!halo)
+          {
+            f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
+            f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
+            energy += 0.5 * mag * (d - r);
+            continue;
+          }
+        // Each rank applies the pair to its owned ends; the owner of the lower index books the
+        // energy.
+        if (is_owned(i))
+          {
+            f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
+            energy += 0.5 * mag * (d - r);
+          }
+        if (is_owned(j))
+          f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
       }
     contact_energy = energy;
   }
@@ -657,12 +712,15 @@ namespace shard::pd
   PeridynamicSystem::rigid_body_forces(const double t)
   {
     (void)t;
-    const std::size_t n = p.size();
-    for (auto &body : rigid)
+    // More than one rank: the contributions to each body's force and energy are kept in the
+    // global order and summed through the ranks in order (bit-identical to one rank).
+    std::vector<std::vector<double>> parts(halo ? rigid.size() : 0);
+    for (std::size_t k = 0; k < rigid.size(); ++k)
       {
+        auto    &body  = rigid[k];
         Vector3d total = Vector3d::Zero();
         double   energy = 0;
-        for (std::size_t i = 0; i < n; ++i)
+        for (std::size_t i = own_lo; i < own_hi; ++i)
           {
             const Vector3d y = p.position(i) + displacement(i);
             double         pen = 0;
@@ -710,11 +768,36 @@ namespace shard::pd
             const double mag = density * p.volume[i];
             for (int q = 0; q < 3; ++q)
               f[q][i] += mag * normal[q];
+            const double e_i = body.law == RigidBody::Law::linear ? 0.5 * mag * pen : mag * pen / 3.0;
+            if (halo)
+              {
+                const Vector3d fi = mag * normal;
+                parts[k].insert(parts[k].end(), {fi[0], fi[1], fi[2], e_i});
+                continue;
+              }
             total -= mag * normal;
-            energy += body.law == RigidBody::Law::linear ? 0.5 * mag * pen : mag * pen / 3.0;
+            energy += e_i;
           }
         body.force          = total;
         body.contact_energy = energy;
+      }
+    if (halo && !rigid.empty())
+      {
+        std::vector<double> acc(4 * rigid.size(), 0.0);
+        halo->ordered_sum(acc, [&](std::vector<double> &a) {
+          for (std::size_t k = 0; k < rigid.size(); ++k)
+            for (std::size_t m = 0; m < parts[k].size(); m += 4)
+              {
+                for (int q = 0; q < 3; ++q)
+                  a[4 * k + q] -= parts[k][m + q];
+                a[4 * k + 3] += parts[k][m + 3];
+              }
+        });
+        for (std::size_t k = 0; k < rigid.size(); ++k)
+          {
+            rigid[k].force          = Vector3d(acc[4 * k], acc[4 * k + 1], acc[4 * k + 2]);
+            rigid[k].contact_energy = acc[4 * k + 3];
+          }
       }
   }
 
@@ -732,9 +815,16 @@ namespace shard::pd
   PeridynamicSystem::compute_accelerations(const double t)
   {
     const double dt = initialised ? t - last_time : 0.0;
+    if (halo && !initialised)
+      update_ghosts();
     for (auto &c : f)
       std::fill(c.begin(), c.end(), 0.0);
     correspondence_kinematics(dt);
+    if (halo && has_correspondence)
+      halo->exchange({{Apk.data(), nullptr, 9},
+                      {Fdef.data(), nullptr, 9},
+                      {damage_now.data(), nullptr, 1},
+                      {nullptr, fragment.data(), 1}});
     correspondence_forces();
     pmb_forces();
     contact_forces();
@@ -749,7 +839,7 @@ namespace shard::pd
         {
           const double dW = -0.5 * (rigid_force_old[k] + rigid[k].force).dot(rigid[k].velocity) * dt;
           rigid[k].work += dW;
-          work_magnitude += std::abs(dW);
+          rigid_work_magnitude += std::abs(dW);
         }
 
     // Work of prescribed-velocity supports: the reaction -f over the step at the mid-step
@@ -772,8 +862,7 @@ namespace shard::pd
             }
     constrained_force_old.swap(f_now);
 
-    const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const double inv_m = 1.0 / (rho[i] * p.volume[i]);
         for (int d = 0; d < 3; ++d)
@@ -788,6 +877,42 @@ namespace shard::pd
       std::fill(a[2].begin(), a[2].end(), 0.0);
     last_time   = t;
     initialised = true;
+  }
+
+  void
+  PeridynamicSystem::update_ghosts()
+  {
+    if (halo)
+      halo->exchange({{u[0].data(), nullptr, 1},
+                      {u[1].data(), nullptr, 1},
+                      {u[2].data(), nullptr, 1},
+                      {v[0].data(), nullptr, 1},
+                      {v[1].data(), nullptr, 1},
+                      {v[2].data(), nullptr, 1}});
+  }
+
+  std::int64_t
+  PeridynamicSystem::global_index(const std::size_t i) const
+  {
+    return halo ? halo->global_index(i) : static_cast<std::int64_t>(i);
+  }
+
+  std::size_t
+  PeridynamicSystem::global_size() const
+  {
+    return halo ? halo->n_global() : p.size();
+  }
+
+  std::vector<double>
+  PeridynamicSystem::sum_over_ranks(const std::vector<double> &partial) const
+  {
+    return halo ? halo->sum(partial) : partial;
+  }
+
+  unsigned long
+  PeridynamicSystem::sum_over_ranks(const unsigned long partial) const
+  {
+    return halo ? halo->sum(partial) : partial;
   }
 
   void
@@ -853,28 +978,41 @@ namespace shard::pd
   bool
   PeridynamicSystem::state_is_finite() const
   {
-    for (int d = 0; d < 3; ++d)
-      for (std::size_t i = 0; i < p.size(); ++i)
+    bool finite = true;
+    for (int d = 0; d < 3 && finite; ++d)
+      for (std::size_t i = own_lo; i < own_hi; ++i)
         if (!std::isfinite(u[d][i]) || !std::isfinite(v[d][i]))
-          return false;
+          {
+            finite = false;
+            break;
+          }
     for (const auto &r : rigid)
       if (!r.position.allFinite() || !r.velocity.allFinite())
-        return false;
-    return true;
+        finite = false;
+    return halo ? halo->all(finite) : finite;
   }
 
   time::Energies
   PeridynamicSystem::energies() const
   {
     time::Energies e;
-    const std::size_t n = p.size();
-    for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         e.kinetic += 0.5 * mass(i) * (v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i]);
         if (models[model_index[i]].kind == ModelKind::correspondence && !fragment[i])
           e.strain += p.volume[i] * state[i * state_stride + materials::slot::elastic_energy];
       }
     e.strain += strain_energy_stab + strain_energy_pmb + contact_energy;
+    double dissipated = dissipated_bonds;
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      if (models[model_index[i]].law)
+        dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
+    double support = support_work, magnitude = work_magnitude;
+    if (halo)
+      {
+        const auto s = halo->sum({e.kinetic, e.strain, dissipated, support, magnitude});
+        e.kinetic = s[0], e.strain = s[1], dissipated = s[2], support = s[3], magnitude = s[4];
+      }
     for (const auto &r : rigid)
       {
         e.strain += r.contact_energy;
@@ -883,12 +1021,9 @@ namespace shard::pd
         else
           e.external_work += r.work;
       }
-    e.external_work += support_work;
-    e.work_magnitude = work_magnitude;
-    e.dissipated     = dissipated_bonds;
-    for (std::size_t i = 0; i < n; ++i)
-      if (models[model_index[i]].law)
-        e.dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
+    e.external_work += support;
+    e.work_magnitude = magnitude + rigid_work_magnitude;
+    e.dissipated     = dissipated;
     return e;
   }
 
@@ -896,23 +1031,35 @@ namespace shard::pd
   PeridynamicSystem::totals() const
   {
     Totals t;
-    t.contact_energy = contact_energy;
-    for (const auto &r : rigid)
-      t.contact_energy += r.contact_energy;
-    t.bonds = fam.n_bonds();
-    for (const auto s : fam.bond_state)
-      t.broken_bonds += s ? 0 : 1;
+    double contact_sum = contact_energy;
+    const auto b_lo = static_cast<std::size_t>(fam.offsets[own_lo]), b_hi = static_cast<std::size_t>(fam.offsets[own_hi]);
+    t.bonds = b_hi - b_lo;
+    for (std::size_t b = b_lo; b < b_hi; ++b)
+      t.broken_bonds += fam.bond_state[b] ? 0 : 1;
     double dissipated = dissipated_bonds;
     unsigned long damaged = 0;
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         if (models[model_index[i]].law)
           dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
         damaged += local_damage(i) > 1e-12 ? 1 : 0;
         t.fragments += fragment[i];
       }
+    if (halo)
+      {
+        const auto s = halo->sum({contact_sum, dissipated});
+        contact_sum = s[0], dissipated = s[1];
+        t.bonds        = halo->sum(t.bonds);
+        t.broken_bonds = halo->sum(t.broken_bonds);
+        damaged        = halo->sum(damaged);
+        t.fragments    = halo->sum(t.fragments);
+      }
+    t.contact_energy = contact_sum;
+    for (const auto &r : rigid)
+      t.contact_energy += r.contact_energy;
     t.dissipated_energy = dissipated;
-    t.damaged_fraction  = p.size() ? static_cast<double>(damaged) / p.size() : 0.0;
+    const std::size_t n_all = global_size();
+    t.damaged_fraction  = n_all ? static_cast<double>(damaged) / n_all : 0.0;
     return t;
   }
 
@@ -972,8 +1119,13 @@ namespace shard::pd
   PeridynamicSystem::momentum() const
   {
     Vector3d P = Vector3d::Zero();
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       P += mass(i) * velocity(i);
+    if (halo)
+      {
+        const auto s = halo->sum({P[0], P[1], P[2]});
+        P            = Vector3d(s[0], s[1], s[2]);
+      }
     for (const auto &r : rigid)
       if (!r.prescribed)
         P += r.mass * r.velocity;
@@ -984,22 +1136,27 @@ namespace shard::pd
   PeridynamicSystem::internal_force_sum() const
   {
     Vector3d s = Vector3d::Zero();
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       s += force(i);
+    if (halo)
+      {
+        const auto t = halo->sum({s[0], s[1], s[2]});
+        s            = Vector3d(t[0], t[1], t[2]);
+      }
     return s;
   }
 
   void
   PeridynamicSystem::break_bonds(const std::function<bool(std::size_t, std::size_t)> &keep)
   {
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
         if (fam.bond_state[b] && !keep(i, fam.neighbours[b]))
           {
             fam.bond_state[b] = 0;
             dirty[i]          = 1;
           }
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       if (dirty[i])
         rebuild_shape(i);
   }
@@ -1024,7 +1181,7 @@ namespace shard::pd
     // bond-based model; for correspondence c = 18 M / (pi delta^4) with the stabilisation added
     // (C_ij = c (1 + G) omega-normalised / |xi|); plus six contact neighbours at k_c V_j / delta.
     double dt = std::numeric_limits<double>::max();
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
         // sum_j V_j lambda omega / |xi|, and the influence normalised to unit mean over the
@@ -1052,6 +1209,6 @@ namespace shard::pd
           if (r.law == RigidBody::Law::linear)
             dt = std::min(dt, std::sqrt(2.0 * rho[i] / r.stiffness));
       }
-    return dt;
+    return halo ? halo->min(dt) : dt;
   }
 } // namespace shard::pd

@@ -146,3 +146,19 @@ shard_regression(material_rotated_shear COMMAND material INPUT ${IN}/material_ro
 shard_regression(docs_material_input_md COMMAND "print-parameters --material --format markdown" EXIT 0
                  OPTIONS -DEXPECT_STDOUT_FILE=${CMAKE_SOURCE_DIR}/docs/material_input.md
                  "-DSTALE_MESSAGE=docs/material_input.md is stale: regenerate with build/shard print-parameters --material --format markdown > docs/material_input.md")
+
+# --- Peridynamic runs (Problem/model = pd) ---------------------------------------------------
+# A tiny PD impact completes: particles in solution.pvd (multiblock), bodies.csv.
+shard_regression(pd_run INPUT ${IN}/pd_tiny.prm EXIT 0 REGEX "particles +[0-9]+ in 2 bodies.*bodies\\.csv"
+                 OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+shard_regression(pd_both_horizons INPUT ${IN}/pd_both_horizons.prm EXIT 2
+                 REGEX "Peridynamics/horizon'?: give either 'horizon' or 'horizon factor'")
+shard_regression(pd_overlap INPUT ${IN}/pd_overlap.prm EXIT 2 REGEX "Body ball'?: overlaps body 'block' at the start")
+shard_regression(pd_unknown_set INPUT ${IN}/pd_unknown_set.prm EXIT 2 REGEX "Material 1/parameter set.*unobtainium")
+shard_regression(pd_empty_body INPUT ${IN}/pd_empty_body.prm EXIT 2 REGEX "Body ball/shape'?: no lattice point")
+shard_regression(pd_missing_material INPUT ${IN}/pd_missing_material.prm EXIT 2
+                 REGEX "Body block/material id'?: no 'Material 7' subsection")
+shard_regression(pd_time_step INPUT ${IN}/pd_time_step.prm EXIT 2 REGEX "Time/time step'?: the fixed time step")
+shard_regression(fe_with_jh2 INPUT ${IN}/fe_with_jh2.prm EXIT 2 REGEX "Material 1/model'?: the FE far field is linear elastic")
+# shard particles on a missing snapshot: exit 2 naming the file.
+shard_regression(particles_missing COMMAND "particles missing.vtp" EXIT 2 REGEX "missing\\.vtp.*no such file")

@@ -29,3 +29,5 @@ function(shard_add_pd_test name)
   set_tests_properties(${name} PROPERTIES LABELS unit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endfunction()
 shard_add_pd_test(unit.pd.correspondence test_pd_correspondence.cc)
+# The peridynamic system decomposed over MPI ranks against one rank (issue 4, "Parallel").
+shard_add_gtest(unit.pd_mpi LABELS unit SOURCES test_pd_mpi.cc ALSO_ON_TWO_RANKS)

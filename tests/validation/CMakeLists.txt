@@ -33,3 +33,15 @@ find_path(SHARD_LAMMPS_EXAMPLES in.peri.pmb PATHS /usr/share/lammps/examples/per
 shard_add_gtest(validation.v9_lammps LABELS validation SOURCES test_v9_lammps.cc)
 target_compile_definitions(validation.v9_lammps PRIVATE SHARD_LAMMPS="${SHARD_LAMMPS}"
   SHARD_LAMMPS_EXAMPLES="${SHARD_LAMMPS_EXAMPLES}")
+
+# V11 for the peridynamic core (issue 4, "Parallel"): histories on 1 and 2 ranks to 1e-10.
+function(shard_compare_pd_ranks name input)
+  add_test(NAME mpi.v11_${name}_ranks
+    COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
+            -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
+            -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_${name}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks_pd.cmake)
+  set_tests_properties(mpi.v11_${name}_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
+endfunction()
+shard_compare_pd_ranks(pd_wave_bar ranks_pd_wave_bar.prm)
+shard_compare_pd_ranks(pd_impact ranks_pd_impact.prm)

@@ -6,6 +6,7 @@
 // src/io/particle_output.cc.
 #pragma once
 
+#include <iosfwd>
 #include <string>
 #include <utility>
 #include <vector>
@@ -49,4 +50,19 @@ namespace shard::io
   /// multiblocks. The referenced files are not opened (they may be written later, by other
   /// ranks). Written atomically; throws std::runtime_error on failure.
   void write_multiblock_index(const std::string &path, const std::vector<MultiblockEntry> &blocks);
+  /// Particles read back from a .vtp file, or from every .vtp piece a .vtm index names (VTK's
+  /// XML readers): positions and point-data arrays, pieces concatenated in index order.
+  struct ParticleData
+  {
+    std::vector<double>        points; ///< 3 n
+    std::vector<ParticleField> fields;
+    std::size_t                size() const { return points.size() / 3; }
+  };
+  /// Throws std::runtime_error naming the file if it cannot be read.
+  ParticleData read_particles(const std::string &path);
+
+  /// The particles as CSV: x,y,z, then every field (vectors as name_x, name_y, name_z; 6-component
+  /// tensors as name_xx ... name_xz), one row per particle.
+  void write_particles_csv(std::ostream &out, const ParticleData &data);
+
 } // namespace shard::io

@@ -8,6 +8,22 @@
 // the reference length |xi| as a double); omega and the partial volume are recomputed from |xi|
 // in the loop. Force loops are gathers over each particle's own family (bonds are
 // stored from both ends), so they need no atomics and extend to ghost particles of other ranks.
+//
+// MPI (pd/halo.h): given a communicator of more than one rank, the system keeps the owned
+// particles of this rank and their ghosts in global order; particle indices of every accessor
+// are then LOCAL (global_index() maps them), the loops run over the owned range, and per step:
+//   update_ghosts (after the drift):        u, v of the ghosts
+//   after the kinematics pass:              A = P K^-1 (9), F (9), damage_now, fragment flag
+//   after the PMB pass:                     s0 (the next step's critical stretch)
+//   rigid bodies:                           the contact force and energy summed in rank order
+//   energies, totals, momentum, stable dt:  reduced over the ranks (collective calls).
+// Limit: the ghost set is fixed at construction from the reference positions with width
+// delta + contact cut-off (radius + skin). Particle-particle contact across a rank boundary is
+// complete only while pairs in contact were within that width in the reference configuration
+// (small relative motion, e.g. bodies that start close together); with more than one rank a
+// contact-list rebuild throws std::runtime_error if any particle has moved more than half the
+// halo margin (delta / 2), beyond which a cross-rank pair could be missed.
+// Without a communicator (or with one rank) no MPI function is called.
 #pragma once
 
 #include <shard/materials/kinematics.h>
@@ -16,6 +32,8 @@
 #include <shard/pd/influence.h>
 #include <shard/pd/particles.h>
 #include <shard/time/explicit_system.h>
+
+#include <mpi.h>
 
 #include <array>
 #include <functional>
@@ -155,13 +173,18 @@ namespace shard::pd
     unsigned long fragments         = 0;
   };
 
+  class Halo;
+
   class PeridynamicSystem : public time::ExplicitSystem
   {
   public:
     /// Builds the families (same body only) and the particle-set lists. Throws
     /// std::invalid_argument on inconsistent input (missing material model, delta <= 0, ...).
+    /// With a communicator of more than one rank (collective), `particles` is the global set,
+    /// identical on every rank, and the system keeps this rank's part of it (see above).
     PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models,
-                      std::vector<RigidBody> rigid_bodies = {}, std::vector<ParticleCondition> conditions = {});
+                      std::vector<RigidBody> rigid_bodies = {}, std::vector<ParticleCondition> conditions = {},
+                      MPI_Comm comm = MPI_COMM_NULL);
     ~PeridynamicSystem() override;
 
     // ExplicitSystem.
@@ -169,7 +192,7 @@ namespace shard::pd
     void   kick(double h) override;
     void   apply_kinematic_conditions(double t, double dt) override;
     void   drift(double dt) override;
-    void   update_ghosts() override {}
+    void   update_ghosts() override;
     void   compute_accelerations(double t) override;
     void   finish_step(double t, double dt) override;
     bool   state_is_finite() const override;
@@ -180,10 +203,22 @@ namespace shard::pd
     /// Bytes of per-bond storage of this layout.
     static constexpr std::size_t bytes_per_bond = Families::bytes_per_bond + sizeof(double);
     const Settings  &settings() const { return cfg; }
-    std::size_t      size() const { return p.size(); }
+    std::size_t      size() const { return p.size(); } ///< local particles (owned + ghosts)
+
+    // Decomposition (one rank: everything owned, global = local index).
+    bool         distributed() const { return halo != nullptr; }
+    const Halo  *decomposition() const { return halo.get(); }
+    std::size_t  owned_begin() const { return own_lo; }
+    std::size_t  owned_end() const { return own_hi; }
+    bool         is_owned(std::size_t i) const { return i >= own_lo && i < own_hi; }
+    std::int64_t global_index(std::size_t i) const;
+    std::size_t  global_size() const;
+    /// Sums over the ranks in rank order (the identity on one rank; collective).
+    std::vector<double> sum_over_ranks(const std::vector<double> &partial) const;
+    unsigned long       sum_over_ranks(unsigned long partial) const;
     const std::vector<RigidBody> &rigid_bodies() const { return rigid; }
     std::vector<RigidBody>       &rigid_bodies() { return rigid; }
-    Totals                        totals() const;
+    Totals                        totals() const; ///< collective
 
     /// Displacement, velocity, acceleration, force [N] per particle (SoA, 3 arrays each).
     std::array<std::vector<double>, 3> u, v, a, f;
@@ -203,12 +238,13 @@ namespace shard::pd
     bool            is_fragment(std::size_t i) const { return fragment[i] != 0; }
     const MaterialModel &model_of(std::size_t i) const { return models[model_index[i]]; }
 
-    /// Total linear momentum of particles and free rigid bodies [kg m/s].
+    /// Total linear momentum of particles and free rigid bodies [kg m/s] (collective).
     Eigen::Vector3d momentum() const;
-    /// Sum of the internal (bond) forces only, without contact or rigid bodies [N].
+    /// Sum of the internal (bond) forces only, without contact or rigid bodies [N] (collective).
     Eigen::Vector3d internal_force_sum() const;
 
-    /// Break every bond for which `keep(i, j)` is false (both ends), e.g. a pre-notch.
+    /// Break every bond for which `keep(i, j)` is false (both ends), e.g. a pre-notch; local
+    /// indices, owned i.
     void break_bonds(const std::function<bool(std::size_t, std::size_t)> &keep);
 
     /// Set an affine deformation y = A x + c (u = (A - I) x + c) and velocity v = B x: for tests.
@@ -246,8 +282,13 @@ namespace shard::pd
     bool   initialised = false;
     double dissipated_bonds = 0;  ///< energy of broken PMB bonds [J]
     double strain_energy_stab = 0, strain_energy_pmb = 0;
-    double support_work = 0, work_magnitude = 0;
+    double support_work = 0, work_magnitude = 0; ///< of this rank's constrained particles
+    double rigid_work_magnitude = 0;             ///< of the prescribed rigid bodies (global)
     std::vector<double> constrained_force_old;  ///< forces on constrained particles at the last step
+
+    std::unique_ptr<Halo> halo;     ///< null on one rank
+    std::size_t           own_lo = 0, own_hi = 0;
+    bool                  has_correspondence = false, has_pmb = false;
 
     struct ContactList;
     std::unique_ptr<ContactList> contact;

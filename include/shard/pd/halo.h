@@ -1,0 +1,90 @@
+// MPI domain decomposition of the peridynamic region (issue 4, "Parallel").
+//
+// Every rank holds the same global particle set, generated deterministically and in Morton
+// order. The partition gives each rank one contiguous range of that global order, balanced by
+// particle count (a space-filling-curve partition: the Morton curve keeps each range compact).
+// A rank keeps its owned particles plus ghosts: the non-owned particles whose reference position
+// lies within `width` (delta + contact cut-off) of an owned particle, found with a cell list. The
+// local arrays hold owned and ghosts merged in GLOBAL index order, so that the owned particles are
+// one contiguous local range [owned_begin, owned_end) and every family is summed in the same order
+// as on one rank; with current ghost values the owned particles then evolve bit for bit as in a
+// one-rank run.
+//
+// Exchange: the owner of each ghost sends the requested fields (MPI_Neighbor_alltoallv over a
+// distributed-graph communicator of the ranks that share ghosts). Reductions: min / logical /
+// integer ones by MPI_Allreduce (exact); sums of doubles either by gathering the per-rank partial
+// sums and adding them in rank order (identical on every rank, round-off apart from one rank),
+// or, where a sum feeds back into the dynamics (the contact force on a free rigid body), by
+// continuing one running sum through the ranks in order (bit-identical to one rank, because the
+// owned ranges are contiguous in the global order).
+#pragma once
+
+#include <shard/pd/particles.h>
+
+#include <mpi.h>
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+namespace shard::pd
+{
+  class Halo
+  {
+  public:
+    /// Collective over `comm`. `global` is the full particle set (identical on every rank);
+    /// `width` the halo width [m] in the reference configuration.
+    Halo(MPI_Comm comm, const Particles &global, double width);
+    ~Halo();
+    Halo(const Halo &) = delete;
+    Halo &operator=(const Halo &) = delete;
+
+    /// The owned particles and the ghosts of this rank, in global index order.
+    Particles local_particles(const Particles &global) const;
+
+    MPI_Comm     communicator() const { return comm; }
+    int          rank() const { return my_rank; }
+    int          n_ranks() const { return size; }
+    std::size_t  n_global() const { return global_count; }
+    std::size_t  n_local() const { return global_of_local.size(); }
+    std::size_t  owned_begin() const { return own_lo; }
+    std::size_t  owned_end() const { return own_hi; }
+    std::size_t  n_ghosts() const { return n_local() - (own_hi - own_lo); }
+    std::int64_t global_index(std::size_t local) const { return global_of_local[local]; }
+    /// Global index range [first, last) owned by rank r.
+    std::int64_t range_begin(int r) const { return starts[r]; }
+
+    /// One field to exchange: `stride` values per local particle (doubles or bytes).
+    struct Field
+    {
+      double       *values = nullptr;
+      std::uint8_t *bytes  = nullptr;
+      unsigned int  stride = 1;
+    };
+    /// Overwrite the ghost entries of the fields with the owners' values (collective).
+    void exchange(const std::vector<Field> &fields) const;
+
+    double        min(double x) const;
+    bool          any(bool x) const;
+    bool          all(bool x) const;
+    unsigned long sum(unsigned long x) const;
+    /// Sums of doubles: the per-rank partial sums added in rank order (the same on every rank).
+    std::vector<double> sum(const std::vector<double> &partial) const;
+    /// One running sum through the ranks in order: rank r receives `acc` from rank r - 1,
+    /// calls add(acc) to continue it over its owned particles, passes it on; the last rank's
+    /// result is broadcast. Bit-identical to the one-rank loop over the global order.
+    void ordered_sum(std::vector<double> &acc, const std::function<void(std::vector<double> &)> &add) const;
+
+  private:
+    MPI_Comm                  comm = MPI_COMM_NULL;
+    MPI_Comm                  graph = MPI_COMM_NULL; ///< neighbour ranks (distributed graph)
+    int                       my_rank = 0, size = 1;
+    std::size_t               global_count = 0;
+    std::vector<std::int64_t> starts;          ///< size + 1 range starts of the global order
+    std::vector<std::int64_t> global_of_local; ///< sorted
+    std::size_t               own_lo = 0, own_hi = 0;
+    // Per neighbour (the order of the graph's sources / destinations): local indices.
+    std::vector<int>                       sources, destinations;
+    std::vector<std::vector<std::int32_t>> receive_from, send_to;
+  };
+} // namespace shard::pd

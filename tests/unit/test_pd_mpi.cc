@@ -1,0 +1,283 @@
+// The peridynamic system on several MPI ranks (pd/halo.h) against the same system on one rank:
+// every rank runs the one-rank reference itself (no communicator) and the decomposed system on
+// MPI_COMM_WORLD; after the steps the owned particle states are gathered to rank 0 by global
+// index and compared (target 1e-10 relative; the owned particles are expected to agree bit for
+// bit, as their families are summed in the same order with current ghost data). Cases: a
+// stabilised correspondence block with a velocity perturbation and a velocity support, the
+// same with bond breaking, and PMB blocks with breaking, particle contact between two bodies and
+// a free rigid sphere. Under one rank the test runs the same comparison trivially.
+#include <shard/materials/linear_elastic.h>
+#include <shard/pd/halo.h>
+#include <shard/pd/system.h>
+#include <shard/time/velocity_verlet.h>
+
+#include <gtest/gtest.h>
+#include <mpi.h>
+
+#include <cmath>
+#include <functional>
+#include <memory>
+
+using namespace shard;
+using namespace shard::pd;
+using Eigen::Vector3d;
+
+namespace
+{
+  constexpr double dx = 1e-3;
+
+  std::shared_ptr<const materials::Material>
+  elastic()
+  {
+    materials::ElasticParameters e;
+    e.density       = 2500;
+    e.bulk_modulus  = 100e9;
+    e.shear_modulus = 60e9;
+    return std::make_shared<materials::LinearElastic>(e);
+  }
+
+  struct Problem
+  {
+    Particles                      particles;
+    Settings                       settings;
+    std::vector<MaterialModel>     models;
+    std::vector<RigidBody>         rigid;
+    std::vector<ParticleCondition> conditions;
+    /// Initial velocity per reference position, scaled by `speed`.
+    std::function<Vector3d(const Vector3d &)> velocity;
+    double                                    speed_factor = 0.2; ///< max displacement / delta over the run
+  };
+
+  struct Result
+  {
+    std::size_t n_global = 0;
+    double      max_relative = 0; ///< of u, v, f (each relative to its largest magnitude)
+    double      energy_relative = 0;
+    double      rigid_relative  = 0;
+    unsigned long broken_serial = 0, broken_parallel = 0;
+    double        contact_energy = 0; ///< particle and rigid contact energy at the end (one rank)
+    double        peak_rigid_force = 0;
+  };
+
+  std::unique_ptr<PeridynamicSystem>
+  make(const Problem &pr, const MPI_Comm comm)
+  {
+    Particles p = pr.particles;
+    p.permute(morton_order(p, pr.settings.delta));
+    return std::make_unique<PeridynamicSystem>(std::move(p), pr.settings, pr.models, pr.rigid, pr.conditions, comm);
+  }
+
+  /// Run the problem on one rank (locally) and decomposed over MPI_COMM_WORLD; compare on rank 0.
+  Result
+  compare(const Problem &pr, const unsigned int steps)
+  {
+    int rank = 0;
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+    auto serial   = make(pr, MPI_COMM_NULL);
+    auto parallel = make(pr, MPI_COMM_WORLD);
+    const double dt_serial = serial->stable_time_step(), dt_parallel = parallel->stable_time_step();
+    EXPECT_EQ(dt_serial, dt_parallel);
+    const double dt    = 0.5 * dt_serial;
+    const double speed = pr.speed_factor * pr.settings.delta / (steps * dt);
+    for (auto *s : {serial.get(), parallel.get()})
+      for (std::size_t i = 0; i < s->size(); ++i)
+        {
+          const Vector3d v = speed * pr.velocity(s->particles().position(i));
+          for (int d = 0; d < 3; ++d)
+            s->v[d][i] = v[d];
+        }
+    time::VelocityVerlet a(*serial), b(*parallel);
+    a.initialise(0.0), b.initialise(0.0);
+    Result r;
+    for (unsigned int k = 0; k < steps; ++k)
+      {
+        a.step(dt), b.step(dt);
+        for (const auto &body : serial->rigid_bodies())
+          r.peak_rigid_force = std::max(r.peak_rigid_force, body.force.norm());
+      }
+
+    r.n_global = parallel->global_size();
+    // Owned states to rank 0: global index and u, v, f.
+    std::vector<double> mine;
+    for (std::size_t i = parallel->owned_begin(); i < parallel->owned_end(); ++i)
+      {
+        mine.push_back(static_cast<double>(parallel->global_index(i)));
+        for (const auto *field : {&parallel->u, &parallel->v, &parallel->f})
+          for (int d = 0; d < 3; ++d)
+            mine.push_back((*field)[d][i]);
+      }
+    int ranks = 1;
+    MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+    int              count = static_cast<int>(mine.size());
+    std::vector<int> counts(ranks), displs(ranks + 1, 0);
+    MPI_Gather(&count, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD);
+    for (int q = 0; q < ranks; ++q)
+      displs[q + 1] = displs[q] + counts[q];
+    std::vector<double> all(rank == 0 ? displs[ranks] : 1);
+    MPI_Gatherv(mine.data(), count, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0,
+                MPI_COMM_WORLD);
+
+    const auto   ea = serial->energies(), eb = parallel->energies();
+    const auto   ta = serial->totals(), tb = parallel->totals();
+    r.broken_serial   = ta.broken_bonds;
+    r.broken_parallel = tb.broken_bonds;
+    r.contact_energy  = ta.contact_energy;
+    const double escale = std::max({std::abs(ea.kinetic), std::abs(ea.strain), 1e-300});
+    r.energy_relative   = std::max({std::abs(ea.kinetic - eb.kinetic), std::abs(ea.strain - eb.strain),
+                                    std::abs(ea.total() - eb.total())}) /
+                        escale;
+    for (std::size_t k = 0; k < pr.rigid.size(); ++k)
+      {
+        const auto &ra = serial->rigid_bodies()[k], &rb = parallel->rigid_bodies()[k];
+        const double s = std::max(ra.force.norm(), 1e-300);
+        r.rigid_relative = std::max({r.rigid_relative, (ra.force - rb.force).norm() / s,
+                                     (ra.position - rb.position).norm() / std::max(ra.position.norm(), 1e-300)});
+      }
+    if (rank == 0)
+      {
+        const std::size_t n = serial->size();
+        EXPECT_EQ(all.size(), 10 * n);
+        std::vector<int> seen(n, 0);
+        double           scale[3] = {0, 0, 0}, worst[3] = {0, 0, 0};
+        for (std::size_t i = 0; i < n; ++i)
+          for (int d = 0; d < 3; ++d)
+            {
+              scale[0] = std::max(scale[0], std::abs(serial->u[d][i]));
+              scale[1] = std::max(scale[1], std::abs(serial->v[d][i]));
+              scale[2] = std::max(scale[2], std::abs(serial->f[d][i]));
+            }
+        for (std::size_t k = 0; k + 10 <= all.size(); k += 10)
+          {
+            const auto g = static_cast<std::size_t>(all[k]);
+            EXPECT_LT(g, n);
+            if (g >= n)
+              break;
+            ++seen[g];
+            for (int d = 0; d < 3; ++d)
+              {
+                worst[0] = std::max(worst[0], std::abs(all[k + 1 + d] - serial->u[d][g]));
+                worst[1] = std::max(worst[1], std::abs(all[k + 4 + d] - serial->v[d][g]));
+                worst[2] = std::max(worst[2], std::abs(all[k + 7 + d] - serial->f[d][g]));
+              }
+          }
+        for (std::size_t i = 0; i < n; ++i)
+          EXPECT_EQ(seen[i], 1) << "particle " << i << " owned " << seen[i] << " times";
+        for (int q = 0; q < 3; ++q)
+          r.max_relative = std::max(r.max_relative, scale[q] > 0 ? worst[q] / scale[q] : worst[q]);
+      }
+    MPI_Bcast(&r.max_relative, 1, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    if (rank == 0)
+      std::printf("  %zu particles, %d rank(s), %u steps: max relative difference of u, v, f %.3g, of the "
+                  "energies %.3g, of the rigid bodies %.3g; broken bonds %lu (1 rank) %lu (%d ranks); ghosts on "
+                  "rank 0: %zu; contact energy %.3g J, peak rigid force %.3g N\n",
+                  r.n_global, ranks, steps, r.max_relative, r.energy_relative, r.rigid_relative, r.broken_serial,
+                  r.broken_parallel, ranks, parallel->distributed() ? parallel->decomposition()->n_ghosts() : 0,
+                  r.contact_energy, r.peak_rigid_force);
+    return r;
+  }
+
+  Problem
+  correspondence_block(const bool breaking)
+  {
+    Problem pr;
+    fill_box(pr.particles, Vector3d::Zero(), Vector3d(12 * dx, 6 * dx, 6 * dx), dx, 0, 1);
+    pr.settings.dx    = dx;
+    pr.settings.delta = 3.015 * dx;
+    MaterialModel m;
+    m.law                       = elastic();
+    m.stabilisation             = Stabilisation::silling;
+    m.stabilisation_coefficient = 0.1;
+    if (breaking)
+      m.breaking.critical_stretch = 4e-3;
+    pr.models = {m};
+    // A smooth stretch plus a non-affine perturbation (exercises the stabilisation).
+    pr.velocity = [](const Vector3d &x) {
+      const double L = 12 * dx;
+      return Vector3d(x[0] / L - 0.5 + 0.1 * std::sin(7 * x[1] / dx), 0.2 * std::cos(3 * x[0] / dx),
+                      0.1 * std::sin(5 * x[2] / dx + x[0] / dx));
+    };
+    ParticleCondition c;
+    c.name         = "end";
+    c.region.kind  = Shape::Kind::box;
+    c.region.lower = Vector3d(-dx, -dx, -dx);
+    c.region.upper = Vector3d(1.01 * dx, 7 * dx, 7 * dx);
+    c.type         = ParticleCondition::Type::velocity;
+    c.components   = {{true, false, false}};
+    c.value        = [](const Vector3d &, const double) { return Vector3d(-1e-3, 0, 0); };
+    pr.conditions  = {c};
+    pr.speed_factor = breaking ? 0.4 : 0.2;
+    return pr;
+  }
+} // namespace
+
+TEST(PdMpi, CorrespondenceBlockMatchesOneRank)
+{
+  const auto r = compare(correspondence_block(false), 50);
+  EXPECT_LE(r.max_relative, 1e-10);
+  EXPECT_LE(r.energy_relative, 1e-10);
+}
+
+TEST(PdMpi, CorrespondenceBreakingMatchesOneRank)
+{
+  const auto r = compare(correspondence_block(true), 50);
+  EXPECT_GT(r.broken_serial, 0u);
+  EXPECT_EQ(r.broken_serial, r.broken_parallel);
+  EXPECT_LE(r.max_relative, 1e-10);
+  EXPECT_LE(r.energy_relative, 1e-10);
+}
+
+TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
+{
+  Problem pr;
+  // A PMB block, a second PMB block one spacing above it moving down onto it, a rigid sphere
+  // pressing on the block's far end.
+  fill_box(pr.particles, Vector3d::Zero(), Vector3d(12 * dx, 6 * dx, 6 * dx), dx, 0, 1);
+  fill_box(pr.particles, Vector3d(3 * dx, 1 * dx, 6 * dx), Vector3d(7 * dx, 5 * dx, 9 * dx), dx, 1, 1);
+  pr.settings.dx    = dx;
+  pr.settings.delta = 3.015 * dx;
+  MaterialModel m;
+  m.kind             = ModelKind::pmb;
+  m.density          = 2500;
+  m.pmb.micromodulus = 18 * 100e9 / (M_PI * std::pow(pr.settings.delta, 4));
+  m.pmb.s00          = 1.5e-3;
+  m.pmb.alpha        = 0.25;
+  pr.models          = {m};
+  RigidBody sphere;
+  sphere.name      = "ball";
+  sphere.kind      = RigidBody::Kind::sphere;
+  sphere.position  = Vector3d(11 * dx, 3 * dx, -1.3 * dx);
+  sphere.radius    = 2 * dx;
+  sphere.mass      = 1e-3;
+  sphere.stiffness = 15 * m.pmb.micromodulus * std::pow(dx, 3) / pr.settings.delta;
+  sphere.velocity  = Vector3d(0, 0, 2);
+  pr.rigid         = {sphere};
+  pr.velocity      = [](const Vector3d &x) {
+    // The top block falls; the lower one is pulled apart along x (bonds break).
+    return x[2] > 6 * dx ? Vector3d(0.1, 0, -1) : Vector3d(x[0] / (12 * dx) - 0.5, 0, 0);
+  };
+  pr.speed_factor = 0.4;
+  const auto r = compare(pr, 50);
+  EXPECT_GT(r.broken_serial, 0u);
+  EXPECT_EQ(r.broken_serial, r.broken_parallel);
+  EXPECT_LE(r.max_relative, 1e-10);
+  EXPECT_LE(r.energy_relative, 1e-10);
+  EXPECT_LE(r.rigid_relative, 1e-10);
+  EXPECT_GT(r.contact_energy, 0);
+  EXPECT_GT(r.peak_rigid_force, 0);
+}
+
+TEST(PdMpi, HaloHoldsEveryFamily)
+{
+  // Each owned particle has the same family size as on one rank.
+  const auto pr     = correspondence_block(false);
+  auto       serial = make(pr, MPI_COMM_NULL), parallel = make(pr, MPI_COMM_WORLD);
+  for (std::size_t i = parallel->owned_begin(); i < parallel->owned_end(); ++i)
+    {
+      const auto g = static_cast<std::size_t>(parallel->global_index(i));
+      ASSERT_EQ(parallel->families().family_size(i), serial->families().family_size(g));
+      for (auto b = parallel->families().offsets[i]; b < parallel->families().offsets[i + 1]; ++b)
+        ASSERT_EQ(parallel->global_index(parallel->families().neighbours[b]),
+                  serial->families().neighbours[serial->families().offsets[g] + (b - parallel->families().offsets[i])]);
+    }
+  EXPECT_EQ(parallel->totals().bonds, serial->totals().bonds);
+}
