@@ -61,6 +61,9 @@ file(GLOB_RECURSE SHARD_PD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/pd/
 add_library(shard_pd ${SHARD_PD_SOURCES})
 target_link_libraries(shard_pd PUBLIC shard_materials shard_core MPI::MPI_CXX)
 target_compile_options(shard_pd PRIVATE -Wall -Wextra -Wpedantic)
+# The bond loops gain 1.3x at -O3 over -O2 (bench/results/pd_throughput.txt); source-level options
+# come after the -O2 the target inherits from shard_materials.
+set_source_files_properties(${SHARD_PD_SOURCES} PROPERTIES COMPILE_OPTIONS $<$<CONFIG:Release>:-O3>)
 set_target_properties(shard_pd PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 file(GLOB_RECURSE SHARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cc)

@@ -174,6 +174,7 @@ namespace shard::app
                                                                       pd::Stabilisation::silling;
             model.stabilisation_coefficient = m.pd.stabilisation_coefficient;
             model.maximum_condition         = m.pd.maximum_condition;
+            model.minimum_intact_fraction   = m.pd.minimum_intact_fraction;
             const double K = model.law->reference_bulk_modulus(), G = model.law->reference_shear_modulus();
             if (!(K > 0))
               throw InputError(file, "Material " + std::to_string(m.id) + "/model",

@@ -346,6 +346,10 @@ namespace shard::io
                         "G_s (silling) or C_hg (hourglass), in units of the micromodulus 18 M / (pi delta^4) [-]");
       prm.declare_entry("maximum condition", "1e4", Patterns::Double(1, max_double),
                         "cond(K) past which a particle becomes a free fragment (no stress, contact only) [-]");
+      prm.declare_entry("minimum intact fraction", "0.5", Patterns::Double(0, 1),
+                        "A particle whose intact bonds weigh less than this fraction of its initial family "
+                        "becomes a free fragment: a correspondence particle stiffens as its family thins "
+                        "(~1/intact bonds), which would outrun the time step planned at the start [-]");
       prm.declare_entry("critical stretch", "0", Patterns::Double(0, max_double),
                         "Bonds break past this stretch; 0 = from 'fracture energy' if given, else no stretch "
                         "criterion (correspondence) [-]");
@@ -508,6 +512,7 @@ namespace shard::io
       pd.stabilisation             = prm.get("stabilisation");
       pd.stabilisation_coefficient = prm.get_double("stabilisation coefficient");
       pd.maximum_condition         = prm.get_double("maximum condition");
+      pd.minimum_intact_fraction   = prm.get_double("minimum intact fraction");
       pd.critical_stretch          = prm.get_double("critical stretch");
       pd.fracture_energy           = prm.get_double("fracture energy");
       pd.damage_breaking           = prm.get_bool("damage breaking");

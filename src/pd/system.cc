@@ -182,6 +182,20 @@ namespace shard::pd
     };
     break_check.assign(n, 0);
     damage_now.assign(n, 0.0);
+    stretch_limit.assign(n, std::numeric_limits<double>::infinity());
+    damage_limit.assign(n, std::numeric_limits<double>::infinity());
+    tension_only.assign(n, 0);
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto &m = models[model_index[i]];
+        if (m.kind != ModelKind::correspondence)
+          continue;
+        if (m.breaking.critical_stretch > 0)
+          stretch_limit[i] = m.breaking.critical_stretch;
+        if (m.breaking.damage_driven && m.law)
+          damage_limit[i] = m.breaking.damage_threshold - 1e-12;
+        tension_only[i] = m.breaking.tension_only ? 1 : 0;
+      }
     for (std::size_t i = 0; i < n; ++i)
       {
         bool any = has_criterion(i);
@@ -269,7 +283,10 @@ namespace shard::pd
       return;
     if (cfg.dimension == 2)
       K(2, 2) = 1.0, K(0, 2) = K(2, 0) = K(1, 2) = K(2, 1) = 0.0;
-    bool singular = intact < cfg.dimension;
+    // Too few bonds left: fewer than dim, or an intact weighted volume below the material's
+    // minimum fraction of the initial one (the response of a correspondence particle stiffens
+    // roughly as 1 / intact bonds, so a thin family would outrun the time step planned at the start).
+    bool singular = intact < cfg.dimension || w < m.minimum_intact_fraction * weighted_volume0[i];
     if (!singular)
       {
         // Condition number of the symmetric positive semi-definite K from its eigenvalues; the
@@ -320,7 +337,9 @@ namespace shard::pd
           rebuild_shape(i);
         if (fragment[i])
           continue;
-        Matrix3d     H = Matrix3d::Zero(), Hd = Matrix3d::Zero();
+        // H = sum w (u_j - u_i) (x) xi, Hd = sum w (v_j - v_i) (x) xi, written out in scalars (GCC
+        // at -O2 does not inline Eigen's small outer products here; measured 18 % of a step).
+        double       h[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, hd[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
         const double xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
         const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
         const double vx = v[0][i], vy = v[1][i], vz = v[2][i];
@@ -328,16 +347,22 @@ namespace shard::pd
           {
             if (!fam.bond_state[b])
               continue;
-            const auto     j = fam.neighbours[b];
-            const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
-            const double   r  = bond_length[b];
-            const double   wv = influence_value(m.influence, r, cfg.delta) *
+            const auto   j  = fam.neighbours[b];
+            const double r  = bond_length[b];
+            const double wv = influence_value(m.influence, r, cfg.delta) *
                               (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
-            const Vector3d eta(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
-            const Vector3d vd(v[0][j] - vx, v[1][j] - vy, v[2][j] - vz);
-            H.noalias() += (wv * eta) * xi.transpose();
-            Hd.noalias() += (wv * vd) * xi.transpose();
+            const double x0 = p.x[j] - xi0, x1 = p.y[j] - yi0, x2 = p.z[j] - zi0;
+            const double e0 = wv * (u[0][j] - ux), e1 = wv * (u[1][j] - uy), e2 = wv * (u[2][j] - uz);
+            const double d0 = wv * (v[0][j] - vx), d1 = wv * (v[1][j] - vy), d2 = wv * (v[2][j] - vz);
+            h[0] += e0 * x0, h[1] += e0 * x1, h[2] += e0 * x2;
+            h[3] += e1 * x0, h[4] += e1 * x1, h[5] += e1 * x2;
+            h[6] += e2 * x0, h[7] += e2 * x1, h[8] += e2 * x2;
+            hd[0] += d0 * x0, hd[1] += d0 * x1, hd[2] += d0 * x2;
+            hd[3] += d1 * x0, hd[4] += d1 * x1, hd[5] += d1 * x2;
+            hd[6] += d2 * x0, hd[7] += d2 * x1, hd[8] += d2 * x2;
           }
+        const Matrix3d H  = Eigen::Map<const RowMatrix3>(h);
+        const Matrix3d Hd = Eigen::Map<const RowMatrix3>(hd);
         const Matrix3d Ki   = mat(Kinv, i);
         const Matrix3d F    = Matrix3d::Identity() + H * Ki;
         const Matrix3d Fdot = Hd * Ki;
@@ -384,7 +409,17 @@ namespace shard::pd
   PeridynamicSystem::correspondence_forces()
   {
     const double inv_delta = 1.0 / cfg.delta;
+    const double inf       = std::numeric_limits<double>::infinity();
     double       e_stab    = 0;
+    // Silling's term folded into one matrix per particle (ghosts included):
+    //   w (A_i + A_j) xi + (w/delta) (g_i (Y - F_i xi) + g_j (Y - F_j xi))
+    //     = w [(B_i + B_j) xi + (g_i + g_j) Y / delta],   B = A - (g / delta) F,
+    // so a bond loads one matrix of its neighbour instead of two.
+    const std::size_t n = p.size();
+    Bpk.resize(9 * n);
+    for (std::size_t i = 0; i < n; ++i)
+      for (int k = 0; k < 9; ++k)
+        Bpk[9 * i + k] = Apk[9 * i + k] - stab_vector[i] * inv_delta * Fdef[9 * i + k];
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
@@ -397,74 +432,83 @@ namespace shard::pd
               fam.bond_state[b] = 0;
             continue;
           }
-        const Matrix3d Ai = mat(Apk, i);
-        const Matrix3d Fi = mat(Fdef, i);
-        const double   gi = stab_vector[i], hi = stab_axial[i];
-        const bool     check_i = break_check[i] != 0;
-        Vector3d       acc = Vector3d::Zero();
-        double         e_i = 0;
-        bool           broke = false;
-        const double   xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
-        const double   ux = u[0][i], uy = u[1][i], uz = u[2][i];
+        const double *Bi = Bpk.data() + 9 * i;
+        const double *Fi = Fdef.data() + 9 * i;
+        const double  gi = stab_vector[i], hi = stab_axial[i];
+        const bool    check_i = break_check[i] != 0;
+        const double  sc_i = stretch_limit[i], thr_i = damage_limit[i], Di = damage_now[i];
+        const bool    to_i = tension_only[i] != 0;
+        double        a0 = 0, a1 = 0, a2 = 0, e_i = 0;
+        bool          broke = false;
+        const double  xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
+        const double  ux = u[0][i], uy = u[1][i], uz = u[2][i];
         for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
           {
             if (!fam.bond_state[b])
               continue;
-            const auto     j = fam.neighbours[b];
-            const Vector3d xi(p.x[j] - xi0, p.y[j] - yi0, p.z[j] - zi0);
-            const double   r     = bond_length[b];
-            const double   omega = influence_value(m.influence, r, cfg.delta);
-            const double   wv    = omega * (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
-            acc.noalias() += wv * ((Ai + mat(Apk, j)) * xi);
-            const double gj = stab_vector[j], hj = stab_axial[j];
-            const bool   stabilised = gi != 0 || gj != 0 || hi != 0 || hj != 0;
-            if (!stabilised && !check_i && !fragment[j])
-              continue;
-            const Vector3d Y = xi + Vector3d(u[0][j] - ux, u[1][j] - uy, u[2][j] - uz);
-            if (stabilised)
+            const auto    j  = fam.neighbours[b];
+            const double  r  = bond_length[b];
+            const double  wv = influence_value(m.influence, r, cfg.delta) *
+                              (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+            const double  x0 = p.x[j] - xi0, x1 = p.y[j] - yi0, x2 = p.z[j] - zi0;
+            const double  y0 = x0 + u[0][j] - ux, y1 = x1 + u[1][j] - uy, y2 = x2 + u[2][j] - uz;
+            const double *Bj = Bpk.data() + 9 * j;
+            const double  gs = (gi + stab_vector[j]) * inv_delta;
+            a0 += wv * ((Bi[0] + Bj[0]) * x0 + (Bi[1] + Bj[1]) * x1 + (Bi[2] + Bj[2]) * x2 + gs * y0);
+            a1 += wv * ((Bi[3] + Bj[3]) * x0 + (Bi[4] + Bj[4]) * x1 + (Bi[5] + Bj[5]) * x2 + gs * y1);
+            a2 += wv * ((Bi[6] + Bj[6]) * x0 + (Bi[7] + Bj[7]) * x1 + (Bi[8] + Bj[8]) * x2 + gs * y2);
+            if (gi != 0)
               {
-                const Vector3d zi = Y - Fi * xi;
-                const Vector3d zj = Y - mat(Fdef, j) * xi;
-                const double   ws = wv * inv_delta;
-                acc.noalias() += ws * (gi * zi + gj * zj);
-                e_i += 0.5 * ws * gi * zi.squaredNorm();
-                if (hi != 0 || hj != 0)
+                // Stabilisation energy of i's copy, 1/2 G c (w / delta) |Y - F_i xi|^2.
+                const double z0 = y0 - (Fi[0] * x0 + Fi[1] * x1 + Fi[2] * x2);
+                const double z1 = y1 - (Fi[3] * x0 + Fi[4] * x1 + Fi[5] * x2);
+                const double z2 = y2 - (Fi[6] * x0 + Fi[7] * x1 + Fi[8] * x2);
+                e_i += 0.5 * wv * inv_delta * gi * (z0 * z0 + z1 * z1 + z2 * z2);
+              }
+            const double hj = stab_axial[j];
+            if (hi != 0 || hj != 0)
+              {
+                const Vector3d xi(x0, x1, x2), Y(y0, y1, y2);
+                const Vector3d zi = Y - mat(Fdef, i) * xi, zj = Y - mat(Fdef, j) * xi;
+                const double   len = Y.norm();
+                const Vector3d e   = len > 0 ? Vector3d(Y / len) : Vector3d::Zero();
+                const double   ei = zi.dot(e), ej = zj.dot(e);
+                const Vector3d add = wv * inv_delta * (hi * ei + hj * ej) * e;
+                a0 += add[0], a1 += add[1], a2 += add[2];
+                e_i += 0.5 * wv * inv_delta * hi * ei * ei;
+              }
+            // Breaking, symmetric in the two ends: the bond breaks if either end is a fragment, if
+            // its stretch exceeds the smaller critical stretch of the two ends' materials, or if
+            // the larger damage of the two ends reaches an end's damage threshold (for a
+            // tension-only material: while the bond is stretched).
+            bool cut = fragment[j] != 0;
+            if (!cut && check_i)
+              {
+                const double Dmax  = std::max(Di, damage_now[j]);
+                const bool   dmg_i = Dmax >= thr_i, dmg_j = Dmax >= damage_limit[j];
+                const double sc    = std::min(sc_i, stretch_limit[j]);
+                if ((dmg_i && !to_i) || (dmg_j && !tension_only[j]))
+                  cut = true;
+                else if (sc < inf || dmg_i || dmg_j)
                   {
-                    const double   len = Y.norm();
-                    const Vector3d e   = len > 0 ? Vector3d(Y / len) : Vector3d::Zero();
-                    const double   ei = zi.dot(e), ej = zj.dot(e);
-                    acc.noalias() += ws * (hi * ei + hj * ej) * e;
-                    e_i += 0.5 * ws * hi * ei * ei;
+                    const double stretch = (std::sqrt(y0 * y0 + y1 * y1 + y2 * y2) - r) / r;
+                    cut                  = stretch > sc || ((dmg_i || dmg_j) && stretch > 0);
                   }
               }
-            if (fragment[j] || (check_i && bond_breaks(i, j, (Y.norm() - r) / r)))
+            if (cut)
               {
                 fam.bond_state[b] = 0;
                 broke             = true;
               }
           }
-        for (int d = 0; d < 3; ++d)
-          f[d][i] += p.volume[i] * acc[d];
+        f[0][i] += p.volume[i] * a0;
+        f[1][i] += p.volume[i] * a1;
+        f[2][i] += p.volume[i] * a2;
         e_stab += p.volume[i] * e_i;
         if (broke)
           dirty[i] = 1;
       }
     strain_energy_stab = e_stab;
-  }
-
-  bool
-  PeridynamicSystem::bond_breaks(const std::size_t i, const std::size_t j, const double stretch) const
-  {
-    for (const auto k : {i, j})
-      {
-        const auto &br = models[model_index[k]].breaking;
-        if (br.critical_stretch > 0 && stretch > br.critical_stretch)
-          return true;
-        if (br.damage_driven && (!br.tension_only || stretch > 0) &&
-            std::max(damage_now[i], damage_now[j]) >= br.damage_threshold - 1e-12)
-          return true;
-      }
-    return false;
   }
 
   // LAMMPS `pair peri/pmb` (Parks et al., LAMMPS PERI documentation; Silling & Askari 2005):

@@ -25,6 +25,7 @@ namespace shard::io
     std::string stabilisation = "silling"; ///< none | silling | hourglass
     double      stabilisation_coefficient = 0.1;
     double      maximum_condition         = 1e4;
+    double      minimum_intact_fraction   = 0.5;
     double      critical_stretch          = 0; ///< 0: from the fracture energy, or none
     double      fracture_energy           = 0; ///< G_c [J/m^2]; 0: no stretch criterion
     bool        damage_breaking           = false;

@@ -91,6 +91,9 @@ namespace shard::pd
     materials::RotationScheme                  rotation = materials::default_rotation_scheme;
     /// cond(K) past which a particle becomes a free fragment (no stress, contact only).
     double        maximum_condition = 1e4;
+    /// A particle whose intact weighted volume falls below this fraction of its initial one
+    /// becomes a free fragment (its stiffness grows as bonds go; see docs/theory.md).
+    double        minimum_intact_fraction = 0.5;
     PmbParameters pmb;
     BondBreaking  breaking;
   };
@@ -273,6 +276,10 @@ namespace shard::pd
     std::vector<std::uint8_t>  fragment;
     std::vector<std::uint8_t>  break_check;     ///< bonds of i need the breaking test
     std::vector<double>        damage_now;      ///< the law's damage after this step's update
+    std::vector<double>        stretch_limit;   ///< s_c per particle (infinity: none)
+    std::vector<double>        damage_limit;    ///< D_crit per particle (infinity: none)
+    std::vector<std::uint8_t>  tension_only;    ///< damage breaking of stretched bonds only
+    std::vector<double>        Bpk;             ///< A - (G_s c / delta) F per particle (force-pass scratch)
     std::vector<double>        s0, s0_new;      ///< PMB critical stretch of the last step, and the next
     std::array<std::vector<double>, 3> current; ///< current positions x + u (scratch of a step)
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
@@ -301,7 +308,6 @@ namespace shard::pd
     void   pmb_forces();
     void   contact_forces();
     void   rigid_body_forces(double t);
-    bool   bond_breaks(std::size_t i, std::size_t j, double stretch) const;
     void   impose_conditions(double t);
     double law_damage(std::size_t i) const;
   };
