@@ -11,6 +11,7 @@
 #include "run_model.h"
 
 #include <shard/base/errors.h>
+#include <shard/io/mesh.h>
 #include <shard/io/output.h>
 #include <shard/io/particle_output.h>
 #include <shard/materials/linear_elastic.h>
@@ -23,7 +24,9 @@
 #include <deal.II/lac/vector.h>
 
 #include <cmath>
+#include <limits>
 #include <map>
+#include <set>
 #include <sstream>
 
 namespace shard::app
@@ -218,8 +221,12 @@ namespace shard::app
             std::size_t added = 0;
             try
               {
-                added = pd::fill_shape(particles, shape_of(body.shape), in.lattice_spacing, alignment,
-                                       static_cast<int>(b), static_cast<int>(body.material_id), dim, in.thickness);
+                if (body.shape.kind == "mesh")
+                  added = dim == 2 ? fill_from_mesh<2>(particles, body, static_cast<int>(b)) :
+                                     fill_from_mesh<3>(particles, body, static_cast<int>(b));
+                else
+                  added = pd::fill_shape(particles, shape_of(body.shape), in.lattice_spacing, alignment,
+                                         static_cast<int>(b), static_cast<int>(body.material_id), dim, in.thickness);
               }
             catch (const std::exception &e)
               {
@@ -467,6 +474,94 @@ namespace shard::app
       mutable pd::Totals                      last_totals; ///< of the last collective totals() call
       std::vector<std::string>                names;
       io::CsvTable                            bodies_table;
+
+      /// Lattice points in the cells of the mesh whose material id is listed (all if none): the
+      /// lattice of the Peridynamics section (centred: at (i + 1/2) dx from the mesh's lower
+      /// corner, each cell's particles sharing its volume exactly; origin: at multiples of dx,
+      /// dx^3 each). A point on a face shared by two cells goes to the first cell that finds it.
+      /// Every rank fills its own cells; the points are gathered so that every rank holds the
+      /// same set, in lattice-index order (the halo partition expects that).
+      template <int dim>
+      std::size_t
+      fill_from_mesh(pd::Particles &particles, const io::BodyInput &body, const int body_id) const
+      {
+        const auto  &in = input.peridynamics;
+        const double dx = in.lattice_spacing;
+        dealii::parallel::distributed::Triangulation<dim> tria(comm);
+        io::create_mesh(input, tria);
+        std::set<unsigned int> wanted(body.mesh_material_ids.begin(), body.mesh_material_ids.end());
+        // The lattice origin: the lower corner of the whole mesh (reduced over ranks).
+        double lo[3] = {0, 0, 0};
+        for (unsigned int d = 0; d < dim; ++d)
+          lo[d] = std::numeric_limits<double>::max();
+        for (const auto &v : tria.get_vertices())
+          for (unsigned int d = 0; d < dim; ++d)
+            lo[d] = std::min(lo[d], v[d]);
+        MPI_Allreduce(MPI_IN_PLACE, lo, 3, MPI_DOUBLE, MPI_MIN, comm);
+        const bool   centred = in.lattice == "centred";
+        const double shift   = centred ? 0.5 : 0.0;
+        if (!centred)
+          for (auto &l : lo)
+            l = 0;
+        // Local: lattice index -> (material, cell volume share), first cell wins.
+        std::map<std::array<long long, 3>, std::pair<int, double>> points;
+        for (const auto &cell : tria.active_cell_iterators())
+          {
+            if (!cell->is_locally_owned() || (!wanted.empty() && wanted.count(cell->material_id()) == 0))
+              continue;
+            dealii::Point<dim> a = cell->vertex(0), c = cell->vertex(0);
+            for (const auto v : cell->vertex_indices())
+              for (unsigned int d = 0; d < dim; ++d)
+                a[d] = std::min(a[d], cell->vertex(v)[d]), c[d] = std::max(c[d], cell->vertex(v)[d]);
+            std::array<long long, 3> first{{0, 0, 0}}, last{{0, 0, 0}};
+            for (unsigned int d = 0; d < dim; ++d)
+              {
+                first[d] = static_cast<long long>(std::ceil((a[d] - lo[d]) / dx - shift - 1e-9));
+                last[d]  = static_cast<long long>(std::floor((c[d] - lo[d]) / dx - shift + 1e-9));
+              }
+            std::vector<std::array<long long, 3>> mine;
+            for (long long k = first[2]; k <= last[2]; ++k)
+              for (long long j = first[1]; j <= last[1]; ++j)
+                for (long long i = first[0]; i <= last[0]; ++i)
+                  {
+                    const std::array<long long, 3> index{{i, j, k}};
+                    dealii::Point<dim>             x;
+                    for (unsigned int d = 0; d < dim; ++d)
+                      x[d] = lo[d] + (index[d] + shift) * dx;
+                    if (points.count(index) == 0 && cell->point_inside(x))
+                      mine.push_back(index);
+                  }
+            const double share = centred ? cell->measure() * (dim == 2 ? in.thickness : 1.0) / std::max<std::size_t>(1, mine.size())
+                                         : (dim == 3 ? dx * dx * dx : dx * dx * in.thickness);
+            for (const auto &index : mine)
+              points[index] = {static_cast<int>(cell->material_id()), share};
+          }
+        // Gather (index, material, volume) from every rank; the first occurrence of an index wins.
+        std::vector<double> local;
+        for (const auto &[index, value] : points)
+          local.insert(local.end(), {static_cast<double>(index[0]), static_cast<double>(index[1]),
+                                     static_cast<double>(index[2]), static_cast<double>(value.first), value.second});
+        int              n_local = static_cast<int>(local.size()), n_ranks = 1;
+        MPI_Comm_size(comm, &n_ranks);
+        std::vector<int> counts(n_ranks), offsets(n_ranks, 0);
+        MPI_Allgather(&n_local, 1, MPI_INT, counts.data(), 1, MPI_INT, comm);
+        for (int r = 1; r < n_ranks; ++r)
+          offsets[r] = offsets[r - 1] + counts[r - 1];
+        std::vector<double> all(offsets.back() + counts.back());
+        MPI_Allgatherv(local.data(), n_local, MPI_DOUBLE, all.data(), counts.data(), offsets.data(), MPI_DOUBLE, comm);
+        std::map<std::array<long long, 3>, std::pair<int, double>> global;
+        for (std::size_t q = 0; q + 4 < all.size() + 0; q += 5)
+          global.emplace(std::array<long long, 3>{{std::llround(all[q]), std::llround(all[q + 1]), std::llround(all[q + 2])}},
+                         std::make_pair(static_cast<int>(all[q + 3]), all[q + 4]));
+        for (const auto &[index, value] : global)
+          {
+            Eigen::Vector3d x = Eigen::Vector3d::Zero();
+            for (unsigned int d = 0; d < dim; ++d)
+              x[d] = lo[d] + (index[d] + shift) * dx;
+            particles.add(x, value.second, body_id, value.first);
+          }
+        return global.size();
+      }
 
       /// Bodies must not overlap at the start: the closest particles of two bodies must be at
       /// least one lattice spacing apart (contact would otherwise fire at full force).

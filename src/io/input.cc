@@ -185,9 +185,13 @@ namespace shard::io
     declare_body(ParameterHandler &prm, const std::string &name)
     {
       prm.enter_subsection("Body " + name);
-      declare_shape(prm, "box|cylinder|sphere", "box", "body, filled with particles");
+      declare_shape(prm, "box|cylinder|sphere|mesh", "box",
+                    "body, filled with particles; mesh: the cells of the Mesh section (gmsh or a generator) "
+                    "whose material id is listed in 'mesh material ids', each particle taking its cell's id");
       prm.declare_entry("material id", "1", Patterns::Integer(0, 65535),
-                        "Material of the particles ('Material <id>') [-]");
+                        "Material of the particles ('Material <id>'); shape = mesh: the cells' ids instead [-]");
+      prm.declare_entry("mesh material ids", "", Patterns::List(Patterns::Integer(0, 65535)),
+                        "shape = mesh: the material ids of the cells to fill; empty = every cell [-]");
       prm.declare_entry("initial velocity", "", Patterns::Anything(),
                         "dim muParser expressions in x, y, z separated by ';'; empty = at rest [m/s]");
       prm.leave_subsection();
@@ -641,6 +645,8 @@ namespace shard::io
       sh.axis   = point(prm, file, section, "axis", dim);
       sh.radius = prm.get_double("radius");
       sh.length = prm.get_double("length");
+      if (sh.kind == "mesh")
+        return sh;
       if (sh.kind == "box")
         {
           for (unsigned int d = 0; d < dim; ++d)
@@ -715,6 +721,7 @@ namespace shard::io
           if (b.shape.kind == "plane")
             throw InputError(file, section + "/shape", "a body must enclose a volume (box, cylinder or sphere)");
           b.material_id      = prm.get_integer("material id");
+          b.mesh_material_ids = integers(prm.get("mesh material ids"));
           b.initial_velocity = zero_if_empty(prm.get("initial velocity"), dim);
           prm.leave_subsection();
           if (split_expressions(b.initial_velocity).size() != dim)
@@ -771,7 +778,7 @@ namespace shard::io
       if (in.bodies.empty())
         throw InputError(file, "", "model = pd needs at least one 'Body <name>' subsection");
       for (const auto &b : in.bodies)
-        if (std::none_of(in.materials.begin(), in.materials.end(),
+        if (b.shape.kind != "mesh" && std::none_of(in.materials.begin(), in.materials.end(),
                          [&](const MaterialInput &m) { return m.id == b.material_id; }))
           throw InputError(file, "Body " + b.name + "/material id",
                            "no 'Material " + std::to_string(b.material_id) + "' subsection");

@@ -162,3 +162,7 @@ shard_regression(pd_time_step INPUT ${IN}/pd_time_step.prm EXIT 2 REGEX "Time/ti
 shard_regression(fe_with_jh2 INPUT ${IN}/fe_with_jh2.prm EXIT 2 REGEX "Material 1/model'?: the FE far field is linear elastic")
 # shard particles on a missing snapshot: exit 2 naming the file.
 shard_regression(particles_missing COMMAND "particles missing.vtp" EXIT 2 REGEX "missing\\.vtp.*no such file")
+# A body filled from the cells of a gmsh mesh: 100 x 5 x 5 particles, volumes summing to the mesh's
+# (mass 7850 x 2.5e-6 kg of the bar + the ball's 7850 x 4/3 pi 1.5e-3^3 = 0.019736 kg).
+shard_regression(pd_mesh_body INPUT ${IN}/pd_mesh_body.prm EXIT 0 REGEX "particles +2519 in 2 bodies.*mass +0\\.019736 kg"
+                 OPTIONS -DCHECK_OUTPUT_FOLDER=out)

@@ -85,6 +85,7 @@ namespace shard::io
     std::string  name;
     ShapeInput   shape;
     unsigned int material_id = 1;
+    std::vector<unsigned int> mesh_material_ids; ///< shape = mesh: cells to fill (empty: all)
     std::string  initial_velocity; ///< dim muParser expressions in x, y, z
   };
 
