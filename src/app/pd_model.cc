@@ -263,8 +263,16 @@ namespace shard::app
           }
 
         std::vector<pd::ParticleCondition> conditions;
+        std::vector<std::pair<pd::Shape, std::pair<std::array<bool, 3>, Expressions>>> initial_sets;
         for (const auto &c : input.particle_sets)
           {
+            if (c.type == "initial-velocity")
+              {
+                initial_sets.push_back({shape_of(c.region),
+                                        {c.components, Expressions(c.value, dim, true, file,
+                                                                   "Particle set " + c.name + "/value")}});
+                continue;
+              }
             pd::ParticleCondition cond;
             cond.name       = c.name;
             cond.region     = shape_of(c.region);
@@ -294,6 +302,15 @@ namespace shard::app
             const Vector3d v0 = initial_velocity[p.body[i]](p.position(i), 0.0);
             for (int d = 0; d < 3; ++d)
               pd_system->v[d][i] = v0[d];
+            // Particle sets of type initial-velocity, in input order, over the body's value.
+            for (const auto &[region, set] : initial_sets)
+              if (region.contains(p.position(i), 1e-9 * in.lattice_spacing))
+                {
+                  const Vector3d vs = set.second(p.position(i), 0.0);
+                  for (int d = 0; d < 3; ++d)
+                    if (set.first[d])
+                      pd_system->v[d][i] = vs[d];
+                }
           }
         // Global sizes (collective here, so that report() and summarise() need no MPI).
         double mass = 0;

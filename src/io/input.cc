@@ -219,12 +219,15 @@ namespace shard::io
     {
       prm.enter_subsection("Particle set " + name);
       declare_shape(prm, "box|cylinder|sphere", "box", "region whose particles the condition holds");
-      prm.declare_entry("type", "fixed", Patterns::Selection("fixed|velocity"),
-                        "fixed (zero velocity of the chosen components) or velocity (prescribed)");
+      prm.declare_entry("type", "fixed", Patterns::Selection("fixed|velocity|initial-velocity"),
+                        "fixed (zero velocity of the chosen components), velocity (prescribed all the run), or "
+                        "initial-velocity (the chosen components set once at t = 0, after the body's own "
+                        "initial velocity; not a constraint)");
       prm.declare_entry("components", "", Patterns::List(Patterns::Selection("x|y|z"), 0, 3),
                         "Components the condition acts on; empty = all");
       prm.declare_entry("value", "", Patterns::Anything(),
-                        "type = velocity: dim muParser expressions in x, y, z, t separated by ';' [m/s]");
+                        "type = velocity or initial-velocity: dim muParser expressions in x, y, z, t "
+                        "separated by ';' (t = 0 for initial-velocity) [m/s]");
       prm.leave_subsection();
     }
 

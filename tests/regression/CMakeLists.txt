@@ -166,3 +166,6 @@ shard_regression(particles_missing COMMAND "particles missing.vtp" EXIT 2 REGEX 
 # (mass 7850 x 2.5e-6 kg of the bar + the ball's 7850 x 4/3 pi 1.5e-3^3 = 0.019736 kg).
 shard_regression(pd_mesh_body INPUT ${IN}/pd_mesh_body.prm EXIT 0 REGEX "particles +2519 in 2 bodies.*mass +0\\.019736 kg"
                  OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+# A particle set of type initial-velocity (x only): a rigid translation of 0.018 J, no strain.
+shard_regression(pd_initial_velocity_set INPUT ${IN}/pd_initial_velocity_set.prm EXIT 0
+                 REGEX "energy +kinetic 0\\.018 J, strain 0 J" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
