@@ -170,17 +170,6 @@ namespace
     return double(dim) * dim * c1 * c1 * c1;
   }
 
-  double
-  rss_bytes()
-  {
-    std::ifstream status("/proc/self/status");
-    std::string   line;
-    while (std::getline(status, line))
-      if (line.rfind("VmRSS:", 0) == 0)
-        return 1024.0 * std::stod(line.substr(6));
-    return 0;
-  }
-
   std::string
   cpu_model()
   {
@@ -365,13 +354,13 @@ namespace
       {
         cases[k].input = shard::io::read_input_from_string(deck(degree, cells, ops[k]), "bench.prm");
         MPI_Barrier(comm);
-        const double rss0 = rss_bytes();
+        const double rss0 = shard::bench::resident_set_bytes();
         other_load->start();
         const double t0   = MPI_Wtime();
         cases[k].field    = std::make_unique<shard::fem::ElasticFarField<dim>>(cases[k].input, tria);
         cases[k].setup    = max_over_ranks(MPI_Wtime() - t0);
         cases[k].setup_others = other_load->stop();
-        cases[k].rss_growth = Utilities::MPI::sum(rss_bytes() - rss0, comm);
+        cases[k].rss_growth = Utilities::MPI::sum(shard::bench::resident_set_bytes() - rss0, comm);
         AssertThrow(cases[k].field->get_operator().name() == ops[k], ExcMessage("operator not selected"));
       }
 

@@ -1,5 +1,5 @@
 // Shared by the benchmarks: CPU time of the whole node and of this process, so a benchmark can
-// tell whether other processes disturbed a timed batch (and redo it).
+// tell whether other processes disturbed a timed batch (and redo it); and the resident set size.
 #pragma once
 
 #include <ctime>
@@ -29,5 +29,17 @@ namespace shard::bench
     timespec t{};
     clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
     return t.tv_sec + 1e-9 * t.tv_nsec;
+  }
+
+  /// Current resident set of this process [bytes] (VmRSS of /proc/self/status).
+  inline double
+  resident_set_bytes()
+  {
+    std::ifstream status("/proc/self/status");
+    std::string   line;
+    while (std::getline(status, line))
+      if (line.rfind("VmRSS:", 0) == 0)
+        return 1024.0 * std::stod(line.substr(6));
+    return 0;
   }
 } // namespace shard::bench

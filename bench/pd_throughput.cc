@@ -151,18 +151,6 @@ namespace
     return 1024.0 * static_cast<double>(r.ru_maxrss); // Linux: kilobytes
   }
 
-  /// Current resident set of this process [bytes] (VmRSS of /proc/self/status).
-  double
-  current_rss_bytes()
-  {
-    std::ifstream status("/proc/self/status");
-    std::string   line;
-    while (std::getline(status, line))
-      if (line.rfind("VmRSS:", 0) == 0)
-        return 1024.0 * std::stod(line.substr(6));
-    return 0;
-  }
-
   std::string
   sig3(const double x)
   {
@@ -374,7 +362,7 @@ main(int argc, char **argv)
             const double busy    = shard::bench::node_busy_seconds() - busy0;
             rep.others           = std::max(0.0, busy - own) / elapsed;
             rep.own_cpu          = own;
-            stepping_rss         = current_rss_bytes();
+            stepping_rss         = shard::bench::resident_set_bytes();
 
             std::cout << "repeat " << r + 1 << (attempt ? " (redo " + std::to_string(attempt) + ")" : std::string())
                       << ": setup " << fixed(setup_seconds, 2) << " s, stepping " << fixed(rep.seconds, 3) << " s ("

@@ -221,10 +221,7 @@ namespace shard::pd
         double w0 = 0;
         for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
           {
-            const auto   j = fam.neighbours[b];
-            const double r = (p.position(j) - p.position(i)).norm();
-            w0 += influence_value(m.influence, r, cfg.delta) *
-                  (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+            w0 += bond_weight(m, b);
           }
         weighted_volume0[i] = w0;
         if (is_owned(i))
@@ -271,9 +268,7 @@ namespace shard::pd
           continue;
         const auto     j  = fam.neighbours[b];
         const Vector3d xi = p.position(j) - xi_i;
-        const double   r  = bond_length[b];
-        const double   wv = influence_value(m.influence, r, cfg.delta) *
-                          (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+        const double   wv = bond_weight(m, b);
         K.noalias() += wv * xi * xi.transpose();
         w += wv;
         ++intact;
@@ -348,9 +343,7 @@ namespace shard::pd
             if (!fam.bond_state[b])
               continue;
             const auto   j  = fam.neighbours[b];
-            const double r  = bond_length[b];
-            const double wv = influence_value(m.influence, r, cfg.delta) *
-                              (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+            const double wv = bond_weight(m, b);
             const double x0 = p.x[j] - xi0, x1 = p.y[j] - yi0, x2 = p.z[j] - zi0;
             const double e0 = wv * (u[0][j] - ux), e1 = wv * (u[1][j] - uy), e2 = wv * (u[2][j] - uz);
             const double d0 = wv * (v[0][j] - vx), d1 = wv * (v[1][j] - vy), d2 = wv * (v[2][j] - vz);
@@ -448,8 +441,7 @@ namespace shard::pd
               continue;
             const auto    j  = fam.neighbours[b];
             const double  r  = bond_length[b];
-            const double  wv = influence_value(m.influence, r, cfg.delta) *
-                              (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[j];
+            const double  wv = bond_weight(m, b);
             const double  x0 = p.x[j] - xi0, x1 = p.y[j] - yi0, x2 = p.z[j] - zi0;
             const double  y0 = x0 + u[0][j] - ux, y1 = x1 + u[1][j] - uy, y2 = x2 + u[2][j] - uz;
             const double *Bj = Bpk.data() + 9 * j;
@@ -1131,11 +1123,7 @@ namespace shard::pd
     double      w = 0;
     for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
       if (fam.bond_state[b])
-        {
-          const double r = (p.position(fam.neighbours[b]) - p.position(i)).norm();
-          w += influence_value(m.influence, r, cfg.delta) *
-               (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) * p.volume[fam.neighbours[b]];
-        }
+        w += bond_weight(m, b);
     return 1.0 - w / weighted_volume0[i];
   }
 

@@ -9,13 +9,18 @@ set_tests_properties(validation.fe_waves.long PROPERTIES LABELS "validation;long
 add_executable(shard_compare_csv compare_csv.cc)
 target_link_libraries(shard_compare_csv shard_lib)
 deal_ii_setup_target(shard_compare_csv)
-# shard_compare_ranks(name input): run the input on 1 and 2 ranks and compare the tables.
+# shard_compare_ranks(name input [model]): run the input on 1 and 2 ranks and compare the tables
+# (model: fe, the default, or pd).
 function(shard_compare_ranks name input)
+  set(model fe)
+  if(ARGC GREATER 2)
+    set(model ${ARGV2})
+  endif()
   add_test(NAME mpi.v11_${name}_ranks
     COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
             -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
             -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_${name}
-            -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
+            -DMODEL=${model} -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
   set_tests_properties(mpi.v11_${name}_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
 endfunction()
 shard_compare_ranks(wave_bar ranks_wave_bar.prm)
@@ -35,13 +40,5 @@ target_compile_definitions(validation.v9_lammps PRIVATE SHARD_LAMMPS="${SHARD_LA
   SHARD_LAMMPS_EXAMPLES="${SHARD_LAMMPS_EXAMPLES}")
 
 # V11 for the peridynamic core (issue 4, "Parallel"): histories on 1 and 2 ranks to 1e-10.
-function(shard_compare_pd_ranks name input)
-  add_test(NAME mpi.v11_${name}_ranks
-    COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
-            -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
-            -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_${name}
-            -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks_pd.cmake)
-  set_tests_properties(mpi.v11_${name}_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
-endfunction()
-shard_compare_pd_ranks(pd_wave_bar ranks_pd_wave_bar.prm)
-shard_compare_pd_ranks(pd_impact ranks_pd_impact.prm)
+shard_compare_ranks(pd_wave_bar ranks_pd_wave_bar.prm pd)
+shard_compare_ranks(pd_impact ranks_pd_impact.prm pd)

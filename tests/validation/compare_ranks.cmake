@@ -1,4 +1,8 @@
-# Run INPUT with 1 and with 2 MPI ranks and compare history.csv and probes.csv (V11).
+# V11: run INPUT with 1 and with 2 MPI ranks and compare the tables to 1e-10 relative.
+# FE runs (default): history.csv and probes.csv, and the 2-rank run wrote a .pvtu record.
+# -DMODEL=pd (Problem/model = pd): history.csv; bodies.csv is compared for information only (a
+# body's summed internal force is round-off around zero, so its relative difference means
+# nothing); the 2-rank run wrote one particle piece per rank and a .vtm that lists both.
 file(REMOVE_RECURSE ${WORKDIR})
 file(MAKE_DIRECTORY ${WORKDIR}/one ${WORKDIR}/two)
 set(flags ${MPIEXEC_FLAGS})
@@ -13,14 +17,36 @@ if(NOT r2 EQUAL 0)
   message(FATAL_ERROR "2-rank run failed (${r2}):\n${o2}")
 endif()
 get_filename_component(name ${INPUT} NAME_WE)
-foreach(table history.csv probes.csv)
-  execute_process(COMMAND ${COMPARE} ${WORKDIR}/one/output/${name}/${table} ${WORKDIR}/two/output/${name}/${table} 1e-10
+if(MODEL STREQUAL "pd")
+  set(one ${WORKDIR}/one/output/${name})
+  set(two ${WORKDIR}/two/output/${name})
+  execute_process(COMMAND ${COMPARE} ${one}/history.csv ${two}/history.csv 1e-10
                   RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
-  message("${table}: ${out}")
+  message("history.csv: ${out}")
   if(NOT rc EQUAL 0)
-    message(FATAL_ERROR "${table} differs between 1 and 2 ranks")
+    message(FATAL_ERROR "history.csv differs between 1 and 2 ranks")
   endif()
-endforeach()
-if(NOT EXISTS ${WORKDIR}/two/output/${name}/solution_00000.pvtu)
-  message(FATAL_ERROR "the 2-rank run wrote no .pvtu record")
+  execute_process(COMMAND ${COMPARE} ${one}/bodies.csv ${two}/bodies.csv 1e-10 OUTPUT_VARIABLE out ERROR_VARIABLE out)
+  message("bodies.csv (information): ${out}")
+  foreach(piece particles_0000_r0000.vtp particles_0000_r0001.vtp solution_0000.vtm)
+    if(NOT EXISTS ${two}/${piece})
+      message(FATAL_ERROR "the 2-rank run wrote no ${piece}")
+    endif()
+  endforeach()
+  file(READ ${two}/solution_0000.vtm vtm)
+  if(NOT vtm MATCHES "particles_0000_r0000\\.vtp" OR NOT vtm MATCHES "particles_0000_r0001\\.vtp")
+    message(FATAL_ERROR "solution_0000.vtm does not list both rank pieces:\n${vtm}")
+  endif()
+else()
+  foreach(table history.csv probes.csv)
+    execute_process(COMMAND ${COMPARE} ${WORKDIR}/one/output/${name}/${table} ${WORKDIR}/two/output/${name}/${table} 1e-10
+                    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
+    message("${table}: ${out}")
+    if(NOT rc EQUAL 0)
+      message(FATAL_ERROR "${table} differs between 1 and 2 ranks")
+    endif()
+  endforeach()
+  if(NOT EXISTS ${WORKDIR}/two/output/${name}/solution_00000.pvtu)
+    message(FATAL_ERROR "the 2-rank run wrote no .pvtu record")
+  endif()
 endif()

@@ -309,6 +309,14 @@ namespace shard::pd
     void   contact_forces();
     void   rigid_body_forces(double t);
     void   impose_conditions(double t);
+    /// The weight omega lambda V_j of bond b (of a particle of model m), as K, F, the forces, the
+    /// stabilisation and phi use it.
+    double bond_weight(const MaterialModel &m, const std::size_t b) const
+    {
+      const double r = bond_length[b];
+      return influence_value(m.influence, r, cfg.delta) * (cfg.partial_volume ? partial_volume(r, cfg.delta, cfg.dx) : 1.0) *
+             p.volume[fam.neighbours[b]];
+    }
     double law_damage(std::size_t i) const;
   };
 } // namespace shard::pd
