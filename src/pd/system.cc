@@ -215,7 +215,10 @@ namespace shard::pd
             if (m.stabilisation == Stabilisation::silling)
               stab_vector[i] = m.stabilisation_coefficient * bond_scale[i];
             else if (m.stabilisation == Stabilisation::hourglass)
-              stab_axial[i] = m.stabilisation_coefficient * bond_scale[i];
+              {
+                stab_axial[i]  = m.stabilisation_coefficient * bond_scale[i];
+                has_hourglass = has_hourglass || stab_axial[i] != 0;
+              }
           }
         // Initial weighted volume (for phi).
         double w0 = 0;
@@ -323,6 +326,7 @@ namespace shard::pd
   PeridynamicSystem::correspondence_kinematics(const double dt)
   {
     std::vector<double> scratch(state_stride);
+    double              e_stab = 0;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
@@ -334,7 +338,7 @@ namespace shard::pd
           continue;
         // H = sum w (u_j - u_i) (x) xi, Hd = sum w (v_j - v_i) (x) xi, written out in scalars (GCC
         // at -O2 does not inline Eigen's small outer products here; measured 18 % of a step).
-        double       h[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, hd[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+        double       h[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, hd[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0}, eta2 = 0;
         const double xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
         const double ux = u[0][i], uy = u[1][i], uz = u[2][i];
         const double vx = v[0][i], vy = v[1][i], vz = v[2][i];
@@ -353,13 +357,20 @@ namespace shard::pd
             hd[0] += d0 * x0, hd[1] += d0 * x1, hd[2] += d0 * x2;
             hd[3] += d1 * x0, hd[4] += d1 * x1, hd[5] += d1 * x2;
             hd[6] += d2 * x0, hd[7] += d2 * x1, hd[8] += d2 * x2;
+            eta2 += e0 * (u[0][j] - ux) + e1 * (u[1][j] - uy) + e2 * (u[2][j] - uz);
           }
         const Matrix3d H  = Eigen::Map<const RowMatrix3>(h);
         const Matrix3d Hd = Eigen::Map<const RowMatrix3>(hd);
         const Matrix3d Ki   = mat(Kinv, i);
-        const Matrix3d F    = Matrix3d::Identity() + H * Ki;
+        const Matrix3d G    = H * Ki;
+        const Matrix3d F    = Matrix3d::Identity() + G;
         const Matrix3d Fdot = Hd * Ki;
         mat(Fdef, i)        = F;
+        // Silling's stabilisation energy 1/2 G c (1/delta) sum w |Y - F xi|^2 of i's bonds, in closed
+        // form: with eta = u_j - u_i, Y - F xi = eta - G xi and G K = H, so the sum is
+        // sum w |eta|^2 - 2 tr(G^T H) + tr(G K G^T) = sum w |eta|^2 - tr(G^T H) (no per-bond work).
+        const double e_i = stab_vector[i] == 0 ? 0.0 :
+                             0.5 * stab_vector[i] / cfg.delta * p.volume[i] * (eta2 - (G.array() * H.array()).sum());
         double *s           = state.data() + i * state_stride;
         if (dt > 0)
           {
@@ -376,12 +387,14 @@ namespace shard::pd
                 continue;
               }
           }
+        e_stab += e_i;
         damage_now[i]        = law_damage(i);
         const Matrix3d sigma = materials::stress_of(s);
         const double   J     = F.determinant();
         const Matrix3d P     = J * sigma * F.inverse().transpose();
         mat(Apk, i)          = P * Ki;
       }
+    strain_energy_stab = e_stab;
   }
 
   // rho_i a_i = sum_j omega mu (A_i + A_j) xi V_j (seed Eq. 3-4) plus the stabilisation of both
@@ -403,16 +416,34 @@ namespace shard::pd
   {
     const double inv_delta = 1.0 / cfg.delta;
     const double inf       = std::numeric_limits<double>::infinity();
-    double       e_stab    = 0;
+    double       e_hourglass = 0;
     // Silling's term folded into one matrix per particle (ghosts included):
     //   w (A_i + A_j) xi + (w/delta) (g_i (Y - F_i xi) + g_j (Y - F_j xi))
     //     = w [(B_i + B_j) xi + (g_i + g_j) Y / delta],   B = A - (g / delta) F,
     // so a bond loads one matrix of its neighbour instead of two.
+    // The breaking data of both ends packed per particle, so that a bond reads one record of its
+    // neighbour instead of five arrays.
     const std::size_t n = p.size();
     Bpk.resize(9 * n);
+    ends.resize(n);
     for (std::size_t i = 0; i < n; ++i)
-      for (int k = 0; k < 9; ++k)
-        Bpk[9 * i + k] = Apk[9 * i + k] - stab_vector[i] * inv_delta * Fdef[9 * i + k];
+      {
+        for (int k = 0; k < 9; ++k)
+          Bpk[9 * i + k] = Apk[9 * i + k] - stab_vector[i] * inv_delta * Fdef[9 * i + k];
+        ends[i] = {stab_vector[i], damage_now[i], damage_limit[i], stretch_limit[i],
+                   static_cast<std::uint32_t>((fragment[i] ? 1u : 0u) | (tension_only[i] ? 2u : 0u))};
+      }
+    // Local pointers: the stores to the byte-wide bond states may alias anything, and would
+    // otherwise make the compiler reload every array's address in each bond.
+    const double *const X = p.x.data(), *const Y = p.y.data(), *const Z = p.z.data();
+    const double *const U0 = u[0].data(), *const U1 = u[1].data(), *const U2 = u[2].data();
+    const double *const B = Bpk.data(), *const length = bond_length.data();
+    const EndData *const ends = this->ends.data();
+    const std::int32_t *const nbr = fam.neighbours.data();
+    std::uint8_t *const       state_of = fam.bond_state.data();
+    const double *const       V        = p.volume.data();
+    const bool                pv       = cfg.partial_volume;
+    const double              delta = cfg.delta, dx = cfg.dx;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         const auto &m = models[model_index[i]];
@@ -425,41 +456,35 @@ namespace shard::pd
               fam.bond_state[b] = 0;
             continue;
           }
-        const double *Bi = Bpk.data() + 9 * i;
-        const double *Fi = Fdef.data() + 9 * i;
+        const double *Bi   = B + 9 * i;
+        const auto    kind = m.influence; // the same weight as bond_weight(), from local copies
         const double  gi = stab_vector[i], hi = stab_axial[i];
         const bool    check_i = break_check[i] != 0;
         const double  sc_i = stretch_limit[i], thr_i = damage_limit[i], Di = damage_now[i];
         const bool    to_i = tension_only[i] != 0;
-        double        a0 = 0, a1 = 0, a2 = 0, e_i = 0;
+        double        a0 = 0, a1 = 0, a2 = 0, e_i = 0; // e_i: hourglass energy of i's copies
         bool          broke = false;
-        const double  xi0 = p.x[i], yi0 = p.y[i], zi0 = p.z[i];
-        const double  ux = u[0][i], uy = u[1][i], uz = u[2][i];
+        const double  xi0 = X[i], yi0 = Y[i], zi0 = Z[i];
+        const double  ux = U0[i], uy = U1[i], uz = U2[i];
         for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
           {
-            if (!fam.bond_state[b])
+            if (!state_of[b])
               continue;
-            const auto    j  = fam.neighbours[b];
-            const double  r  = bond_length[b];
-            const double  wv = bond_weight(m, b);
-            const double  x0 = p.x[j] - xi0, x1 = p.y[j] - yi0, x2 = p.z[j] - zi0;
-            const double  y0 = x0 + u[0][j] - ux, y1 = x1 + u[1][j] - uy, y2 = x2 + u[2][j] - uz;
-            const double *Bj = Bpk.data() + 9 * j;
-            const double  gs = (gi + stab_vector[j]) * inv_delta;
+            const auto     j     = nbr[b];
+            const double   r     = length[b];
+            const double   wv    = influence_value(kind, r, delta) * (pv ? partial_volume(r, delta, dx) : 1.0) * V[j];
+            const EndData &end_j = ends[j];
+            const double   x0 = X[j] - xi0, x1 = Y[j] - yi0, x2 = Z[j] - zi0;
+            const double   y0 = x0 + U0[j] - ux, y1 = x1 + U1[j] - uy, y2 = x2 + U2[j] - uz;
+            const double  *Bj = B + 9 * j;
+            const double   gs = (gi + end_j.g) * inv_delta;
             a0 += wv * ((Bi[0] + Bj[0]) * x0 + (Bi[1] + Bj[1]) * x1 + (Bi[2] + Bj[2]) * x2 + gs * y0);
             a1 += wv * ((Bi[3] + Bj[3]) * x0 + (Bi[4] + Bj[4]) * x1 + (Bi[5] + Bj[5]) * x2 + gs * y1);
             a2 += wv * ((Bi[6] + Bj[6]) * x0 + (Bi[7] + Bj[7]) * x1 + (Bi[8] + Bj[8]) * x2 + gs * y2);
-            if (gi != 0)
+            // (Silling's energy is summed in closed form in correspondence_kinematics.)
+            if (has_hourglass && (hi != 0 || stab_axial[j] != 0))
               {
-                // Stabilisation energy of i's copy, 1/2 G c (w / delta) |Y - F_i xi|^2.
-                const double z0 = y0 - (Fi[0] * x0 + Fi[1] * x1 + Fi[2] * x2);
-                const double z1 = y1 - (Fi[3] * x0 + Fi[4] * x1 + Fi[5] * x2);
-                const double z2 = y2 - (Fi[6] * x0 + Fi[7] * x1 + Fi[8] * x2);
-                e_i += 0.5 * wv * inv_delta * gi * (z0 * z0 + z1 * z1 + z2 * z2);
-              }
-            const double hj = stab_axial[j];
-            if (hi != 0 || hj != 0)
-              {
+                const double   hj = stab_axial[j];
                 const Vector3d xi(x0, x1, x2), Y(y0, y1, y2);
                 const Vector3d zi = Y - mat(Fdef, i) * xi, zj = Y - mat(Fdef, j) * xi;
                 const double   len = Y.norm();
@@ -473,13 +498,13 @@ namespace shard::pd
             // its stretch exceeds the smaller critical stretch of the two ends' materials, or if
             // the larger damage of the two ends reaches an end's damage threshold (for a
             // tension-only material: while the bond is stretched).
-            bool cut = fragment[j] != 0;
+            bool cut = (end_j.flags & 1u) != 0;
             if (!cut && check_i)
               {
-                const double Dmax  = std::max(Di, damage_now[j]);
-                const bool   dmg_i = Dmax >= thr_i, dmg_j = Dmax >= damage_limit[j];
-                const double sc    = std::min(sc_i, stretch_limit[j]);
-                if ((dmg_i && !to_i) || (dmg_j && !tension_only[j]))
+                const double Dmax  = std::max(Di, end_j.damage);
+                const bool   dmg_i = Dmax >= thr_i, dmg_j = Dmax >= end_j.damage_limit;
+                const double sc    = std::min(sc_i, end_j.stretch_limit);
+                if ((dmg_i && !to_i) || (dmg_j && !(end_j.flags & 2u)))
                   cut = true;
                 else if (sc < inf || dmg_i || dmg_j)
                   {
@@ -489,18 +514,18 @@ namespace shard::pd
               }
             if (cut)
               {
-                fam.bond_state[b] = 0;
-                broke             = true;
+                state_of[b] = 0;
+                broke       = true;
               }
           }
         f[0][i] += p.volume[i] * a0;
         f[1][i] += p.volume[i] * a1;
         f[2][i] += p.volume[i] * a2;
-        e_stab += p.volume[i] * e_i;
+        e_hourglass += p.volume[i] * e_i;
         if (broke)
           dirty[i] = 1;
       }
-    strain_energy_stab = e_stab;
+    strain_energy_hourglass = e_hourglass;
   }
 
   // LAMMPS `pair peri/pmb` (Parks et al., LAMMPS PERI documentation; Silling & Askari 2005):
@@ -1038,7 +1063,7 @@ namespace shard::pd
         if (models[model_index[i]].kind == ModelKind::correspondence && !fragment[i])
           e.strain += p.volume[i] * state[i * state_stride + materials::slot::elastic_energy];
       }
-    e.strain += strain_energy_stab + strain_energy_pmb + contact_energy;
+    e.strain += strain_energy_stab + strain_energy_hourglass + strain_energy_pmb + contact_energy;
     double dissipated = dissipated_bonds;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       if (models[model_index[i]].law)

@@ -280,6 +280,13 @@ namespace shard::pd
     std::vector<double>        damage_limit;    ///< D_crit per particle (infinity: none)
     std::vector<std::uint8_t>  tension_only;    ///< damage breaking of stretched bonds only
     std::vector<double>        Bpk;             ///< A - (G_s c / delta) F per particle (force-pass scratch)
+    struct EndData                              ///< the breaking data of a bond end (force-pass scratch)
+    {
+      double        g; ///< Silling's G_s c
+      double        damage, damage_limit, stretch_limit;
+      std::uint32_t flags; ///< 1: fragment, 2: tension only
+    };
+    std::vector<EndData>       ends;
     std::vector<double>        s0, s0_new;      ///< PMB critical stretch of the last step, and the next
     std::array<std::vector<double>, 3> current; ///< current positions x + u (scratch of a step)
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
@@ -288,14 +295,14 @@ namespace shard::pd
     double last_time = 0;
     bool   initialised = false;
     double dissipated_bonds = 0;  ///< energy of broken PMB bonds [J]
-    double strain_energy_stab = 0, strain_energy_pmb = 0;
+    double strain_energy_stab = 0, strain_energy_hourglass = 0, strain_energy_pmb = 0;
     double support_work = 0, work_magnitude = 0; ///< of this rank's constrained particles
     double rigid_work_magnitude = 0;             ///< of the prescribed rigid bodies (global)
     std::vector<double> constrained_force_old;  ///< forces on constrained particles at the last step
 
     std::unique_ptr<Halo> halo;     ///< null on one rank
     std::size_t           own_lo = 0, own_hi = 0;
-    bool                  has_correspondence = false, has_pmb = false;
+    bool                  has_correspondence = false, has_pmb = false, has_hourglass = false;
 
     struct ContactList;
     std::unique_ptr<ContactList> contact;
