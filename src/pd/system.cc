@@ -53,6 +53,7 @@ namespace shard::pd
     std::vector<std::int32_t> first, second;
     std::vector<std::int32_t> bond; ///< index of the bond i -> j in the families, -1 if none
     std::vector<double>       distance; ///< contact distance d of the pair [m]
+    std::vector<double>       stiffness; ///< k_c V_i V_j, k_c = factor x max(c_i, c_j) [N]
     std::array<std::vector<double>, 3> y_at_build;
     double        cutoff = 0, radius = 0, skin = 0;
     unsigned long checks = 0, builds = 0;
@@ -536,15 +537,6 @@ namespace shard::pd
   PeridynamicSystem::pmb_forces()
   {
     const std::size_t n = p.size();
-    // Current positions once per step, so the bond loop reads 3 arrays instead of 6.
-    for (int d = 0; d < 3; ++d)
-      current[d].resize(n);
-    for (std::size_t i = 0; i < n; ++i)
-      {
-        current[0][i] = p.x[i] + u[0][i];
-        current[1][i] = p.y[i] + u[1][i];
-        current[2][i] = p.z[i] + u[2][i];
-      }
     const double *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
     const double *V = p.volume.data();
     const double  upper = cfg.delta + 0.5 * cfg.dx, inv_dx = 1.0 / cfg.dx;
@@ -662,7 +654,7 @@ namespace shard::pd
             c.y_at_build[1][i] = p.y[i] + u[1][i];
             c.y_at_build[2][i] = p.z[i] + u[2][i];
           }
-        c.first.clear(), c.second.clear(), c.bond.clear(), c.distance.clear();
+        c.first.clear(), c.second.clear(), c.bond.clear(), c.distance.clear(), c.stiffness.clear();
         const double h = c.cutoff;
         std::unordered_map<long long, std::vector<std::int32_t>> cells;
         cells.reserve(n);
@@ -722,6 +714,8 @@ namespace shard::pd
                 c.second.push_back(j);
                 c.bond.push_back(bond);
                 c.distance.push_back(d);
+                c.stiffness.push_back(cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]) *
+                                      p.volume[i] * p.volume[j]);
               }
           }
       }
@@ -732,20 +726,19 @@ namespace shard::pd
     double       energy = 0;
     const bool   bonded = cfg.contact.bonded_pairs;
     const double inv_delta = 1.0 / cfg.delta;
+    const double *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
     for (std::size_t k = 0; k < c.first.size(); ++k)
       {
         if (!bonded && c.bond[k] >= 0 && fam.bond_state[c.bond[k]])
           continue;
         const auto   i = c.first[k], j = c.second[k];
         const double d = c.distance[k];
-        const double bx = p.x[j] + u[0][j] - p.x[i] - u[0][i], by = p.y[j] + u[1][j] - p.y[i] - u[1][i],
-                     bz = p.z[j] + u[2][j] - p.z[i] - u[2][i];
+        const double bx = cx[j] - cx[i], by = cy[j] - cy[i], bz = cz[j] - cz[i];
         const double r2 = bx * bx + by * by + bz * bz;
         if (r2 >= d * d)
           continue;
         const double r   = std::sqrt(r2);
-        const double k_c = cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]);
-        const double mag = k_c * p.volume[i] * p.volume[j] * (d - r) * inv_delta;
+        const double mag = c.stiffness[k] * (d - r) * inv_delta;
         const double g   = r > 0 ? mag / r : 0.0;
         if (!halo)
           {
@@ -887,6 +880,20 @@ namespace shard::pd
                       {damage_now.data(), nullptr, 1},
                       {nullptr, fragment.data(), 1}});
     correspondence_forces();
+    if (has_pmb || contact)
+      {
+        // Current positions once per step (ghosts included), so the PMB bond loop and the contact
+        // pairs read 3 arrays instead of 6.
+        const std::size_t n = p.size();
+        for (int d = 0; d < 3; ++d)
+          current[d].resize(n);
+        for (std::size_t i = 0; i < n; ++i)
+          {
+            current[0][i] = p.x[i] + u[0][i];
+            current[1][i] = p.y[i] + u[1][i];
+            current[2][i] = p.z[i] + u[2][i];
+          }
+      }
     pmb_forces();
     contact_forces();
     std::vector<Vector3d> rigid_force_old;
@@ -1103,7 +1110,11 @@ namespace shard::pd
       {
         if (models[model_index[i]].law)
           dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
-        damaged += local_damage(i) > 1e-12 ? 1 : 0;
+        // phi > 0 needs a broken bond: a byte scan first, the weighted sum only then.
+        bool any_broken = false;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1] && !any_broken; ++b)
+          any_broken = fam.bond_state[b] == 0;
+        damaged += any_broken && local_damage(i) > 1e-12 ? 1 : 0;
         t.fragments += fragment[i];
       }
     if (halo)
