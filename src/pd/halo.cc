@@ -201,6 +201,110 @@ namespace shard::pd
         unpack(receive_from[k][m], rbuf.data() + rdispl[k] + m * stride);
   }
 
+  void
+  Halo::build_contact_ghosts(const double *cx, const double *cy, const double *cz, const double cell)
+  {
+    if (!(cell > 0))
+      throw std::invalid_argument("peridynamics halo: the contact cell size must be positive");
+    auto index = [&](const double q) { return static_cast<long long>(std::floor(q / cell)); };
+    auto key   = [](const long long a, const long long b, const long long c) {
+      return static_cast<std::int64_t>((a * 73856093LL) ^ (b * 19349663LL) ^ (c * 83492791LL));
+    };
+    // The occupied cells of every rank (hashed keys: a collision only sends a particle too many).
+    std::vector<std::int64_t> mine;
+    mine.reserve(own_hi - own_lo);
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      mine.push_back(key(index(cx[i]), index(cy[i]), index(cz[i])));
+    std::sort(mine.begin(), mine.end());
+    mine.erase(std::unique(mine.begin(), mine.end()), mine.end());
+    const int        m = static_cast<int>(mine.size());
+    std::vector<int> counts(size), displs(size + 1, 0);
+    check(MPI_Allgather(&m, 1, MPI_INT, counts.data(), 1, MPI_INT, comm), "MPI_Allgather");
+    for (int r = 0; r < size; ++r)
+      displs[r + 1] = displs[r] + counts[r];
+    std::vector<std::int64_t> all(std::max(displs[size], 1));
+    check(MPI_Allgatherv(mine.data(), m, MPI_INT64_T, all.data(), counts.data(), displs.data(), MPI_INT64_T, comm),
+          "MPI_Allgatherv");
+
+    // Owned particles next to another rank's cells, unless that rank holds them as ghosts already.
+    contact_send.assign(size, {});
+    std::vector<std::uint8_t> already(own_hi - own_lo);
+    for (int r = 0; r < size; ++r)
+      {
+        if (r == my_rank || counts[r] == 0)
+          continue;
+        std::fill(already.begin(), already.end(), 0);
+        for (std::size_t k = 0; k < destinations.size(); ++k)
+          if (destinations[k] == r)
+            for (const auto i : send_to[k])
+              already[i - own_lo] = 1;
+        const auto begin = all.begin() + displs[r], end = all.begin() + displs[r + 1]; // sorted
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          {
+            if (already[i - own_lo])
+              continue;
+            const long long a = index(cx[i]), b = index(cy[i]), c = index(cz[i]);
+            bool            near = false;
+            for (long long da = -1; da <= 1 && !near; ++da)
+              for (long long db = -1; db <= 1 && !near; ++db)
+                for (long long dc = -1; dc <= 1 && !near; ++dc)
+                  near = std::binary_search(begin, end, key(a + da, b + db, c + dc));
+            if (near)
+              contact_send[r].push_back(static_cast<std::int32_t>(i));
+          }
+      }
+    std::vector<int> scount(size), rcount(size), sdispl(size + 1, 0), rdispl(size + 1, 0);
+    for (int r = 0; r < size; ++r)
+      scount[r] = static_cast<int>(contact_send[r].size());
+    check(MPI_Alltoall(scount.data(), 1, MPI_INT, rcount.data(), 1, MPI_INT, comm), "MPI_Alltoall");
+    for (int r = 0; r < size; ++r)
+      sdispl[r + 1] = sdispl[r] + scount[r], rdispl[r + 1] = rdispl[r] + rcount[r];
+    std::vector<std::int64_t> sbuf(std::max(sdispl[size], 1));
+    for (int r = 0; r < size; ++r)
+      for (std::size_t k = 0; k < contact_send[r].size(); ++k)
+        sbuf[sdispl[r] + k] = global_of_local[contact_send[r][k]];
+    contact_global.assign(rdispl[size], 0);
+    std::vector<std::int64_t> rbuf(std::max(rdispl[size], 1));
+    check(MPI_Alltoallv(sbuf.data(), scount.data(), sdispl.data(), MPI_INT64_T, rbuf.data(), rcount.data(),
+                        rdispl.data(), MPI_INT64_T, comm),
+          "MPI_Alltoallv");
+    // Owned ranges are contiguous in the global order and each list is in local (= global)
+    // order, so the concatenation in rank order is sorted.
+    std::copy(rbuf.begin(), rbuf.begin() + rdispl[size], contact_global.begin());
+    contact_receive_count = rcount;
+  }
+
+  void
+  Halo::clear_contact_ghosts()
+  {
+    contact_global.clear();
+    contact_send.assign(size, {});
+    contact_receive_count.assign(size, 0);
+  }
+
+  void
+  Halo::exchange_contact(const std::vector<const double *> &fields, std::vector<double> &out) const
+  {
+    const int        nf = static_cast<int>(fields.size());
+    std::vector<int> scount(size, 0), rcount(size, 0), sdispl(size + 1, 0), rdispl(size + 1, 0);
+    for (int r = 0; r < size; ++r)
+      {
+        scount[r] = r < static_cast<int>(contact_send.size()) ? static_cast<int>(contact_send[r].size()) * nf : 0;
+        rcount[r] = r < static_cast<int>(contact_receive_count.size()) ? contact_receive_count[r] * nf : 0;
+        sdispl[r + 1] = sdispl[r] + scount[r], rdispl[r + 1] = rdispl[r] + rcount[r];
+      }
+    std::vector<double> sbuf(std::max(sdispl[size], 1));
+    for (int r = 0; r < static_cast<int>(contact_send.size()); ++r)
+      for (std::size_t k = 0; k < contact_send[r].size(); ++k)
+        for (int f = 0; f < nf; ++f)
+          sbuf[sdispl[r] + k * nf + f] = fields[f][contact_send[r][k]];
+    out.resize(std::max(rdispl[size], 1));
+    check(MPI_Alltoallv(sbuf.data(), scount.data(), sdispl.data(), MPI_DOUBLE, out.data(), rcount.data(),
+                        rdispl.data(), MPI_DOUBLE, comm),
+          "MPI_Alltoallv");
+    out.resize(rdispl[size]);
+  }
+
   double
   Halo::min(const double x) const
   {

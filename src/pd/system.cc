@@ -55,6 +55,13 @@ namespace shard::pd
     std::vector<double>       distance; ///< contact distance d of the pair [m]
     std::vector<double>       stiffness; ///< k_c V_i V_j, k_c = factor x max(c_i, c_j) [N]
     std::array<std::vector<double>, 3> y_at_build;
+    // Contact ghosts of the current configuration (MPI, after large motion: pd/halo.h), with
+    // their own pair list (owned i, ghost k): static data per ghost and the current positions.
+    bool                      ghosts_active = false;
+    std::vector<double>       ghost_static;  ///< per ghost: x, y, z (reference), volume, c, body
+    std::vector<double>       ghost_current; ///< per ghost: current x, y, z
+    std::vector<std::int32_t> ghost_first, ghost_second;
+    std::vector<double>       ghost_distance, ghost_stiffness;
     double        cutoff = 0, radius = 0, skin = 0;
     unsigned long checks = 0, builds = 0;
   };
@@ -629,20 +636,27 @@ namespace shard::pd
         if (halo)
           rebuild = halo->any(rebuild);
       }
+    const double *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
     if (rebuild && halo)
       {
         // The fixed reference halo holds every partner within the cut-off of an owned particle
-        // while no particle has moved more than delta / 2 (halo width delta + cut-off).
+        // while no particle has moved more than delta / 2 (halo width delta + cut-off). Beyond
+        // that, the contact ghosts of the current configuration complete it.
         double umax2 = 0;
         for (std::size_t i = own_lo; i < own_hi; ++i)
           umax2 = std::max(umax2, u[0][i] * u[0][i] + u[1][i] * u[1][i] + u[2][i] * u[2][i]);
         umax2 = -halo->min(-umax2);
-        if (std::sqrt(umax2) > 0.5 * cfg.delta)
-          throw std::runtime_error("peridynamics on " + std::to_string(halo->n_ranks()) +
-                                   " ranks: a particle has moved " + std::to_string(std::sqrt(umax2)) +
-                                   " m, more than half the horizon, so contact across rank boundaries could be "
-                                   "missed (the halo is fixed in the reference configuration); run on one rank");
+        c.ghosts_active = std::sqrt(umax2) > 0.5 * cfg.delta;
+        if (c.ghosts_active)
+          build_contact_ghosts();
+        else
+          {
+            halo->clear_contact_ghosts();
+            c.ghost_first.clear(), c.ghost_second.clear(), c.ghost_distance.clear(), c.ghost_stiffness.clear();
+          }
       }
+    else if (halo && c.ghosts_active)
+      halo->exchange_contact({cx, cy, cz}, c.ghost_current);
     if (rebuild)
       {
         ++c.builds;
@@ -726,7 +740,6 @@ namespace shard::pd
     double       energy = 0;
     const bool   bonded = cfg.contact.bonded_pairs;
     const double inv_delta = 1.0 / cfg.delta;
-    const double *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
     for (std::size_t k = 0; k < c.first.size(); ++k)
       {
         if (!bonded && c.bond[k] >= 0 && fam.bond_state[c.bond[k]])
@@ -757,7 +770,94 @@ namespace shard::pd
         if (is_owned(j))
           f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
       }
+    // Pairs of an owned particle with a contact ghost (never bonded: farther apart than the
+    // reference halo); the end of lower global index books the energy.
+    for (std::size_t k = 0; k < c.ghost_first.size(); ++k)
+      {
+        const auto    i = c.ghost_first[k];
+        const double *q = c.ghost_current.data() + 3 * c.ghost_second[k];
+        const double  d = c.ghost_distance[k];
+        const double  bx = q[0] - cx[i], by = q[1] - cy[i], bz = q[2] - cz[i];
+        const double  r2 = bx * bx + by * by + bz * bz;
+        if (r2 >= d * d)
+          continue;
+        const double r   = std::sqrt(r2);
+        const double mag = c.ghost_stiffness[k] * (d - r) * inv_delta;
+        const double g   = r > 0 ? mag / r : 0.0;
+        f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
+        if (global_index(i) < halo->contact_ghost_global(c.ghost_second[k]))
+          energy += 0.5 * mag * (d - r);
+      }
     contact_energy = energy;
+  }
+
+  // The contact ghosts and their pairs with the owned particles (collective): static data and
+  // current positions from the owners, then a cell search over the ghosts within the cut-off.
+  void
+  PeridynamicSystem::build_contact_ghosts()
+  {
+    auto             &c = *contact;
+    const std::size_t n = p.size();
+    const double     *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
+    halo->build_contact_ghosts(cx, cy, cz, c.cutoff);
+    std::vector<double> body(n);
+    for (std::size_t i = 0; i < n; ++i)
+      body[i] = p.body[i];
+    halo->exchange_contact({p.x.data(), p.y.data(), p.z.data(), p.volume.data(), bond_scale.data(), body.data()},
+                           c.ghost_static);
+    halo->exchange_contact({cx, cy, cz}, c.ghost_current);
+    c.ghost_first.clear(), c.ghost_second.clear(), c.ghost_distance.clear(), c.ghost_stiffness.clear();
+    const std::size_t m = halo->n_contact_ghosts();
+    if (m == 0)
+      return;
+    const double h          = c.cutoff;
+    auto         cell_index = [&](const double q) { return static_cast<long long>(std::floor(q / h)); };
+    auto         key        = [](const long long a, const long long b, const long long d) {
+      return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
+    };
+    std::unordered_map<long long, std::vector<std::int32_t>> cells;
+    for (std::size_t k = 0; k < m; ++k)
+      {
+        const double *q = c.ghost_current.data() + 3 * k;
+        cells[key(cell_index(q[0]), cell_index(q[1]), cell_index(q[2]))].push_back(static_cast<std::int32_t>(k));
+      }
+    std::vector<std::int32_t> candidates;
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      {
+        candidates.clear();
+        const long long ci = cell_index(cx[i]), cj = cell_index(cy[i]), ck = cell_index(cz[i]);
+        for (long long A = -1; A <= 1; ++A)
+          for (long long B = -1; B <= 1; ++B)
+            for (long long C = -1; C <= 1; ++C)
+              {
+                const auto it = cells.find(key(ci + A, cj + B, ck + C));
+                if (it == cells.end())
+                  continue;
+                for (const auto k : it->second)
+                  {
+                    const double *q  = c.ghost_current.data() + 3 * k;
+                    const double  dx = q[0] - cx[i], dy = q[1] - cy[i], dz = q[2] - cz[i];
+                    if (dx * dx + dy * dy + dz * dz <= h * h)
+                      candidates.push_back(k);
+                  }
+              }
+        std::sort(candidates.begin(), candidates.end());
+        candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+        for (const auto k : candidates)
+          {
+            const double *s = c.ghost_static.data() + 6 * k;
+            // The same contact distance rule as the local pairs (reference distance for bonded
+            // pairs of one body; a contact ghost is beyond the horizon, so never bonded).
+            double d = c.radius;
+            if (cfg.contact.bonded_pairs && p.body[i] == static_cast<int>(s[5]))
+              d = std::min(0.9 * (Vector3d(s[0], s[1], s[2]) - p.position(i)).norm(), c.radius);
+            c.ghost_first.push_back(static_cast<std::int32_t>(i));
+            c.ghost_second.push_back(k);
+            c.ghost_distance.push_back(d);
+            c.ghost_stiffness.push_back(cfg.contact.stiffness_factor * std::max(bond_scale[i], s[4]) * p.volume[i] *
+                                        s[3]);
+          }
+      }
   }
 
   // Penalty contact of rigid bodies with particles: force density k p (or k p^2) along the
@@ -957,6 +1057,12 @@ namespace shard::pd
                       {v[0].data(), nullptr, 1},
                       {v[1].data(), nullptr, 1},
                       {v[2].data(), nullptr, 1}});
+  }
+
+  std::size_t
+  PeridynamicSystem::n_contact_ghosts() const
+  {
+    return halo && contact && contact->ghosts_active ? halo->n_contact_ghosts() : 0;
   }
 
   std::int64_t

@@ -281,3 +281,46 @@ TEST(PdMpi, HaloHoldsEveryFamily)
     }
   EXPECT_EQ(parallel->totals().bonds, serial->totals().bonds);
 }
+
+TEST(PdMpi, ContactAfterLargeMotionMatchesOneRank)
+{
+  // Two PMB blocks 6 spacings apart (farther than the reference halo, delta + contact cut-off =
+  // 4.4 spacings) fly into each other, so their contact pairs are not ghosts of the reference
+  // configuration: on 2 ranks the contact ghosts of the current configuration must supply them.
+  Problem pr;
+  fill_box(pr.particles, Vector3d::Zero(), Vector3d(6 * dx, 5 * dx, 5 * dx), dx, 0, 1);
+  fill_box(pr.particles, Vector3d(12 * dx, 0, 0), Vector3d(18 * dx, 5 * dx, 5 * dx), dx, 1, 1);
+  pr.settings.dx    = dx;
+  pr.settings.delta = 3.015 * dx;
+  MaterialModel m;
+  m.kind             = ModelKind::pmb;
+  m.density          = 2500;
+  m.pmb.micromodulus = 18 * 100e9 / (M_PI * std::pow(pr.settings.delta, 4));
+  m.pmb.s00          = 1.0; // no breaking: a smooth contact, comparable to round-off
+  pr.models          = {m};
+  pr.velocity        = [](const Vector3d &x) { return Vector3d(x[0] < 9 * dx ? 1.0 : -1.0, 0, 0); };
+  pr.speed_factor    = 1.1; // each block travels 3.3 spacings: the gap closes to contact
+  const auto r = compare(pr, 80);
+  EXPECT_LE(r.max_relative, 1e-10);
+  EXPECT_LE(r.energy_relative, 1e-10);
+  EXPECT_GT(r.contact_energy, 0);
+  // The contact ghosts were used (on more than one rank).
+  auto parallel = make(pr, MPI_COMM_WORLD);
+  int  ranks    = 1;
+  MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  if (ranks > 1)
+    {
+      const double dt    = 0.5 * parallel->stable_time_step();
+      const double speed = pr.speed_factor * pr.settings.delta / (80 * dt);
+      for (std::size_t i = 0; i < parallel->size(); ++i)
+        parallel->v[0][i] = speed * pr.velocity(parallel->particles().position(i))[0];
+      time::VelocityVerlet b(*parallel);
+      b.initialise(0.0);
+      for (int k = 0; k < 80; ++k)
+        b.step(dt);
+      unsigned long mine = parallel->n_contact_ghosts(), most = 0;
+      MPI_Allreduce(&mine, &most, 1, MPI_UNSIGNED_LONG, MPI_MAX, MPI_COMM_WORLD);
+      std::printf("  contact ghosts at the end (largest over the ranks): %lu\n", most);
+      EXPECT_GT(most, 0u);
+    }
+}

@@ -64,6 +64,20 @@ namespace shard::pd
     /// Overwrite the ghost entries of the fields with the owners' values (collective).
     void exchange(const std::vector<Field> &fields) const;
 
+    /// Contact ghosts of the current configuration (collective; at every contact-list rebuild
+    /// once particles have moved so far that the reference ghosts may miss a contact partner):
+    /// the particles owned by other ranks, not already local here, that lie in or next to a cell
+    /// (edge `cell`, current positions) holding an owned particle of this rank. `cx, cy, cz` are
+    /// the current positions of the local particles. The ghosts are numbered 0..n-1 in global order.
+    void build_contact_ghosts(const double *cx, const double *cy, const double *cz, double cell);
+    /// Forget the contact ghosts (local; every rank must agree, as for the build).
+    void         clear_contact_ghosts();
+    std::size_t  n_contact_ghosts() const { return contact_global.size(); }
+    std::int64_t contact_ghost_global(std::size_t k) const { return contact_global[k]; }
+    /// The owners' values of `fields` (one value per local particle each) at the contact ghosts:
+    /// out[k * fields.size() + f] (collective).
+    void exchange_contact(const std::vector<const double *> &fields, std::vector<double> &out) const;
+
     double        min(double x) const;
     bool          any(bool x) const;
     bool          all(bool x) const;
@@ -86,5 +100,9 @@ namespace shard::pd
     // Per neighbour (the order of the graph's sources / destinations): local indices.
     std::vector<int>                       sources, destinations;
     std::vector<std::vector<std::int32_t>> receive_from, send_to;
+    // Contact ghosts: global indices (sorted), and per rank the local indices sent / counts received.
+    std::vector<std::int64_t>              contact_global;
+    std::vector<std::vector<std::int32_t>> contact_send;
+    std::vector<int>                       contact_receive_count;
   };
 } // namespace shard::pd

@@ -17,12 +17,12 @@
 //   after the PMB pass:                     s0 (the next step's critical stretch)
 //   rigid bodies:                           the contact force and energy summed in rank order
 //   energies, totals, momentum, stable dt:  reduced over the ranks (collective calls).
-// Limit: the ghost set is fixed at construction from the reference positions with width
-// delta + contact cut-off (radius + skin). Particle-particle contact across a rank boundary is
-// complete only while pairs in contact were within that width in the reference configuration
-// (small relative motion, e.g. bodies that start close together); with more than one rank a
-// contact-list rebuild throws std::runtime_error if any particle has moved more than half the
-// halo margin (delta / 2), beyond which a cross-rank pair could be missed.
+// The ghost set is fixed at construction from the reference positions with width delta +
+// contact cut-off (radius + skin): complete for bonds always, and for contact while no particle
+// has moved more than delta / 2. Past that, every contact-list rebuild also gathers contact
+// ghosts of the current configuration (Halo::build_contact_ghosts: other ranks' particles next
+// to this rank's occupied cells and not local here), whose current positions are exchanged every
+// step; particles keep their owner (no migration), so a rank's work follows its particles.
 // Without a communicator (or with one rank) no MPI function is called.
 #pragma once
 
@@ -239,6 +239,9 @@ namespace shard::pd
     double          pressure(std::size_t i) const;
     double          plastic_strain(std::size_t i) const;
     bool            is_fragment(std::size_t i) const { return fragment[i] != 0; }
+    /// Contact ghosts of the current configuration on this rank (0 on one rank, or while the
+    /// reference halo suffices).
+    std::size_t     n_contact_ghosts() const;
     const MaterialModel &model_of(std::size_t i) const { return models[model_index[i]]; }
 
     /// Total linear momentum of particles and free rigid bodies [kg m/s] (collective).
@@ -325,5 +328,6 @@ namespace shard::pd
              p.volume[fam.neighbours[b]];
     }
     double law_damage(std::size_t i) const;
+    void   build_contact_ghosts();
   };
 } // namespace shard::pd
