@@ -104,13 +104,15 @@ namespace shard::fem
 
   template <int dim>
   ElasticFarField<dim>::ElasticFarField(const io::Input &input_,
-                                        const parallel::distributed::Triangulation<dim> &tria_)
+                                        const parallel::distributed::Triangulation<dim> &tria_,
+                                        PointWeight<dim> weight_)
     : input(input_)
     , tria(tria_)
     , comm(tria_.get_communicator())
     , fe(FE_Q<dim>(input_.fe_degree), dim)
     , mapping(1)
     , dof_handler(tria_)
+    , weight(std::move(weight_))
   {
     for (const auto &m : input.materials)
       {
@@ -129,10 +131,11 @@ namespace shard::fem
 
     typename MatrixFree<dim, double>::AdditionalData data;
     data.tasks_parallel_scheme = MatrixFree<dim, double>::AdditionalData::none;
-    data.mapping_update_flags  = update_gradients | update_JxW_values;
+    data.mapping_update_flags  = update_gradients | update_JxW_values | (weight ? update_quadrature_points : update_default);
     matrix_free.reinit(mapping, dof_handler, hanging_constraints, QGauss<1>(fe.degree + 1), data);
 
-    for (VectorType *vec : {&u, &v, &a, &du, &mass, &inverse_mass, &f_internal, &f_applied, &f_applied_old, &f_total})
+    for (VectorType *vec :
+         {&u, &v, &a, &du, &mass, &inverse_mass, &f_internal, &f_applied, &f_applied_old, &f_total, &f_coupling})
       matrix_free.initialize_dof_vector(*vec);
 
     const LameOfCell<dim> lame = [this](const unsigned int id) {
@@ -140,9 +143,9 @@ namespace shard::fem
       return Lame{m.lambda, m.mu};
     };
     if (input.fe_operator == "assembled")
-      op = make_assembled_operator<dim>(matrix_free, hanging_constraints, lame);
+      op = make_assembled_operator<dim>(matrix_free, hanging_constraints, lame, weight);
     else
-      op = make_matrix_free_operator<dim>(matrix_free, lame);
+      op = make_matrix_free_operator<dim>(matrix_free, lame, weight);
 
     setup_mass();
     setup_boundary_conditions();
@@ -153,6 +156,25 @@ namespace shard::fem
 
   template <int dim>
   ElasticFarField<dim>::~ElasticFarField() = default;
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::add_lumped_mass(const VectorType &extra)
+  {
+    for (const auto i : mass.locally_owned_elements())
+      {
+        mass[i] += extra[i];
+        inverse_mass[i] = mass[i] > 0 && !hanging_constraints.is_constrained(i) ? 1.0 / mass[i] : 0.0;
+      }
+  }
+
+  template <int dim>
+  VectorType &
+  ElasticFarField<dim>::coupling_force()
+  {
+    coupled = true;
+    return f_coupling;
+  }
 
   template <int dim>
   FunctionParser<dim> *
@@ -187,7 +209,8 @@ namespace shard::fem
   {
     // Row-sum of the mass matrix integrated with QGaussLobatto(p+1): the nodal quadrature
     // makes the element mass diagonal, so this is the Gauss-Lobatto lumped mass.
-    FEValues<dim> fe_values(mapping, fe, QGaussLobatto<dim>(fe.degree + 1), update_values | update_JxW_values);
+    FEValues<dim> fe_values(mapping, fe, QGaussLobatto<dim>(fe.degree + 1),
+                            update_values | update_JxW_values | update_quadrature_points);
     Vector<double>                       local(fe.n_dofs_per_cell());
     std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
     for (const auto &cell : dof_handler.active_cell_iterators())
@@ -197,12 +220,15 @@ namespace shard::fem
           const double rho = material(cell->material_id()).density;
           local            = 0;
           for (const unsigned int q : fe_values.quadrature_point_indices())
-            for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
-              {
-                const unsigned int c = fe.system_to_component_index(i).first;
-                const double       phi = fe_values.shape_value_component(i, q, c);
-                local(i) += rho * phi * phi * fe_values.JxW(q);
-              }
+            {
+              const double w = weight ? weight(cell->active_cell_index(), fe_values.quadrature_point(q)) : 1.0;
+              for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
+                {
+                  const unsigned int c   = fe.system_to_component_index(i).first;
+                  const double       phi = fe_values.shape_value_component(i, q, c);
+                  local(i) += rho * w * phi * phi * fe_values.JxW(q);
+                }
+            }
           cell->get_dof_indices(dofs);
           hanging_constraints.distribute_local_to_global(local, dofs, mass);
         }
@@ -584,6 +610,8 @@ namespace shard::fem
       }
     f_total.equ(1.0, f_applied);
     f_total -= f_internal;
+    if (coupled)
+      f_total += f_coupling;
     a.equ(1.0, f_total);
     a.scale(inverse_mass);
   }

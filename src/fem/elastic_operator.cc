@@ -23,9 +23,33 @@ namespace shard::fem
     class MatrixFreeElasticOperator : public ElasticOperator
     {
     public:
-      MatrixFreeElasticOperator(const MatrixFree<dim, double> &mf_, const LameOfCell<dim> &lame)
+      MatrixFreeElasticOperator(const MatrixFree<dim, double> &mf_, const LameOfCell<dim> &lame,
+                                const PointWeight<dim> &weight)
         : mf(mf_)
       {
+        if (weight)
+          {
+            // The weight at every quadrature point of every batch (unused lanes repeat lane 0).
+            FEEvaluation<dim, degree, degree + 1, dim, double> phi(mf);
+            n_q = phi.n_q_points;
+            weights.resize(mf.n_cell_batches() * n_q);
+            for (unsigned int b = 0; b < mf.n_cell_batches(); ++b)
+              {
+                phi.reinit(b);
+                for (unsigned int q = 0; q < n_q; ++q)
+                  {
+                    const auto x = phi.quadrature_point(q);
+                    for (unsigned int lane = 0; lane < VectorizedArray<double>::size(); ++lane)
+                      {
+                        const unsigned int l = lane < mf.n_active_entries_per_cell_batch(b) ? lane : 0;
+                        Point<dim>         p;
+                        for (unsigned int d = 0; d < dim; ++d)
+                          p[d] = x[d][l];
+                        weights[b * n_q + q][lane] = weight(mf.get_cell_iterator(b, l)->active_cell_index(), p);
+                      }
+                  }
+              }
+          }
         const unsigned int n_batches = mf.n_cell_batches();
         lambda.resize(n_batches);
         mu.resize(n_batches);
@@ -56,6 +80,8 @@ namespace shard::fem
       const MatrixFree<dim, double>          &mf;
       AlignedVector<VectorizedArray<double>> lambda;
       AlignedVector<VectorizedArray<double>> mu;
+      AlignedVector<VectorizedArray<double>> weights; ///< per batch and quadrature point (empty: 1)
+      unsigned int                           n_q = 0;
 
       void
       local_apply(const MatrixFree<dim, double> &data, VectorType &dst, const VectorType &src,
@@ -71,6 +97,8 @@ namespace shard::fem
             for (const unsigned int q : phi.quadrature_point_indices())
               {
                 SymmetricTensor<2, dim, VectorizedArray<double>> eps = phi.get_symmetric_gradient(q);
+                if (!weights.empty())
+                  eps *= weights[batch * n_q + q];
                 const VectorizedArray<double> l_tr = l * trace(eps);
                 eps *= m2;
                 for (unsigned int d = 0; d < dim; ++d)
@@ -87,7 +115,7 @@ namespace shard::fem
     {
     public:
       AssembledElasticOperator(const MatrixFree<dim, double> &mf, const AffineConstraints<double> &constraints_,
-                               const LameOfCell<dim> &lame)
+                               const LameOfCell<dim> &lame, const PointWeight<dim> &weight)
         : constraints(constraints_)
       {
         const DoFHandler<dim> &dof_handler = mf.get_dof_handler();
@@ -102,12 +130,22 @@ namespace shard::fem
 
         const auto   &fe = dof_handler.get_fe();
         FEValues<dim> fe_values(*mf.get_mapping_info().mapping, fe, QGauss<dim>(fe.degree + 1),
-                                update_gradients | update_JxW_values);
+                                update_gradients | update_JxW_values | update_quadrature_points);
+        FullMatrix<double> K_weighted(fe.n_dofs_per_cell(), fe.n_dofs_per_cell());
         std::vector<types::global_dof_index>                 dofs(fe.n_dofs_per_cell());
         std::map<std::vector<long long>, FullMatrix<double>> cache;
         for (const auto &cell : dof_handler.active_cell_iterators())
           if (cell->is_locally_owned())
             {
+              cell->get_dof_indices(dofs);
+              if (weight)
+                {
+                  // Weighted cells differ from their translates: no cache.
+                  fe_values.reinit(cell);
+                  cell_stiffness(fe_values, lame(cell->material_id()), K_weighted, weight);
+                  constraints.distribute_local_to_global(K_weighted, dofs, matrix);
+                  continue;
+                }
               auto [it, is_new] = cache.try_emplace(cell_shape_key(cell));
               if (is_new)
                 {
@@ -115,7 +153,6 @@ namespace shard::fem
                   fe_values.reinit(cell);
                   cell_stiffness(fe_values, lame(cell->material_id()), it->second);
                 }
-              cell->get_dof_indices(dofs);
               constraints.distribute_local_to_global(it->second, dofs, matrix);
             }
         matrix.compress(VectorOperation::add);
@@ -142,7 +179,8 @@ namespace shard::fem
 
   template <int dim>
   void
-  cell_stiffness(const FEValues<dim, dim> &fe_values, const Lame &lame, FullMatrix<double> &K_e)
+  cell_stiffness(const FEValues<dim, dim> &fe_values, const Lame &lame, FullMatrix<double> &K_e,
+                 const PointWeight<dim> &weight)
   {
     const auto        &fe = fe_values.get_fe();
     const unsigned int n  = fe.n_dofs_per_cell();
@@ -153,7 +191,9 @@ namespace shard::fem
       component[i] = fe.system_to_component_index(i).first;
     for (const unsigned int q : fe_values.quadrature_point_indices())
       {
-        const double JxW = fe_values.JxW(q);
+        const double JxW =
+          fe_values.JxW(q) *
+          (weight ? weight(fe_values.get_cell()->active_cell_index(), fe_values.quadrature_point(q)) : 1.0);
         for (unsigned int i = 0; i < n; ++i)
           grad[i] = fe_values.shape_grad_component(i, q, component[i]);
         for (unsigned int i = 0; i < n; ++i)
@@ -176,22 +216,23 @@ namespace shard::fem
 
   template <int dim>
   std::unique_ptr<ElasticOperator>
-  make_matrix_free_operator(const MatrixFree<dim, double> &mf, const LameOfCell<dim> &lame)
+  make_matrix_free_operator(const MatrixFree<dim, double> &mf, const LameOfCell<dim> &lame,
+                            const PointWeight<dim> &weight)
   {
     const unsigned int degree = mf.get_dof_handler().get_fe().degree;
     if (degree == 1)
-      return std::make_unique<MatrixFreeElasticOperator<dim, 1>>(mf, lame);
+      return std::make_unique<MatrixFreeElasticOperator<dim, 1>>(mf, lame, weight);
     if (degree == 2)
-      return std::make_unique<MatrixFreeElasticOperator<dim, 2>>(mf, lame);
+      return std::make_unique<MatrixFreeElasticOperator<dim, 2>>(mf, lame, weight);
     throw std::invalid_argument("matrix-free elastic operator: degree must be 1 or 2");
   }
 
   template <int dim>
   std::unique_ptr<ElasticOperator>
   make_assembled_operator(const MatrixFree<dim, double> &mf, const AffineConstraints<double> &constraints,
-                          const LameOfCell<dim> &lame)
+                          const LameOfCell<dim> &lame, const PointWeight<dim> &weight)
   {
-    return std::make_unique<AssembledElasticOperator<dim>>(mf, constraints, lame);
+    return std::make_unique<AssembledElasticOperator<dim>>(mf, constraints, lame, weight);
   }
 
   template <typename CellIterator>
@@ -211,14 +252,16 @@ namespace shard::fem
   template std::vector<long long> cell_shape_key(const DoFHandler<2>::active_cell_iterator &);
   template std::vector<long long> cell_shape_key(const DoFHandler<3>::active_cell_iterator &);
 
-  template void cell_stiffness<2>(const FEValues<2, 2> &, const Lame &, FullMatrix<double> &);
-  template void cell_stiffness<3>(const FEValues<3, 3> &, const Lame &, FullMatrix<double> &);
+  template void cell_stiffness<2>(const FEValues<2, 2> &, const Lame &, FullMatrix<double> &, const PointWeight<2> &);
+  template void cell_stiffness<3>(const FEValues<3, 3> &, const Lame &, FullMatrix<double> &, const PointWeight<3> &);
   template std::unique_ptr<ElasticOperator> make_matrix_free_operator<2>(const MatrixFree<2, double> &,
-                                                                         const LameOfCell<2> &);
+                                                                         const LameOfCell<2> &, const PointWeight<2> &);
   template std::unique_ptr<ElasticOperator> make_matrix_free_operator<3>(const MatrixFree<3, double> &,
-                                                                         const LameOfCell<3> &);
+                                                                         const LameOfCell<3> &, const PointWeight<3> &);
   template std::unique_ptr<ElasticOperator>
-  make_assembled_operator<2>(const MatrixFree<2, double> &, const AffineConstraints<double> &, const LameOfCell<2> &);
+  make_assembled_operator<2>(const MatrixFree<2, double> &, const AffineConstraints<double> &, const LameOfCell<2> &,
+                             const PointWeight<2> &);
   template std::unique_ptr<ElasticOperator>
-  make_assembled_operator<3>(const MatrixFree<3, double> &, const AffineConstraints<double> &, const LameOfCell<3> &);
+  make_assembled_operator<3>(const MatrixFree<3, double> &, const AffineConstraints<double> &, const LameOfCell<3> &,
+                             const PointWeight<3> &);
 } // namespace shard::fem

@@ -400,7 +400,7 @@ namespace shard::pd
         const Matrix3d sigma = materials::stress_of(s);
         const double   J     = F.determinant();
         const Matrix3d P     = J * sigma * F.inverse().transpose();
-        mat(Apk, i)          = P * Ki;
+        mat(Apk, i)          = energy_weight(i) * P * Ki;
       }
     strain_energy_stab = e_stab;
   }
@@ -878,7 +878,7 @@ namespace shard::pd
           {
             const Vector3d y = p.position(i) + displacement(i);
             double         pen = 0;
-            Vector3d       normal;
+            Vector3d       normal = Vector3d::Zero();
             switch (body.kind)
               {
                 case RigidBody::Kind::sphere:
@@ -1059,6 +1059,28 @@ namespace shard::pd
                       {v[2].data(), nullptr, 1}});
   }
 
+  void
+  PeridynamicSystem::set_blending(std::vector<double> beta_, std::vector<std::uint8_t> tied_)
+  {
+    const std::size_t n = p.size();
+    if (beta_.size() != n || tied_.size() != n)
+      throw std::invalid_argument("peridynamics: blending weights for " + std::to_string(beta_.size()) +
+                                  " particles, expected " + std::to_string(n));
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        if (!(beta_[i] >= 0 && beta_[i] <= 1))
+          throw std::invalid_argument("peridynamics: blending weight outside [0, 1]");
+        if (beta_[i] < 1 && models[model_index[i]].kind != ModelKind::correspondence)
+          throw std::invalid_argument("peridynamics: blending (beta < 1) needs a correspondence material");
+        if (!tied_[i] && beta_[i] < 1)
+          throw std::invalid_argument("peridynamics: a particle with beta < 1 must be tied to the elements");
+        stab_vector[i] *= beta_[i];
+        stab_axial[i] *= beta_[i];
+      }
+    beta = std::move(beta_);
+    tied = std::move(tied_);
+  }
+
   std::size_t
   PeridynamicSystem::n_contact_ghosts() const
   {
@@ -1093,9 +1115,11 @@ namespace shard::pd
   PeridynamicSystem::kick(const double h)
   {
     const std::size_t n = p.size();
+    // A tied particle's velocity is the FE field's (set by the coupling).
     for (int d = 0; d < 3; ++d)
       for (std::size_t i = 0; i < n; ++i)
-        v[d][i] += h * a[d][i];
+        if (!is_tied(i))
+          v[d][i] += h * a[d][i];
     for (auto &r : rigid)
       if (!r.prescribed)
         r.velocity += h * r.force / r.mass;
@@ -1135,7 +1159,8 @@ namespace shard::pd
     const std::size_t n = p.size();
     for (int d = 0; d < 3; ++d)
       for (std::size_t i = 0; i < n; ++i)
-        u[d][i] += dt * v[d][i];
+        if (!is_tied(i))
+          u[d][i] += dt * v[d][i];
     for (auto &r : rigid)
       {
         r.position += dt * r.velocity;
@@ -1172,9 +1197,10 @@ namespace shard::pd
     time::Energies e;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
-        e.kinetic += 0.5 * mass(i) * (v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i]);
+        if (!is_tied(i))
+          e.kinetic += 0.5 * mass(i) * (v[0][i] * v[0][i] + v[1][i] * v[1][i] + v[2][i] * v[2][i]);
         if (models[model_index[i]].kind == ModelKind::correspondence && !fragment[i])
-          e.strain += p.volume[i] * state[i * state_stride + materials::slot::elastic_energy];
+          e.strain += energy_weight(i) * p.volume[i] * state[i * state_stride + materials::slot::elastic_energy];
       }
     e.strain += strain_energy_stab + strain_energy_hourglass + strain_energy_pmb + contact_energy;
     double dissipated = dissipated_bonds;
@@ -1294,7 +1320,8 @@ namespace shard::pd
   {
     Vector3d P = Vector3d::Zero();
     for (std::size_t i = own_lo; i < own_hi; ++i)
-      P += mass(i) * velocity(i);
+      if (!is_tied(i))
+        P += mass(i) * velocity(i);
     if (halo)
       {
         const auto s = halo->sum({P[0], P[1], P[2]});

@@ -31,3 +31,5 @@ endfunction()
 shard_add_pd_test(unit.pd.correspondence test_pd_correspondence.cc)
 # The peridynamic system decomposed over MPI ranks against one rank (issue 4, "Parallel").
 shard_add_gtest(unit.pd_mpi LABELS unit SOURCES test_pd_mpi.cc ALSO_ON_TWO_RANKS)
+# The coupled model (issue 5): blending, exact mass split, patch test, energy.
+shard_add_gtest(unit.coupling LABELS unit SOURCES test_coupling.cc)

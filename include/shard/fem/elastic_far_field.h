@@ -16,6 +16,7 @@
 #include <deal.II/distributed/tria.h>
 #include <deal.II/dofs/dof_handler.h>
 #include <deal.II/fe/fe_system.h>
+#include <deal.II/fe/mapping.h>
 #include <deal.II/fe/mapping_q.h>
 #include <deal.II/lac/affine_constraints.h>
 #include <deal.II/matrix_free/matrix_free.h>
@@ -49,7 +50,12 @@ namespace shard::fem
   public:
     /// Sets up dofs, mass, operator, boundary conditions and initial velocity.
     /// Throws InputError for bad expressions or probes outside the mesh.
-    ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria);
+    /// `weight` (optional): the share of the elastic energy and mass carried by the elements at
+    /// a point of a cell (the coupled model: 1 where the elements carry the field, 0 in cells
+    /// left to the particles, coupling/); stiffness and lumped mass are weighted at their
+    /// quadrature points. The stable step stays the unweighted element bound.
+    ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria,
+                    PointWeight<dim> weight = {});
     ~ElasticFarField() override;
 
     // ExplicitSystem
@@ -86,6 +92,20 @@ namespace shard::fem
     const VectorType &displacement() const { return u; }
     const VectorType &velocity() const { return v; }
     const VectorType &lumped_mass() const { return mass; }
+    const dealii::Mapping<dim> &get_mapping() const { return mapping; }
+
+    /// Coupling hooks. add_lumped_mass: extra nodal mass, compressed by the caller, added to the
+    /// lumped mass and its inverse. coupling_force(): a nodal force vector added to the total
+    /// force in compute_accelerations from the first call of this accessor on (the tie's
+    /// forces); the caller fills it (compress(add)) before each compute_accelerations.
+    void        add_lumped_mass(const VectorType &extra);
+    VectorType &coupling_force();
+    /// The elastic constants of a material id (throws std::out_of_range if unknown).
+    const ElasticMaterial &elastic_material(unsigned int id) const { return materials.at(id); }
+    /// f_total (applied - internal + coupling) of the last compute_accelerations [N].
+    const VectorType &total_force() const { return f_total; }
+    /// f_internal of the last compute_accelerations (K u, weighted) [N].
+    const VectorType &internal_force() const { return f_internal; }
 
     /// Cauchy stress (xx, yy, zz, xy, yz, xz) from a displacement gradient at a cell.
     static std::array<double, 6> stress(const ElasticMaterial &m, const dealii::Tensor<2, dim> &grad_u);
@@ -131,7 +151,9 @@ namespace shard::fem
     std::unique_ptr<ElasticOperator>                          op;
     std::map<unsigned int, ElasticMaterial>                   materials;
 
-    VectorType u, v, a, du, mass, inverse_mass, f_internal, f_applied, f_applied_old, f_total;
+    VectorType u, v, a, du, mass, inverse_mass, f_internal, f_applied, f_applied_old, f_total, f_coupling;
+    PointWeight<dim> weight;
+    bool             coupled = false; ///< a coupling force is added
 
     std::vector<std::unique_ptr<dealii::FunctionParser<dim>>> functions;
     std::vector<KinematicDof>                                 kinematic_dofs;

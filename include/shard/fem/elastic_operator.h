@@ -9,6 +9,7 @@
 #pragma once
 
 #include <deal.II/base/aligned_vector.h>
+#include <deal.II/base/point.h>
 #include <deal.II/base/vectorization.h>
 #include <deal.II/lac/affine_constraints.h>
 #include <deal.II/lac/full_matrix.h>
@@ -51,24 +52,32 @@ namespace shard::fem
   template <int dim>
   using LameOfCell = std::function<Lame(unsigned int material_id)>;
 
+  /// A weight of the elastic energy density at a point of a cell (active cell index) of the
+  /// reference configuration: the coupled model's FE share 1 - beta (coupling/blending.h);
+  /// empty means 1 everywhere.
+  template <int dim>
+  using PointWeight = std::function<double(unsigned int active_cell_index, const dealii::Point<dim> &)>;
+
   /// MatrixFree operator for FE_Q(degree)^dim, degree 1 or 2, quadrature QGauss(degree+1).
+  /// With a weight, the MatrixFree object needs update_quadrature_points.
   template <int dim>
   std::unique_ptr<ElasticOperator>
   make_matrix_free_operator(const dealii::MatrixFree<dim, double, dealii::VectorizedArray<double>> &mf,
-                            const LameOfCell<dim> &lame);
+                            const LameOfCell<dim> &lame, const PointWeight<dim> &weight = {});
 
   /// Assembled Trilinos operator on the same dofs and quadrature as the MatrixFree object.
   template <int dim>
   std::unique_ptr<ElasticOperator>
   make_assembled_operator(const dealii::MatrixFree<dim, double, dealii::VectorizedArray<double>> &mf,
                           const dealii::AffineConstraints<double> &constraints,
-                          const LameOfCell<dim> &lame);
+                          const LameOfCell<dim> &lame, const PointWeight<dim> &weight = {});
 
   /// Element stiffness K_e of an FEValues object reinitialised on a cell (update_gradients,
-  /// update_JxW_values).
+  /// update_JxW_values; update_quadrature_points with a weight): the energy density weighted
+  /// by weight(x_q) at each quadrature point.
   template <int dim>
   void cell_stiffness(const dealii::FEValues<dim, dim> &fe_values, const Lame &lame,
-                      dealii::FullMatrix<double> &K_e);
+                      dealii::FullMatrix<double> &K_e, const PointWeight<dim> &weight = {});
 
   /// A key equal for cells that are translates of each other with the same material id: their
   /// element matrices under a Q1 mapping are equal (to 1e-9 of the cell size), so structured

@@ -239,6 +239,15 @@ namespace shard::pd
     double          pressure(std::size_t i) const;
     double          plastic_strain(std::size_t i) const;
     bool            is_fragment(std::size_t i) const { return fragment[i] != 0; }
+    /// Blending of the coupled model (coupling/, docs/theory.md): beta[i] in [0, 1] is particle
+    /// i's share of the strain energy (it scales A_i = P_i K_i^-1 and the stabilisation), and a
+    /// tied particle follows the finite-element field: the integrator neither kicks nor drifts
+    /// it, its kinetic energy and momentum belong to the nodes that carry its mass beta rho V.
+    /// Local indices, ghosts included; call before the first step. Correspondence models only.
+    void   set_blending(std::vector<double> beta, std::vector<std::uint8_t> tied);
+    bool   is_tied(std::size_t i) const { return !tied.empty() && tied[i] != 0; }
+    double energy_weight(std::size_t i) const { return beta.empty() ? 1.0 : beta[i]; }
+
     /// Contact ghosts of the current configuration on this rank (0 on one rank, or while the
     /// reference halo suffices).
     std::size_t     n_contact_ghosts() const;
@@ -283,6 +292,8 @@ namespace shard::pd
     std::vector<double>        damage_limit;    ///< D_crit per particle (infinity: none)
     std::vector<std::uint8_t>  tension_only;    ///< damage breaking of stretched bonds only
     std::vector<double>        Bpk;             ///< A - (G_s c / delta) F per particle (force-pass scratch)
+    std::vector<double>        beta;            ///< blending weight per particle (empty: 1)
+    std::vector<std::uint8_t>  tied;            ///< follows the FE field (empty: none)
     struct EndData                              ///< the breaking data of a bond end (force-pass scratch)
     {
       double        g; ///< Silling's G_s c

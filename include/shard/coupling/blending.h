@@ -1,0 +1,41 @@
+// The blending weight beta of the coupled model (docs/theory.md, "Coupling"; physics.md Sec. 5):
+// 1 in the peridynamic core, 0 in the finite-element far field, and a ramp across the
+// overlapping layer of width W outside the core, as a function of the distance d from the core:
+//   linear: beta = 1 - s,  cubic (C1 at both ends): beta = 1 - 3 s^2 + 2 s^3,  s = d / W.
+// The energy is split E = sum_cells int (1 - beta) W_FE + sum_i beta_i W_PD,i V_i and the mass
+// likewise (Han & Lubineau 2012 for the energy split; Seleson, Beneddine & Prudhomme 2013 for
+// the blending functions and the patch test).
+#pragma once
+
+#include <shard/pd/particles.h>
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+namespace shard::coupling
+{
+  enum class Profile
+  {
+    linear,
+    cubic
+  };
+
+  std::vector<std::string> profile_names();
+  /// Throws std::invalid_argument listing the known names.
+  Profile profile_from_name(const std::string &name);
+
+  /// Distance from x to the shape (0 inside or on it) [m].
+  double distance_outside(const pd::Shape &shape, const Eigen::Vector3d &x);
+
+  struct Blending
+  {
+    pd::Shape core;          ///< the peridynamic core (beta = 1)
+    double    width = 0;     ///< of the layer outside the core [m]
+    Profile   profile = Profile::cubic;
+
+    /// beta(x) in [0, 1].
+    double beta(const Eigen::Vector3d &x) const;
+  };
+} // namespace shard::coupling

@@ -1,0 +1,110 @@
+// The coupled model (issue 5): the elastic FE far field and the peridynamic core on one
+// background mesh, joined by an overlapping blended layer, advanced as ONE ExplicitSystem by the
+// shared integrator (docs/architecture.md, docs/theory.md "Coupling").
+//
+// Energy and mass are split by beta (coupling/blending.h) with ONE quadrature in the blended
+// region: the particles. A cell is either a PD cell (it holds particles, all free: no FE dofs
+// act there, weight 0) or an FE cell (weight 1; its particles, if any, are tied). In an FE cell the
+// elastic energy is the element's exact integral minus the particles' share,
+//   E_FE = 1/2 u^T K u - sum_i beta_i V_i W_FE(eps_h(x_i)),
+// and the particles add sum_i beta_i V_i W_PD,i; the mass is the element's (the particles' beta
+// rho V is subtracted from and added to the same nodes through N_a(x_i), so it cancels). Both
+// splits are exact for a uniform state by construction, and since the FE subtraction and the PD
+// energy sit on the same points, their forces cancel to leading order in a uniform stress (the
+// patch test V4 measures the rest). Particle-quadrature blending; the energy split follows Han &
+// Lubineau (2012), the per-point weights Seleson, Beneddine & Prudhomme (2013).
+//
+// Kinematic tie (the default, and for now the only one): every particle of an FE cell is TIED: it
+// follows the FE field, u_i = sum_a N_a(x_i) u_a (v likewise), and its force returns to the nodes
+// through the same shape functions, f_a += N_a(x_i) f_i. The map is linear and its transpose
+// carries the forces, so the tie does no work, conserves momentum (sum_a N_a = 1) and needs no
+// constraint solve. A cell is an FE cell if a vertex has beta < 1 or one of its particles has
+// beta < 1 or a bond to such a particle; free particles therefore have beta = 1 and whole
+// families of beta = 1. PD cells keep their (inert, massless) FE dofs for now; FE_Nothing for
+// them is the growth path.
+//
+// One rank only for now: the tie reads FE values of the host cell locally (RemotePointEvaluation
+// across ranks is the next step); the constructor throws on more than one rank.
+#pragma once
+
+#include <shard/coupling/blending.h>
+#include <shard/fem/elastic_far_field.h>
+#include <shard/pd/system.h>
+#include <shard/time/explicit_system.h>
+
+#include <deal.II/grid/tria.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace shard::coupling
+{
+  /// The particles of the blended region of a mesh: the points of a centred lattice (spacing dx,
+  /// from the mesh's lower corner) inside each cell, kept where beta > 0; the points of a cell
+  /// share its volume (times `thickness` in 2D); a point on a shared face goes to the first cell.
+  /// Points with beta = 0 are kept only within the skirt (see fill_blended_region).
+  struct BlendedRegion
+  {
+    Blending                  blending;
+    pd::Particles             particles;
+    std::vector<unsigned int> host_cell;   ///< active cell index of each particle
+    std::vector<double>       beta;        ///< per particle
+    std::vector<std::uint8_t> cell_in_layer; ///< per active cell: a vertex has beta < 1
+    std::vector<std::uint8_t> fe_cell;     ///< per active cell: 1 FE cell, 0 PD cell (after assign_roles)
+    std::vector<std::uint8_t> tied;        ///< per particle (after assign_roles)
+
+    /// Decide FE and PD cells and the tied particles from the families (see the file comment).
+    void assign_roles(const pd::Families &families);
+    /// The FE weight of a cell: 1 for an FE cell, 0 for a PD cell.
+    double fe_weight(unsigned int cell) const { return fe_cell.empty() ? 1.0 : fe_cell[cell]; }
+  };
+
+  /// Fill the blended region of `tria` (cell material ids become the particles' materials), plus a
+  /// skirt of particles with beta = 0 within `skirt` (the horizon) of it.
+  template <int dim>
+  BlendedRegion fill_blended_region(const dealii::Triangulation<dim> &tria, const Blending &blending, double dx,
+                                    double thickness, int body, double skirt);
+
+  template <int dim>
+  class CoupledSystem : public time::ExplicitSystem
+  {
+  public:
+    /// `pd` holds the particles of `region` in the same order, with set_blending() called;
+    /// `fe` was built with region.fe_weight as its weight. Adds the tied mass to the nodes.
+    CoupledSystem(fem::ElasticFarField<dim> &fe, pd::PeridynamicSystem &pd, const BlendedRegion &region,
+                  const dealii::Triangulation<dim> &tria);
+
+    double         stable_time_step() const override;
+    void           kick(double h) override;
+    void           apply_kinematic_conditions(double t, double dt) override;
+    void           drift(double dt) override;
+    void           update_ghosts() override;
+    void           compute_accelerations(double t) override;
+    void           finish_step(double t, double dt) override;
+    bool           state_is_finite() const override;
+    time::Energies energies() const override;
+
+    std::size_t n_tied() const { return tied_index.size(); }
+    /// sum beta_i V_i W_FE(eps_h(x_i)) over the tied particles at the last force evaluation [J].
+    double subtracted_energy() const { return fe_subtracted; }
+    /// u_h at tied particle k's reference point, from the current FE field (for tests).
+    Eigen::Vector3d interpolated_displacement(std::size_t k) const;
+    std::int32_t    tied_particle(std::size_t k) const { return tied_index[k]; }
+
+  private:
+    fem::ElasticFarField<dim>                   &fe;
+    pd::PeridynamicSystem                       &pd;
+    unsigned int                                 n_cell_dofs = 0;
+    std::vector<std::int32_t>                    tied_index;
+    std::vector<dealii::types::global_dof_index> dofs;      ///< n_tied x n_cell_dofs
+    std::vector<double>                          shape;     ///< n_tied x n_cell_dofs
+    std::vector<unsigned int>                    component; ///< n_cell_dofs
+    std::vector<double>                          gradient;  ///< n_tied x n_cell_dofs x dim: grad N_k(x_i)
+    std::vector<double>                          weight;    ///< beta_i V_i per tied particle
+    std::vector<double>                          lambda, mu; ///< the FE cell's Lame constants per tied particle
+    double                                       fe_subtracted = 0;
+
+    void interpolate_tied();
+    void gather_tied_forces();
+  };
+} // namespace shard::coupling

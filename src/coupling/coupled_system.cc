@@ -1,0 +1,341 @@
+#include <shard/coupling/coupled_system.h>
+
+#include <deal.II/base/quadrature.h>
+#include <deal.II/base/quadrature_lib.h>
+#include <deal.II/fe/fe_q.h>
+#include <deal.II/fe/fe_values.h>
+#include <deal.II/fe/mapping_q.h>
+#include <deal.II/base/symmetric_tensor.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+#include <stdexcept>
+
+namespace shard::coupling
+{
+  using namespace dealii;
+
+  namespace
+  {
+    template <int dim>
+    Eigen::Vector3d
+    to_eigen(const Point<dim> &p)
+    {
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      for (unsigned int d = 0; d < dim; ++d)
+        x[d] = p[d];
+      return x;
+    }
+  } // namespace
+
+  void
+  BlendedRegion::assign_roles(const pd::Families &families)
+  {
+    fe_cell.assign(cell_in_layer.begin(), cell_in_layer.end());
+    std::vector<std::uint8_t> has_particles(cell_in_layer.size(), 0);
+    for (std::size_t i = 0; i < beta.size(); ++i)
+      {
+        has_particles[host_cell[i]] = 1;
+        bool layer = beta[i] < 1;
+        for (auto b = families.offsets[i]; b < families.offsets[i + 1] && !layer; ++b)
+          layer = beta[families.neighbours[b]] < 1;
+        if (layer)
+          fe_cell[host_cell[i]] = 1;
+      }
+    for (std::size_t k = 0; k < fe_cell.size(); ++k)
+      if (!has_particles[k])
+        fe_cell[k] = 1; // no particles: the elements carry it
+    tied.resize(beta.size());
+    for (std::size_t i = 0; i < beta.size(); ++i)
+      tied[i] = fe_cell[host_cell[i]];
+  }
+
+  template <int dim>
+  BlendedRegion
+  fill_blended_region(const Triangulation<dim> &tria, const Blending &blending, const double dx,
+                      const double thickness, const int body, const double skirt)
+  {
+    BlendedRegion r;
+    r.blending = blending;
+    double lo[3] = {0, 0, 0};
+    for (unsigned int d = 0; d < dim; ++d)
+      lo[d] = std::numeric_limits<double>::max();
+    for (const auto &v : tria.get_vertices())
+      for (unsigned int d = 0; d < dim; ++d)
+        lo[d] = std::min(lo[d], v[d]);
+    const double          t = dim == 2 ? thickness : 1.0;
+    std::set<std::array<long long, 3>> taken;
+    r.cell_in_layer.assign(tria.n_active_cells(), 0);
+    for (const auto &cell : tria.active_cell_iterators())
+      {
+        bool in_layer = false;
+        for (const auto v : cell->vertex_indices())
+          in_layer = in_layer || blending.beta(to_eigen<dim>(cell->vertex(v))) < 1;
+        r.cell_in_layer[cell->active_cell_index()] = in_layer ? 1 : 0;
+        Point<dim> a = cell->vertex(0), c = cell->vertex(0);
+        for (const auto v : cell->vertex_indices())
+          for (unsigned int d = 0; d < dim; ++d)
+            a[d] = std::min(a[d], cell->vertex(v)[d]), c[d] = std::max(c[d], cell->vertex(v)[d]);
+        // Lattice points of the cell (centred lattice from the mesh's lower corner).
+        std::vector<std::array<long long, 3>> mine;
+        std::array<long long, 3>              first{{0, 0, 0}}, last{{0, 0, 0}};
+        for (unsigned int d = 0; d < dim; ++d)
+          {
+            first[d] = static_cast<long long>(std::ceil((a[d] - lo[d]) / dx - 0.5 - 1e-9));
+            last[d]  = static_cast<long long>(std::floor((c[d] - lo[d]) / dx - 0.5 + 1e-9));
+          }
+        for (long long k = first[2]; k <= last[2]; ++k)
+          for (long long j = first[1]; j <= last[1]; ++j)
+            for (long long i = first[0]; i <= last[0]; ++i)
+              {
+                const std::array<long long, 3> index{{i, j, k}};
+                Point<dim>                     x;
+                for (unsigned int d = 0; d < dim; ++d)
+                  x[d] = lo[d] + (index[d] + 0.5) * dx;
+                if (taken.count(index) == 0 && cell->point_inside(x))
+                  mine.push_back(index);
+              }
+        for (const auto &index : mine)
+          taken.insert(index);
+        const double volume = cell->measure() * t;
+        const double share  = mine.empty() ? 0.0 : volume / static_cast<double>(mine.size());
+        for (const auto &index : mine)
+            {
+              Eigen::Vector3d x = Eigen::Vector3d::Zero();
+              for (unsigned int d = 0; d < dim; ++d)
+                x[d] = lo[d] + (index[d] + 0.5) * dx;
+              // beta > 0, or within `skirt` (a horizon) of beta > 0: the skirt (beta = 0: no mass, no
+              // energy) completes the families of the particles that carry energy, so that their
+              // force under a uniform stress is the layer's sigma grad beta and nothing else.
+              const double b = blending.beta(x);
+              if (!(b > 0) && distance_outside(blending.core, x) >= blending.width + skirt)
+                continue;
+              r.particles.add(x, share, body, static_cast<int>(cell->material_id()));
+              r.host_cell.push_back(cell->active_cell_index());
+              r.beta.push_back(b);
+            }
+      }
+    return r;
+  }
+
+  template <int dim>
+  CoupledSystem<dim>::CoupledSystem(fem::ElasticFarField<dim> &fe_, pd::PeridynamicSystem &pd_,
+                                    const BlendedRegion &region, const Triangulation<dim> &tria)
+    : fe(fe_)
+    , pd(pd_)
+  {
+    if (Utilities::MPI::n_mpi_processes(tria.get_communicator()) > 1 || pd.distributed())
+      throw std::invalid_argument("coupled model: one MPI rank only for now");
+    const auto &dof_handler = fe.get_dof_handler();
+    const auto &fe_sys      = dof_handler.get_fe();
+    if (fe_sys.degree != 1)
+      throw std::invalid_argument("coupled model: the tie lumps particle mass with Q1 shape functions; "
+                                  "set 'Finite elements/degree = 1'");
+    if (region.host_cell.size() != pd.size())
+      throw std::invalid_argument("coupled model: the particle system does not hold the blended region");
+    n_cell_dofs = fe_sys.n_dofs_per_cell();
+    component.resize(n_cell_dofs);
+    for (unsigned int k = 0; k < n_cell_dofs; ++k)
+      component[k] = fe_sys.system_to_component_index(k).first;
+
+    std::vector<typename DoFHandler<dim>::active_cell_iterator> by_index(tria.n_active_cells());
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      by_index[cell->active_cell_index()] = cell;
+    std::map<unsigned int, std::vector<std::int32_t>> per_cell;
+    for (std::size_t i = 0; i < pd.size(); ++i)
+      {
+        if (pd.is_tied(i) != (region.tied[i] != 0))
+          throw std::invalid_argument("coupled model: the particle system's tied flags differ from the region's");
+        if (pd.is_tied(i))
+          per_cell[region.host_cell[i]].push_back(static_cast<std::int32_t>(i));
+      }
+
+    std::vector<types::global_dof_index> cell_dofs(n_cell_dofs);
+    for (const auto &[index, particles] : per_cell)
+      {
+        const auto             &cell = by_index[index];
+        std::vector<Point<dim>> unit(particles.size());
+        for (std::size_t m = 0; m < particles.size(); ++m)
+          {
+            Point<dim>            x;
+            const Eigen::Vector3d y = pd.particles().position(particles[m]);
+            for (unsigned int d = 0; d < dim; ++d)
+              x[d] = y[d];
+            unit[m] = fe.get_mapping().transform_real_to_unit_cell(cell, x);
+          }
+        FEValues<dim> values(fe.get_mapping(), fe_sys, Quadrature<dim>(unit), update_values | update_gradients);
+        values.reinit(cell);
+        cell->get_dof_indices(cell_dofs);
+        const auto &material = fe.elastic_material(cell->material_id());
+        for (std::size_t m = 0; m < particles.size(); ++m)
+          {
+            const auto i = particles[m];
+            tied_index.push_back(i);
+            weight.push_back(region.beta[i] * pd.particles().volume[i]);
+            lambda.push_back(material.lambda);
+            mu.push_back(material.mu);
+            for (unsigned int k = 0; k < n_cell_dofs; ++k)
+              {
+                dofs.push_back(cell_dofs[k]);
+                shape.push_back(values.shape_value_component(k, m, component[k]));
+                const auto g = values.shape_grad_component(k, m, component[k]);
+                for (unsigned int d = 0; d < dim; ++d)
+                  gradient.push_back(g[d]);
+              }
+          }
+      }
+    interpolate_tied();
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::interpolate_tied()
+  {
+    const auto &u = fe.displacement();
+    const auto &v = fe.velocity();
+    for (std::size_t k = 0; k < tied_index.size(); ++k)
+      {
+        double uk[3] = {0, 0, 0}, vk[3] = {0, 0, 0};
+        for (unsigned int m = 0; m < n_cell_dofs; ++m)
+          {
+            const auto   g = dofs[k * n_cell_dofs + m];
+            const double N = shape[k * n_cell_dofs + m];
+            uk[component[m]] += N * u[g];
+            vk[component[m]] += N * v[g];
+          }
+        const auto i = tied_index[k];
+        for (int d = 0; d < 3; ++d)
+          pd.u[d][i] = uk[d], pd.v[d][i] = vk[d];
+      }
+  }
+
+  template <int dim>
+  Eigen::Vector3d
+  CoupledSystem<dim>::interpolated_displacement(const std::size_t k) const
+  {
+    Eigen::Vector3d out = Eigen::Vector3d::Zero();
+    for (unsigned int m = 0; m < n_cell_dofs; ++m)
+      out[component[m]] += shape[k * n_cell_dofs + m] * fe.displacement()[dofs[k * n_cell_dofs + m]];
+    return out;
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::gather_tied_forces()
+  {
+    // f_a += N_a(x_i) f_i (the tie) + beta_i V_i sigma_h(x_i) grad N_a(x_i) (the FE energy taken
+    // out at the particle: minus the gradient of -beta_i V_i W_FE(eps_h(x_i))).
+    auto &f = fe.coupling_force();
+    f       = 0.0;
+    const auto &u = fe.displacement();
+    fe_subtracted = 0;
+    for (std::size_t k = 0; k < tied_index.size(); ++k)
+      {
+        const auto          i = tied_index[k];
+        Tensor<2, dim>      grad_u;
+        const std::size_t   o = k * n_cell_dofs;
+        for (unsigned int m = 0; m < n_cell_dofs; ++m)
+          for (unsigned int d = 0; d < dim; ++d)
+            grad_u[component[m]][d] += u[dofs[o + m]] * gradient[(o + m) * dim + d];
+        const SymmetricTensor<2, dim> eps   = symmetrize(grad_u);
+        SymmetricTensor<2, dim>       sigma = 2.0 * mu[k] * eps;
+        for (unsigned int d = 0; d < dim; ++d)
+          sigma[d][d] += lambda[k] * trace(eps);
+        fe_subtracted += 0.5 * weight[k] * (sigma * eps);
+        for (unsigned int m = 0; m < n_cell_dofs; ++m)
+          {
+            double s = 0;
+            for (unsigned int d = 0; d < dim; ++d)
+              s += sigma[component[m]][d] * gradient[(o + m) * dim + d];
+            f[dofs[o + m]] += shape[o + m] * pd.f[component[m]][i] + weight[k] * s;
+          }
+      }
+    f.compress(VectorOperation::add);
+  }
+
+  template <int dim>
+  double
+  CoupledSystem<dim>::stable_time_step() const
+  {
+    return std::min(fe.stable_time_step(), pd.stable_time_step());
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::kick(const double h)
+  {
+    fe.kick(h);
+    pd.kick(h);
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::apply_kinematic_conditions(const double t, const double dt)
+  {
+    fe.apply_kinematic_conditions(t, dt);
+    pd.apply_kinematic_conditions(t, dt);
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::drift(const double dt)
+  {
+    fe.drift(dt);
+    pd.drift(dt);
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::update_ghosts()
+  {
+    fe.update_ghosts();
+    pd.update_ghosts();
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::compute_accelerations(const double t)
+  {
+    interpolate_tied();
+    pd.compute_accelerations(t);
+    gather_tied_forces();
+    fe.compute_accelerations(t);
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::finish_step(const double t, const double dt)
+  {
+    fe.finish_step(t, dt);
+    pd.finish_step(t, dt);
+  }
+
+  template <int dim>
+  bool
+  CoupledSystem<dim>::state_is_finite() const
+  {
+    return fe.state_is_finite() && pd.state_is_finite();
+  }
+
+  template <int dim>
+  time::Energies
+  CoupledSystem<dim>::energies() const
+  {
+    const auto     a = fe.energies(), b = pd.energies();
+    time::Energies e;
+    e.kinetic        = a.kinetic + b.kinetic;
+    e.strain         = a.strain - fe_subtracted + b.strain;
+    e.external_work  = a.external_work + b.external_work;
+    e.work_magnitude = a.work_magnitude + b.work_magnitude;
+    e.dissipated     = a.dissipated + b.dissipated;
+    return e;
+  }
+
+  template BlendedRegion fill_blended_region<3>(const Triangulation<3> &, const Blending &, double, double, int,
+                                                double);
+  template class CoupledSystem<3>;
+} // namespace shard::coupling
