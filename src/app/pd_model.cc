@@ -526,28 +526,10 @@ namespace shard::app
           {
             if (!cell->is_locally_owned() || (!wanted.empty() && wanted.count(cell->material_id()) == 0))
               continue;
-            dealii::Point<dim> a = cell->vertex(0), c = cell->vertex(0);
-            for (const auto v : cell->vertex_indices())
-              for (unsigned int d = 0; d < dim; ++d)
-                a[d] = std::min(a[d], cell->vertex(v)[d]), c[d] = std::max(c[d], cell->vertex(v)[d]);
-            std::array<long long, 3> first{{0, 0, 0}}, last{{0, 0, 0}};
-            for (unsigned int d = 0; d < dim; ++d)
-              {
-                first[d] = static_cast<long long>(std::ceil((a[d] - lo[d]) / dx - shift - 1e-9));
-                last[d]  = static_cast<long long>(std::floor((c[d] - lo[d]) / dx - shift + 1e-9));
-              }
             std::vector<std::array<long long, 3>> mine;
-            for (long long k = first[2]; k <= last[2]; ++k)
-              for (long long j = first[1]; j <= last[1]; ++j)
-                for (long long i = first[0]; i <= last[0]; ++i)
-                  {
-                    const std::array<long long, 3> index{{i, j, k}};
-                    dealii::Point<dim>             x;
-                    for (unsigned int d = 0; d < dim; ++d)
-                      x[d] = lo[d] + (index[d] + shift) * dx;
-                    if (points.count(index) == 0 && cell->point_inside(x))
-                      mine.push_back(index);
-                  }
+            for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo, dx, shift))
+              if (points.count(index) == 0)
+                mine.push_back(index);
             const double share = centred ? cell->measure() * (dim == 2 ? in.thickness : 1.0) / std::max<std::size_t>(1, mine.size())
                                          : (dim == 3 ? dx * dx * dx : dx * dx * in.thickness);
             for (const auto &index : mine)

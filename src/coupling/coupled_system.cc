@@ -1,10 +1,8 @@
 #include <shard/coupling/coupled_system.h>
+#include <shard/io/mesh.h>
 
 #include <deal.II/base/quadrature.h>
-#include <deal.II/base/quadrature_lib.h>
-#include <deal.II/fe/fe_q.h>
 #include <deal.II/fe/fe_values.h>
-#include <deal.II/fe/mapping_q.h>
 #include <deal.II/base/symmetric_tensor.h>
 
 #include <algorithm>
@@ -76,29 +74,11 @@ namespace shard::coupling
         for (const auto v : cell->vertex_indices())
           in_layer = in_layer || blending.beta(to_eigen<dim>(cell->vertex(v))) < 1;
         r.cell_in_layer[cell->active_cell_index()] = in_layer ? 1 : 0;
-        Point<dim> a = cell->vertex(0), c = cell->vertex(0);
-        for (const auto v : cell->vertex_indices())
-          for (unsigned int d = 0; d < dim; ++d)
-            a[d] = std::min(a[d], cell->vertex(v)[d]), c[d] = std::max(c[d], cell->vertex(v)[d]);
         // Lattice points of the cell (centred lattice from the mesh's lower corner).
         std::vector<std::array<long long, 3>> mine;
-        std::array<long long, 3>              first{{0, 0, 0}}, last{{0, 0, 0}};
-        for (unsigned int d = 0; d < dim; ++d)
-          {
-            first[d] = static_cast<long long>(std::ceil((a[d] - lo[d]) / dx - 0.5 - 1e-9));
-            last[d]  = static_cast<long long>(std::floor((c[d] - lo[d]) / dx - 0.5 + 1e-9));
-          }
-        for (long long k = first[2]; k <= last[2]; ++k)
-          for (long long j = first[1]; j <= last[1]; ++j)
-            for (long long i = first[0]; i <= last[0]; ++i)
-              {
-                const std::array<long long, 3> index{{i, j, k}};
-                Point<dim>                     x;
-                for (unsigned int d = 0; d < dim; ++d)
-                  x[d] = lo[d] + (index[d] + 0.5) * dx;
-                if (taken.count(index) == 0 && cell->point_inside(x))
-                  mine.push_back(index);
-              }
+        for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo, dx, 0.5))
+          if (taken.count(index) == 0)
+            mine.push_back(index);
         for (const auto &index : mine)
           taken.insert(index);
         const double volume = cell->measure() * t;

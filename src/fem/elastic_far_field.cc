@@ -158,17 +158,6 @@ namespace shard::fem
   ElasticFarField<dim>::~ElasticFarField() = default;
 
   template <int dim>
-  void
-  ElasticFarField<dim>::add_lumped_mass(const VectorType &extra)
-  {
-    for (const auto i : mass.locally_owned_elements())
-      {
-        mass[i] += extra[i];
-        inverse_mass[i] = mass[i] > 0 && !hanging_constraints.is_constrained(i) ? 1.0 / mass[i] : 0.0;
-      }
-  }
-
-  template <int dim>
   VectorType &
   ElasticFarField<dim>::coupling_force()
   {

@@ -162,6 +162,40 @@ namespace shard::io
       }
   }
 
+  template <int dim>
+  std::vector<std::array<long long, 3>>
+  lattice_points_in_cell(const TriaActiveIterator<CellAccessor<dim, dim>> &cell, const double lo[3], const double dx,
+                         const double shift)
+  {
+    Point<dim> a = cell->vertex(0), c = cell->vertex(0);
+    for (const auto v : cell->vertex_indices())
+      for (unsigned int d = 0; d < dim; ++d)
+        a[d] = std::min(a[d], cell->vertex(v)[d]), c[d] = std::max(c[d], cell->vertex(v)[d]);
+    std::array<long long, 3> first{{0, 0, 0}}, last{{0, 0, 0}};
+    for (unsigned int d = 0; d < dim; ++d)
+      {
+        first[d] = static_cast<long long>(std::ceil((a[d] - lo[d]) / dx - shift - 1e-9));
+        last[d]  = static_cast<long long>(std::floor((c[d] - lo[d]) / dx - shift + 1e-9));
+      }
+    std::vector<std::array<long long, 3>> out;
+    for (long long k = first[2]; k <= last[2]; ++k)
+      for (long long j = first[1]; j <= last[1]; ++j)
+        for (long long i = first[0]; i <= last[0]; ++i)
+          {
+            const std::array<long long, 3> index{{i, j, k}};
+            Point<dim>                     x;
+            for (unsigned int d = 0; d < dim; ++d)
+              x[d] = lo[d] + (index[d] + shift) * dx;
+            if (cell->point_inside(x))
+              out.push_back(index);
+          }
+    return out;
+  }
+
+  template std::vector<std::array<long long, 3>>
+  lattice_points_in_cell<2>(const TriaActiveIterator<CellAccessor<2, 2>> &, const double[3], double, double);
+  template std::vector<std::array<long long, 3>>
+  lattice_points_in_cell<3>(const TriaActiveIterator<CellAccessor<3, 3>> &, const double[3], double, double);
   template void create_mesh<2>(const Input &, parallel::distributed::Triangulation<2> &);
   template void create_mesh<3>(const Input &, parallel::distributed::Triangulation<3> &);
 } // namespace shard::io

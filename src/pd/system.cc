@@ -42,6 +42,49 @@ namespace shard::pd
       const double d = s.delta;
       return s.dimension == 3 ? 18.0 * M / (M_PI * d * d * d * d) : 12.0 * M / (M_PI * d * d * d);
     }
+    /// Points hashed into cubic cells of edge h: the cell list of the contact searches (a hash
+    /// collision only adds candidates, which the callers' distance test removes).
+    class HashedCells
+    {
+    public:
+      HashedCells(const double h_, const std::size_t expected)
+        : h(h_)
+      {
+        cells.reserve(expected);
+      }
+      void
+      insert(const std::int32_t k, const double x, const double y, const double z)
+      {
+        cells[key(index(x), index(y), index(z))].push_back(k);
+      }
+      /// The points of the 27 cells around (x, y, z), sorted, each once.
+      void
+      candidates(const double x, const double y, const double z, std::vector<std::int32_t> &out) const
+      {
+        out.clear();
+        const long long ci = index(x), cj = index(y), ck = index(z);
+        for (long long A = -1; A <= 1; ++A)
+          for (long long B = -1; B <= 1; ++B)
+            for (long long C = -1; C <= 1; ++C)
+              {
+                const auto it = cells.find(key(ci + A, cj + B, ck + C));
+                if (it != cells.end())
+                  out.insert(out.end(), it->second.begin(), it->second.end());
+              }
+        std::sort(out.begin(), out.end());
+        out.erase(std::unique(out.begin(), out.end()), out.end());
+      }
+
+    private:
+      double                                                   h;
+      std::unordered_map<long long, std::vector<std::int32_t>> cells;
+      long long index(const double q) const { return static_cast<long long>(std::floor(q / h)); }
+      static long long
+      key(const long long a, const long long b, const long long d)
+      {
+        return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
+      }
+    };
   } // namespace
 
   // ---------------------------------------------------------------------------------------------
@@ -670,40 +713,22 @@ namespace shard::pd
           }
         c.first.clear(), c.second.clear(), c.bond.clear(), c.distance.clear(), c.stiffness.clear();
         const double h = c.cutoff;
-        std::unordered_map<long long, std::vector<std::int32_t>> cells;
-        cells.reserve(n);
-        auto cell_index = [&](const double q) { return static_cast<long long>(std::floor(q / h)); };
-        auto key = [](const long long a, const long long b, const long long d) {
-          return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
-        };
+        HashedCells  cells(h, n);
         for (std::size_t i = 0; i < n; ++i)
-          cells[key(cell_index(c.y_at_build[0][i]), cell_index(c.y_at_build[1][i]), cell_index(c.y_at_build[2][i]))]
-            .push_back(static_cast<std::int32_t>(i));
-        std::vector<std::int32_t> candidates;
+          cells.insert(static_cast<std::int32_t>(i), c.y_at_build[0][i], c.y_at_build[1][i], c.y_at_build[2][i]);
+        std::vector<std::int32_t> near, candidates;
         for (std::size_t i = 0; i < n; ++i)
           {
+            cells.candidates(c.y_at_build[0][i], c.y_at_build[1][i], c.y_at_build[2][i], near);
             candidates.clear();
-            const long long ci = cell_index(c.y_at_build[0][i]), cj = cell_index(c.y_at_build[1][i]),
-                            ck = cell_index(c.y_at_build[2][i]);
-            for (long long A = -1; A <= 1; ++A)
-              for (long long B = -1; B <= 1; ++B)
-                for (long long C = -1; C <= 1; ++C)
-                  {
-                    const auto it = cells.find(key(ci + A, cj + B, ck + C));
-                    if (it == cells.end())
-                      continue;
-                    for (const auto j : it->second)
-                      if (static_cast<std::size_t>(j) > i && (is_owned(i) || is_owned(j)))
-                        {
-                          const double dx = c.y_at_build[0][j] - c.y_at_build[0][i],
-                                       dy = c.y_at_build[1][j] - c.y_at_build[1][i],
-                                       dz = c.y_at_build[2][j] - c.y_at_build[2][i];
-                          if (dx * dx + dy * dy + dz * dz <= h * h)
-                            candidates.push_back(j);
-                        }
-                  }
-            std::sort(candidates.begin(), candidates.end());
-            candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+            for (const auto j : near)
+              if (static_cast<std::size_t>(j) > i && (is_owned(i) || is_owned(j)))
+                {
+                  const double dx = c.y_at_build[0][j] - c.y_at_build[0][i], dy = c.y_at_build[1][j] - c.y_at_build[1][i],
+                               dz = c.y_at_build[2][j] - c.y_at_build[2][i];
+                  if (dx * dx + dy * dy + dz * dz <= h * h)
+                    candidates.push_back(j);
+                }
             for (const auto j : candidates)
               {
                 // The bond i -> j if they share a family (families are sorted by index); seen
@@ -810,39 +835,23 @@ namespace shard::pd
     const std::size_t m = halo->n_contact_ghosts();
     if (m == 0)
       return;
-    const double h          = c.cutoff;
-    auto         cell_index = [&](const double q) { return static_cast<long long>(std::floor(q / h)); };
-    auto         key        = [](const long long a, const long long b, const long long d) {
-      return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
-    };
-    std::unordered_map<long long, std::vector<std::int32_t>> cells;
+    const double h = c.cutoff;
+    HashedCells  cells(h, m);
     for (std::size_t k = 0; k < m; ++k)
-      {
-        const double *q = c.ghost_current.data() + 3 * k;
-        cells[key(cell_index(q[0]), cell_index(q[1]), cell_index(q[2]))].push_back(static_cast<std::int32_t>(k));
-      }
-    std::vector<std::int32_t> candidates;
+      cells.insert(static_cast<std::int32_t>(k), c.ghost_current[3 * k], c.ghost_current[3 * k + 1],
+                   c.ghost_current[3 * k + 2]);
+    std::vector<std::int32_t> near, candidates;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
+        cells.candidates(cx[i], cy[i], cz[i], near);
         candidates.clear();
-        const long long ci = cell_index(cx[i]), cj = cell_index(cy[i]), ck = cell_index(cz[i]);
-        for (long long A = -1; A <= 1; ++A)
-          for (long long B = -1; B <= 1; ++B)
-            for (long long C = -1; C <= 1; ++C)
-              {
-                const auto it = cells.find(key(ci + A, cj + B, ck + C));
-                if (it == cells.end())
-                  continue;
-                for (const auto k : it->second)
-                  {
-                    const double *q  = c.ghost_current.data() + 3 * k;
-                    const double  dx = q[0] - cx[i], dy = q[1] - cy[i], dz = q[2] - cz[i];
-                    if (dx * dx + dy * dy + dz * dz <= h * h)
-                      candidates.push_back(k);
-                  }
-              }
-        std::sort(candidates.begin(), candidates.end());
-        candidates.erase(std::unique(candidates.begin(), candidates.end()), candidates.end());
+        for (const auto k : near)
+          {
+            const double *q  = c.ghost_current.data() + 3 * k;
+            const double  dx = q[0] - cx[i], dy = q[1] - cy[i], dz = q[2] - cz[i];
+            if (dx * dx + dy * dy + dz * dz <= h * h)
+              candidates.push_back(k);
+          }
         for (const auto k : candidates)
           {
             const double *s = c.ghost_static.data() + 6 * k;
@@ -1063,6 +1072,8 @@ namespace shard::pd
   PeridynamicSystem::set_blending(std::vector<double> beta_, std::vector<std::uint8_t> tied_)
   {
     const std::size_t n = p.size();
+    if (!beta.empty())
+      throw std::logic_error("peridynamics: set_blending called twice (it scales the stabilisation)");
     if (beta_.size() != n || tied_.size() != n)
       throw std::invalid_argument("peridynamics: blending weights for " + std::to_string(beta_.size()) +
                                   " particles, expected " + std::to_string(n));

@@ -1,7 +1,7 @@
 // The coupled model (issue 5, coupling/): the blending weight, the exact split of mass and
 // energy between elements and particles, the patch test V4 (ghost forces under an affine field)
 // and the energy balance of a free coupled vibration (V5 in its short form; the 10,000-step
-// run is validation.coupling_v5).
+// run of the issue is still to be added).
 #include <shard/coupling/coupled_system.h>
 #include <shard/io/mesh.h>
 #include <shard/materials/linear_elastic.h>
@@ -79,6 +79,21 @@ namespace
         return region.fe_weight(cell);
       });
       system = std::make_unique<coupling::CoupledSystem<3>>(*fe, *pd, region, tria);
+    }
+
+    /// The vector component of every FE dof.
+    std::vector<unsigned int> dof_components() const
+    {
+      const auto               &element = fe->get_dof_handler().get_fe();
+      std::vector<unsigned int> comp(fe->n_dofs());
+      std::vector<types::global_dof_index> dofs(element.n_dofs_per_cell());
+      for (const auto &cell : fe->get_dof_handler().active_cell_iterators())
+        {
+          cell->get_dof_indices(dofs);
+          for (unsigned int k = 0; k < dofs.size(); ++k)
+            comp[dofs[k]] = element.system_to_component_index(k).first;
+        }
+      return comp;
     }
 
     /// Support points of the FE dofs (component, location).
@@ -178,16 +193,7 @@ namespace
     const auto  &fe     = c.fe->get_dof_handler().get_fe();
     const double T = 1e-6, scale = E * 1e-4 * c.dx * c.dx;
     const unsigned int n = 10;
-    std::vector<unsigned int> comp(c.fe->n_dofs());
-    {
-      std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
-      for (const auto &cell : c.fe->get_dof_handler().active_cell_iterators())
-        {
-          cell->get_dof_indices(dofs);
-          for (unsigned int k = 0; k < dofs.size(); ++k)
-            comp[dofs[k]] = fe.system_to_component_index(k).first;
-        }
-    }
+    const auto comp = c.dof_components();
     for (unsigned int k = 0; k <= n; ++k)
       {
         const double s = static_cast<double>(k) / n;
@@ -291,18 +297,11 @@ TEST(Coupling, EnergyOfAFreeVibration)
   // V5 (short form): a free coupled cube set vibrating by a smooth velocity field on the nodes
   // and the free particles; the total energy (FE kinetic + FE strain - the particles' FE share +
   // PD strain + PD kinetic) must stay within 1e-3 of the input over 300 steps of 0.5 x the
-  // stable step. The 10,000-step run is validation.coupling_v5 (label long).
+  // stable step (the issue's 10,000-step run is still to be added). All particles are tied here:
+  // the core is too small for a free family at this spacing.
   Coupled    c(30e-3, 15, 1e-3, 3e-3, 2.0, coupling::Profile::cubic);
   const auto points = c.support_points();
-  const auto &fe    = c.fe->get_dof_handler().get_fe();
-  std::vector<unsigned int> comp(c.fe->n_dofs());
-  std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
-  for (const auto &cell : c.fe->get_dof_handler().active_cell_iterators())
-    {
-      cell->get_dof_indices(dofs);
-      for (unsigned int k = 0; k < dofs.size(); ++k)
-        comp[dofs[k]] = fe.system_to_component_index(k).first;
-    }
+  const auto comp   = c.dof_components();
   auto velocity = [&](const Vector3d &x) {
     const double s = std::sin(M_PI * x[0] / c.L) * std::sin(M_PI * x[1] / c.L) * std::sin(M_PI * x[2] / c.L);
     return Vector3d(0.2 * s, -0.1 * s, 0.3 * s);

@@ -57,6 +57,7 @@ namespace
     unsigned long broken_serial = 0, broken_parallel = 0;
     double        contact_energy = 0; ///< particle and rigid contact energy at the end (one rank)
     double        peak_rigid_force = 0;
+    unsigned long contact_ghosts   = 0; ///< largest over the ranks, at the end
   };
 
   std::unique_ptr<PeridynamicSystem>
@@ -166,6 +167,8 @@ namespace
           r.max_relative = std::max(r.max_relative, scale[q] > 0 ? worst[q] / scale[q] : worst[q]);
       }
     MPI_Bcast(&r.max_relative, 1, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    const unsigned long ghosts = parallel->n_contact_ghosts();
+    MPI_Allreduce(&ghosts, &r.contact_ghosts, 1, MPI_UNSIGNED_LONG, MPI_MAX, MPI_COMM_WORLD);
     if (rank == 0)
       std::printf("  %zu particles, %d rank(s), %u steps: max relative difference of u, v, f %.3g, of the "
                   "energies %.3g, of the rigid bodies %.3g; broken bonds %lu (1 rank) %lu (%d ranks); ghosts on "
@@ -305,22 +308,9 @@ TEST(PdMpi, ContactAfterLargeMotionMatchesOneRank)
   EXPECT_LE(r.energy_relative, 1e-10);
   EXPECT_GT(r.contact_energy, 0);
   // The contact ghosts were used (on more than one rank).
-  auto parallel = make(pr, MPI_COMM_WORLD);
-  int  ranks    = 1;
+  int ranks = 1;
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  std::printf("  contact ghosts at the end (largest over the ranks): %lu\n", r.contact_ghosts);
   if (ranks > 1)
-    {
-      const double dt    = 0.5 * parallel->stable_time_step();
-      const double speed = pr.speed_factor * pr.settings.delta / (80 * dt);
-      for (std::size_t i = 0; i < parallel->size(); ++i)
-        parallel->v[0][i] = speed * pr.velocity(parallel->particles().position(i))[0];
-      time::VelocityVerlet b(*parallel);
-      b.initialise(0.0);
-      for (int k = 0; k < 80; ++k)
-        b.step(dt);
-      unsigned long mine = parallel->n_contact_ghosts(), most = 0;
-      MPI_Allreduce(&mine, &most, 1, MPI_UNSIGNED_LONG, MPI_MAX, MPI_COMM_WORLD);
-      std::printf("  contact ghosts at the end (largest over the ranks): %lu\n", most);
-      EXPECT_GT(most, 0u);
-    }
+    EXPECT_GT(r.contact_ghosts, 0u);
 }

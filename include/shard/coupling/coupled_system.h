@@ -69,8 +69,8 @@ namespace shard::coupling
   class CoupledSystem : public time::ExplicitSystem
   {
   public:
-    /// `pd` holds the particles of `region` in the same order, with set_blending() called;
-    /// `fe` was built with region.fe_weight as its weight. Adds the tied mass to the nodes.
+    /// `pd` holds the particles of `region` in the same order, with set_blending(region.beta,
+    /// region.tied) called; `fe` was built with region.fe_weight as its weight.
     CoupledSystem(fem::ElasticFarField<dim> &fe, pd::PeridynamicSystem &pd, const BlendedRegion &region,
                   const dealii::Triangulation<dim> &tria);
 

@@ -94,11 +94,9 @@ namespace shard::fem
     const VectorType &lumped_mass() const { return mass; }
     const dealii::Mapping<dim> &get_mapping() const { return mapping; }
 
-    /// Coupling hooks. add_lumped_mass: extra nodal mass, compressed by the caller, added to the
-    /// lumped mass and its inverse. coupling_force(): a nodal force vector added to the total
-    /// force in compute_accelerations from the first call of this accessor on (the tie's
-    /// forces); the caller fills it (compress(add)) before each compute_accelerations.
-    void        add_lumped_mass(const VectorType &extra);
+    /// Coupling hook: a nodal force vector added to the total force in compute_accelerations
+    /// from the first call of this accessor on (the tie's forces, coupling/); the caller fills it
+    /// (compress(add)) before each compute_accelerations.
     VectorType &coupling_force();
     /// The elastic constants of a material id (throws std::out_of_range if unknown).
     const ElasticMaterial &elastic_material(unsigned int id) const { return materials.at(id); }

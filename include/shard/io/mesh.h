@@ -8,8 +8,20 @@
 
 #include <deal.II/distributed/tria.h>
 
+#include <array>
+#include <vector>
+
 namespace shard::io
 {
   template <int dim>
   void create_mesh(const Input &input, dealii::parallel::distributed::Triangulation<dim> &tria);
+
+  /// The indices of the lattice points x = lo + (index + shift) dx (spacing dx, origin lo; shift
+  /// 0.5 for a centred lattice) that lie inside a cell: its bounding box scanned in lattice order,
+  /// then CellAccessor::point_inside. Three components (the third 0 in 2D). Used to fill mesh
+  /// cells with particles (app/pd_model.cc, coupling/).
+  template <int dim>
+  std::vector<std::array<long long, 3>>
+  lattice_points_in_cell(const dealii::TriaActiveIterator<dealii::CellAccessor<dim, dim>> &cell, const double lo[3],
+                         double dx, double shift);
 } // namespace shard::io
