@@ -508,13 +508,7 @@ namespace shard::app
         io::create_mesh(input, tria);
         std::set<unsigned int> wanted(body.mesh_material_ids.begin(), body.mesh_material_ids.end());
         // The lattice origin: the lower corner of the whole mesh (reduced over ranks).
-        double lo[3] = {0, 0, 0};
-        for (unsigned int d = 0; d < dim; ++d)
-          lo[d] = std::numeric_limits<double>::max();
-        for (const auto &v : tria.get_vertices())
-          for (unsigned int d = 0; d < dim; ++d)
-            lo[d] = std::min(lo[d], v[d]);
-        MPI_Allreduce(MPI_IN_PLACE, lo, 3, MPI_DOUBLE, MPI_MIN, comm);
+        std::array<double, 3> lo = io::lower_corner<dim>(tria);
         const bool   centred = in.lattice == "centred";
         const double shift   = centred ? 0.5 : 0.0;
         if (!centred)
@@ -527,7 +521,7 @@ namespace shard::app
             if (!cell->is_locally_owned() || (!wanted.empty() && wanted.count(cell->material_id()) == 0))
               continue;
             std::vector<std::array<long long, 3>> mine;
-            for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo, dx, shift))
+            for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo.data(), dx, shift))
               if (points.count(index) == 0)
                 mine.push_back(index);
             const double share = centred ? cell->measure() * (dim == 2 ? in.thickness : 1.0) / std::max<std::size_t>(1, mine.size())

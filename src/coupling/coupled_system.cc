@@ -59,12 +59,7 @@ namespace shard::coupling
   {
     BlendedRegion r;
     r.blending = blending;
-    double lo[3] = {0, 0, 0};
-    for (unsigned int d = 0; d < dim; ++d)
-      lo[d] = std::numeric_limits<double>::max();
-    for (const auto &v : tria.get_vertices())
-      for (unsigned int d = 0; d < dim; ++d)
-        lo[d] = std::min(lo[d], v[d]);
+    const std::array<double, 3> lo = io::lower_corner<dim>(tria);
     const double          t = dim == 2 ? thickness : 1.0;
     std::set<std::array<long long, 3>> taken;
     r.cell_in_layer.assign(tria.n_active_cells(), 0);
@@ -76,7 +71,7 @@ namespace shard::coupling
         r.cell_in_layer[cell->active_cell_index()] = in_layer ? 1 : 0;
         // Lattice points of the cell (centred lattice from the mesh's lower corner).
         std::vector<std::array<long long, 3>> mine;
-        for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo, dx, 0.5))
+        for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo.data(), dx, 0.5))
           if (taken.count(index) == 0)
             mine.push_back(index);
         for (const auto &index : mine)

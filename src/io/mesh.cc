@@ -8,6 +8,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <set>
 
 namespace shard::io
@@ -161,6 +162,23 @@ namespace shard::io
         tria.execute_coarsening_and_refinement();
       }
   }
+
+  template <int dim>
+  std::array<double, 3>
+  lower_corner(const Triangulation<dim> &tria)
+  {
+    std::array<double, 3> lo{{0, 0, 0}};
+    for (unsigned int d = 0; d < dim; ++d)
+      lo[d] = std::numeric_limits<double>::max();
+    for (const auto &v : tria.get_vertices())
+      for (unsigned int d = 0; d < dim; ++d)
+        lo[d] = std::min(lo[d], v[d]);
+    MPI_Allreduce(MPI_IN_PLACE, lo.data(), 3, MPI_DOUBLE, MPI_MIN, tria.get_communicator());
+    return lo;
+  }
+
+  template std::array<double, 3> lower_corner<2>(const Triangulation<2> &);
+  template std::array<double, 3> lower_corner<3>(const Triangulation<3> &);
 
   template <int dim>
   std::vector<std::array<long long, 3>>

@@ -179,6 +179,19 @@ namespace
     return r;
   }
 
+  /// A PMB material (micromodulus of K = 100 GPa) with the given s00 and alpha.
+  MaterialModel
+  pmb(const double delta, const double s00, const double alpha)
+  {
+    MaterialModel m;
+    m.kind             = ModelKind::pmb;
+    m.density          = 2500;
+    m.pmb.micromodulus = 18 * 100e9 / (M_PI * std::pow(delta, 4));
+    m.pmb.s00          = s00;
+    m.pmb.alpha        = alpha;
+    return m;
+  }
+
   Problem
   correspondence_block(const bool breaking)
   {
@@ -238,12 +251,7 @@ TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
   fill_box(pr.particles, Vector3d(3 * dx, 1 * dx, 6 * dx), Vector3d(7 * dx, 5 * dx, 9 * dx), dx, 1, 1);
   pr.settings.dx    = dx;
   pr.settings.delta = 3.015 * dx;
-  MaterialModel m;
-  m.kind             = ModelKind::pmb;
-  m.density          = 2500;
-  m.pmb.micromodulus = 18 * 100e9 / (M_PI * std::pow(pr.settings.delta, 4));
-  m.pmb.s00          = 1.5e-3;
-  m.pmb.alpha        = 0.25;
+  const MaterialModel m = pmb(pr.settings.delta, 1.5e-3, 0.25);
   pr.models          = {m};
   RigidBody sphere;
   sphere.name      = "ball";
@@ -295,11 +303,7 @@ TEST(PdMpi, ContactAfterLargeMotionMatchesOneRank)
   fill_box(pr.particles, Vector3d(12 * dx, 0, 0), Vector3d(18 * dx, 5 * dx, 5 * dx), dx, 1, 1);
   pr.settings.dx    = dx;
   pr.settings.delta = 3.015 * dx;
-  MaterialModel m;
-  m.kind             = ModelKind::pmb;
-  m.density          = 2500;
-  m.pmb.micromodulus = 18 * 100e9 / (M_PI * std::pow(pr.settings.delta, 4));
-  m.pmb.s00          = 1.0; // no breaking: a smooth contact, comparable to round-off
+  const MaterialModel m = pmb(pr.settings.delta, 1.0, 0.0); // no breaking: a smooth contact, comparable to round-off
   pr.models          = {m};
   pr.velocity        = [](const Vector3d &x) { return Vector3d(x[0] < 9 * dx ? 1.0 : -1.0, 0, 0); };
   pr.speed_factor    = 1.1; // each block travels 3.3 spacings: the gap closes to contact

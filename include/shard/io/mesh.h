@@ -16,6 +16,11 @@ namespace shard::io
   template <int dim>
   void create_mesh(const Input &input, dealii::parallel::distributed::Triangulation<dim> &tria);
 
+  /// The lower corner of the whole mesh (the smallest vertex coordinates, reduced over the
+  /// triangulation's ranks; collective); the third component 0 in 2D.
+  template <int dim>
+  std::array<double, 3> lower_corner(const dealii::Triangulation<dim> &tria);
+
   /// The indices of the lattice points x = lo + (index + shift) dx (spacing dx, origin lo; shift
   /// 0.5 for a centred lattice) that lie inside a cell: its bounding box scanned in lattice order,
   /// then CellAccessor::point_inside. Three components (the third 0 in 2D). Used to fill mesh
