@@ -330,3 +330,22 @@ TEST(Coupling, EnergyOfAFreeVibration)
   EXPECT_LE(worst, 1e-3);
   EXPECT_GT(strain_max, 0.05); // the energy did move into the springs
 }
+
+TEST(Coupling, WeightedOperatorsAgree)
+{
+  // The FE weight reaches the stiffness through both operators (assembled Trilinos matrix and
+  // deal.II MatrixFree): the same patch test must give the same nodal forces.
+  Coupled    a(18e-3, 18, 0.5e-3, 3e-3, 2.0, coupling::Profile::cubic, "assembled");
+  Coupled    b(18e-3, 18, 0.5e-3, 3e-3, 2.0, coupling::Profile::cubic, "matrix-free");
+  const auto ga = patch_test(a), gb = patch_test(b);
+  double     diff = 0, scale = 0;
+  for (types::global_dof_index k = 0; k < a.fe->n_dofs(); ++k)
+    {
+      diff  = std::max(diff, std::abs(a.fe->total_force()[k] - b.fe->total_force()[k]));
+      scale = std::max(scale, std::abs(a.fe->internal_force()[k]));
+    }
+  std::printf("  assembled vs matrix-free: max nodal force difference / max internal force = %.3e; layer ghost %.6e vs %.6e\n",
+              diff / scale, ga.layer, gb.layer);
+  EXPECT_LE(diff / scale, 1e-12);
+  EXPECT_GT(scale, 0);
+}
