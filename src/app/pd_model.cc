@@ -8,6 +8,7 @@
 // particles, rank 0 the .vtm that lists all pieces in one block; bodies.csv and the history
 // columns come from values reduced over the ranks (history_values and record are collective;
 // report and describe_json, rank 0 only, use values cached by collective calls).
+#include "pd_setup.h"
 #include "run_model.h"
 
 #include <shard/base/errors.h>
@@ -31,101 +32,236 @@
 
 namespace shard::app
 {
-  namespace
+  using Eigen::Vector3d;
+
+  Vector3d
+  vec(const std::array<double, 3> &a)
   {
-    using Eigen::Vector3d;
+    return {a[0], a[1], a[2]};
+  }
 
-    Vector3d
-    vec(const std::array<double, 3> &a)
-    {
-      return {a[0], a[1], a[2]};
-    }
+  pd::Shape
+  shape_of(const io::ShapeInput &in)
+  {
+    pd::Shape s;
+    s.kind   = in.kind == "box" ? pd::Shape::Kind::box : in.kind == "sphere" ? pd::Shape::Kind::sphere :
+                                                                               pd::Shape::Kind::cylinder;
+    s.lower  = vec(in.lower);
+    s.upper  = vec(in.upper);
+    s.centre = vec(in.centre);
+    s.axis   = vec(in.axis);
+    s.radius = in.radius;
+    s.length = in.length;
+    return s;
+  }
 
-    pd::Shape
-    shape_of(const io::ShapeInput &in)
-    {
-      pd::Shape s;
-      s.kind   = in.kind == "box" ? pd::Shape::Kind::box : in.kind == "sphere" ? pd::Shape::Kind::sphere :
-                                                                                 pd::Shape::Kind::cylinder;
-      s.lower  = vec(in.lower);
-      s.upper  = vec(in.upper);
-      s.centre = vec(in.centre);
-      s.axis   = vec(in.axis);
-      s.radius = in.radius;
-      s.length = in.length;
-      return s;
-    }
-
-    /// dim muParser expressions in x, y, z (and t), evaluated at 3D points (z = 0 in 2D).
-    class Expressions
-    {
-    public:
-      Expressions(const std::string &text, const unsigned int dim, const bool time_dependent, const std::string &file,
-                  const std::string &key)
-        : parser(std::make_shared<dealii::FunctionParser<3>>(dim))
-        , dim(dim)
-      {
-        const std::string variables = time_dependent ? "x,y,z,t" : "x,y,z";
-        try
-          {
-            parser->initialize(variables, io::split_expressions(text), {{"pi", M_PI}}, time_dependent);
-            dealii::Vector<double> probe(dim);
-            parser->vector_value(dealii::Point<3>(), probe);
-          }
-        catch (const dealii::ExceptionBase &e)
-          {
-            std::ostringstream info;
-            e.print_info(info);
-            throw InputError(file, key,
-                             "cannot parse '" + text + "' as " + std::to_string(dim) + " muParser expressions in " +
-                               variables + ": " + info.str());
-          }
-      }
-
-      Vector3d
-      operator()(const Vector3d &x, const double t) const
-      {
-        parser->set_time(t);
-        dealii::Vector<double> v(dim);
-        parser->vector_value(dealii::Point<3>(x[0], x[1], x[2]), v);
-        Vector3d out = Vector3d::Zero();
-        for (unsigned int d = 0; d < dim; ++d)
-          out[d] = v[d];
-        return out;
-      }
-
-    private:
-      std::shared_ptr<dealii::FunctionParser<3>> parser;
-      unsigned int                                dim;
-    };
-
-    std::shared_ptr<const materials::Material>
-    make_law(const io::MaterialInput &m, const std::string &file)
-    {
-      const std::string section = "Material " + std::to_string(m.id);
-      if (m.model == "elastic")
-        {
-          materials::ElasticParameters e;
-          e.density       = m.density;
-          e.bulk_modulus  = m.bulk_modulus;
-          e.shear_modulus = m.shear_modulus;
-          return std::make_shared<materials::LinearElastic>(e);
-        }
-      std::map<std::string, double> overrides(m.parameters.begin(), m.parameters.end());
+Expressions::Expressions(const std::string &text, const unsigned int dim_, const bool time_dependent,
+                         const std::string &file, const std::string &key)
+  : parser(std::make_shared<dealii::FunctionParser<3>>(dim_))
+  , dim(dim_)
+{
+      const std::string variables = time_dependent ? "x,y,z,t" : "x,y,z";
       try
         {
-          return materials::create_material(m.model, overrides, m.parameter_set);
+          parser->initialize(variables, io::split_expressions(text), {{"pi", M_PI}}, time_dependent);
+          dealii::Vector<double> probe(dim);
+          parser->vector_value(dealii::Point<3>(), probe);
         }
-      catch (const std::exception &e)
+      catch (const dealii::ExceptionBase &e)
         {
-          const std::string what = e.what();
-          const std::string key  = what.find("unknown model") != std::string::npos ? "/model" :
-                                   what.find("parameter set") != std::string::npos ? "/parameter set" :
-                                                                                     "/parameters";
-          throw InputError(file, section + key, what);
+          std::ostringstream info;
+          e.print_info(info);
+          throw InputError(file, key,
+                           "cannot parse '" + text + "' as " + std::to_string(dim) + " muParser expressions in " +
+                             variables + ": " + info.str());
         }
     }
 
+Vector3d
+Expressions::operator()(const Vector3d &x, const double t) const
+{
+      parser->set_time(t);
+      dealii::Vector<double> v(dim);
+      parser->vector_value(dealii::Point<3>(x[0], x[1], x[2]), v);
+      Vector3d out = Vector3d::Zero();
+      for (unsigned int d = 0; d < dim; ++d)
+        out[d] = v[d];
+      return out;
+    }
+
+  std::shared_ptr<const materials::Material>
+  make_law(const io::MaterialInput &m, const std::string &file)
+  {
+    const std::string section = "Material " + std::to_string(m.id);
+    if (m.model == "elastic")
+      {
+        materials::ElasticParameters e;
+        e.density       = m.density;
+        e.bulk_modulus  = m.bulk_modulus;
+        e.shear_modulus = m.shear_modulus;
+        return std::make_shared<materials::LinearElastic>(e);
+      }
+    std::map<std::string, double> overrides(m.parameters.begin(), m.parameters.end());
+    try
+      {
+        return materials::create_material(m.model, overrides, m.parameter_set);
+      }
+    catch (const std::exception &e)
+      {
+        const std::string what = e.what();
+        const std::string key  = what.find("unknown model") != std::string::npos ? "/model" :
+                                 what.find("parameter set") != std::string::npos ? "/parameter set" :
+                                                                                   "/parameters";
+        throw InputError(file, section + key, what);
+      }
+  }
+
+
+  pd::Settings
+  pd_settings(const io::Input &input)
+  {
+    const auto  &in = input.peridynamics;
+    pd::Settings settings;
+    settings.dimension                = input.dimension;
+    settings.dx                       = in.lattice_spacing;
+    settings.delta                    = in.delta();
+    settings.partial_volume           = in.partial_volume;
+    settings.contact.enabled          = in.contact;
+    settings.contact.radius           = in.contact_radius;
+    settings.contact.stiffness_factor = in.contact_stiffness_factor;
+    settings.contact.bonded_pairs     = in.contact_bonded_pairs;
+    settings.contact.skin             = in.contact_skin;
+    settings.contact.search_interval  = in.contact_search_interval;
+    return settings;
+  }
+
+  std::vector<pd::MaterialModel>
+  pd_material_models(const io::Input &input, double &stiffest)
+  {
+    const std::string &file  = input.file;
+    const unsigned int dim   = input.dimension;
+    const double       delta = input.peridynamics.delta();
+    std::vector<pd::MaterialModel> models;
+    stiffest = 0;
+    for (const auto &m : input.materials)
+      {
+        const std::string section = "Material " + std::to_string(m.id) + "/Peridynamics";
+        pd::MaterialModel model;
+        model.id  = static_cast<int>(m.id);
+        model.law = make_law(m, file);
+        try
+          {
+            model.influence = pd::influence_from_name(m.pd.influence);
+            model.rotation  = materials::rotation_scheme_from_name(m.rotation_scheme);
+          }
+        catch (const std::exception &e)
+          {
+            throw InputError(file, section, e.what());
+          }
+        model.kind          = m.pd.model == "pmb" ? pd::ModelKind::pmb : pd::ModelKind::correspondence;
+        model.stabilisation = m.pd.stabilisation == "none"      ? pd::Stabilisation::none :
+                              m.pd.stabilisation == "hourglass" ? pd::Stabilisation::hourglass :
+                                                                  pd::Stabilisation::silling;
+        model.stabilisation_coefficient = m.pd.stabilisation_coefficient;
+        model.maximum_condition         = m.pd.maximum_condition;
+        model.minimum_intact_fraction   = m.pd.minimum_intact_fraction;
+        const double K = model.law->reference_bulk_modulus(), G = model.law->reference_shear_modulus();
+        if (!(K > 0))
+          throw InputError(file, "Material " + std::to_string(m.id) + "/model",
+                           "a peridynamic particle needs a deformable law (model = " + m.model + ")");
+        // Critical stretch from the fracture energy (Silling & Askari 2005; 2D: plane form).
+        double s_c = m.pd.critical_stretch;
+        if (s_c == 0 && m.pd.fracture_energy > 0)
+          {
+            const double E = 9 * K * G / (3 * K + G);
+            s_c = dim == 3 ? std::sqrt(5 * m.pd.fracture_energy / (9 * K * delta)) :
+                             std::sqrt(4 * M_PI * m.pd.fracture_energy / (9 * E * delta));
+          }
+        model.breaking.critical_stretch = s_c;
+        model.breaking.damage_driven    = m.pd.damage_breaking;
+        model.breaking.damage_threshold = m.pd.damage_threshold;
+        model.breaking.tension_only     = m.pd.tension_only;
+        if (model.kind == pd::ModelKind::pmb)
+          {
+            model.pmb.micromodulus = m.pd.micromodulus > 0 ? m.pd.micromodulus :
+                                                             18 * K / (M_PI * std::pow(delta, 4));
+            model.pmb.s00   = m.pd.s00 > 0 ? m.pd.s00 : s_c;
+            model.pmb.alpha = m.pd.alpha;
+            if (!(model.pmb.s00 > 0))
+              throw InputError(file, section + "/s00",
+                               "pmb needs a critical stretch: s00, 'critical stretch' or 'fracture energy'");
+            stiffest = std::max(stiffest, model.pmb.micromodulus);
+          }
+        else
+          stiffest = std::max(stiffest, 18 * (K + 4 * G / 3) / (M_PI * std::pow(delta, 4)));
+        models.push_back(model);
+      }
+
+    return models;
+  }
+
+  std::vector<std::string>
+  write_particle_pieces(const pd::PeridynamicSystem &system, const std::string &folder, const unsigned int counter,
+                        const MPI_Comm comm, const std::vector<io::ParticleField> &extra)
+  {
+    const auto       &p     = system.particles();
+    const std::size_t first = system.owned_begin();
+    const std::size_t n     = system.owned_end() - first;
+    const auto        rank_id = dealii::Utilities::MPI::this_mpi_process(comm);
+    std::vector<double> points(3 * n);
+    io::ParticleField displacement{"displacement", 3, std::vector<double>(3 * n)};
+    io::ParticleField velocity{"velocity", 3, std::vector<double>(3 * n)};
+    io::ParticleField damage{"damage", 1, std::vector<double>(n)};
+    io::ParticleField law_damage{"material_damage", 1, std::vector<double>(n)};
+    io::ParticleField pressure{"pressure", 1, std::vector<double>(n)};
+    io::ParticleField mises{"von_mises", 1, std::vector<double>(n)};
+    io::ParticleField stress{"stress", 6, std::vector<double>(6 * n)};
+    io::ParticleField plastic{"plastic_strain", 1, std::vector<double>(n)};
+    io::ParticleField body{"body", 1, std::vector<double>(n)};
+    io::ParticleField material{"material_id", 1, std::vector<double>(n)};
+    io::ParticleField fragment{"fragment", 1, std::vector<double>(n)};
+    io::ParticleField rank{"rank", 1, std::vector<double>(n, static_cast<double>(rank_id))};
+    auto finite = [](const double x) { return std::isfinite(x) ? x : 0.0; };
+    for (std::size_t k = 0; k < n; ++k)
+      {
+        const std::size_t i = first + k; // local particle, output slot k
+        const Vector3d u = system.displacement(i), v = system.velocity(i), x = p.position(i) + u;
+        for (int d = 0; d < 3; ++d)
+          {
+            points[3 * k + d]           = x[d];
+            displacement.values[3 * k + d] = u[d];
+            velocity.values[3 * k + d]     = v[d];
+          }
+        const Eigen::Matrix3d s = system.stress(i);
+        const double voigt[6]   = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
+        std::copy(voigt, voigt + 6, stress.values.begin() + 6 * k);
+        damage.values[k]     = system.local_damage(i);
+        law_damage.values[k] = finite(system.material_damage(i));
+        pressure.values[k]   = -s.trace() / 3;
+        mises.values[k]      = materials::von_mises(s);
+        plastic.values[k]    = finite(system.plastic_strain(i));
+        body.values[k]       = p.body[i];
+        material.values[k]   = p.material[i];
+        fragment.values[k]   = system.is_fragment(i) ? 1 : 0;
+      }
+    const std::string stem = "particles_" + dealii::Utilities::int_to_string(counter, 4);
+    const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
+    // One rank: particles_XXXX.vtp; several: one piece per rank, particles_XXXX_rRRRR.vtp.
+    auto piece = [&](const unsigned int r) {
+      return ranks == 1 ? stem + ".vtp" : stem + "_r" + dealii::Utilities::int_to_string(r, 4) + ".vtp";
+    };
+    std::vector<io::ParticleField> fields{displacement, velocity, damage, law_damage, pressure, mises, stress,
+                                          plastic, body, material, fragment, rank};
+    fields.insert(fields.end(), extra.begin(), extra.end());
+    io::write_particles_vtp(folder + "/" + piece(rank_id), points, fields);
+    std::vector<std::string> pieces;
+    for (unsigned int r = 0; r < ranks; ++r)
+      pieces.push_back(piece(r));
+    return pieces;
+  }
+
+  namespace
+  {
     class PdModel : public RunModel
     {
     public:
@@ -140,75 +276,12 @@ namespace shard::app
         const auto        &in  = input.peridynamics;
         const unsigned int dim = input.dimension;
 
-        pd::Settings settings;
-        settings.dimension      = dim;
-        settings.dx             = in.lattice_spacing;
-        settings.delta          = in.delta();
-        settings.partial_volume = in.partial_volume;
-        settings.contact.enabled          = in.contact;
-        settings.contact.radius           = in.contact_radius;
-        settings.contact.stiffness_factor = in.contact_stiffness_factor;
-        settings.contact.bonded_pairs     = in.contact_bonded_pairs;
-        settings.contact.skin             = in.contact_skin;
-        settings.contact.search_interval  = in.contact_search_interval;
+        const pd::Settings settings = pd_settings(input);
         const double delta                = settings.delta;
 
         // Constitutive laws and peridynamic models, one per material id.
-        std::vector<pd::MaterialModel> models;
-        double                         stiffest = 0; // micromodulus scale for automatic penalties
-        for (const auto &m : input.materials)
-          {
-            const std::string section = "Material " + std::to_string(m.id) + "/Peridynamics";
-            pd::MaterialModel model;
-            model.id  = static_cast<int>(m.id);
-            model.law = make_law(m, file);
-            try
-              {
-                model.influence = pd::influence_from_name(m.pd.influence);
-                model.rotation  = materials::rotation_scheme_from_name(m.rotation_scheme);
-              }
-            catch (const std::exception &e)
-              {
-                throw InputError(file, section, e.what());
-              }
-            model.kind          = m.pd.model == "pmb" ? pd::ModelKind::pmb : pd::ModelKind::correspondence;
-            model.stabilisation = m.pd.stabilisation == "none"      ? pd::Stabilisation::none :
-                                  m.pd.stabilisation == "hourglass" ? pd::Stabilisation::hourglass :
-                                                                      pd::Stabilisation::silling;
-            model.stabilisation_coefficient = m.pd.stabilisation_coefficient;
-            model.maximum_condition         = m.pd.maximum_condition;
-            model.minimum_intact_fraction   = m.pd.minimum_intact_fraction;
-            const double K = model.law->reference_bulk_modulus(), G = model.law->reference_shear_modulus();
-            if (!(K > 0))
-              throw InputError(file, "Material " + std::to_string(m.id) + "/model",
-                               "a peridynamic particle needs a deformable law (model = " + m.model + ")");
-            // Critical stretch from the fracture energy (Silling & Askari 2005; 2D: plane form).
-            double s_c = m.pd.critical_stretch;
-            if (s_c == 0 && m.pd.fracture_energy > 0)
-              {
-                const double E = 9 * K * G / (3 * K + G);
-                s_c = dim == 3 ? std::sqrt(5 * m.pd.fracture_energy / (9 * K * delta)) :
-                                 std::sqrt(4 * M_PI * m.pd.fracture_energy / (9 * E * delta));
-              }
-            model.breaking.critical_stretch = s_c;
-            model.breaking.damage_driven    = m.pd.damage_breaking;
-            model.breaking.damage_threshold = m.pd.damage_threshold;
-            model.breaking.tension_only     = m.pd.tension_only;
-            if (model.kind == pd::ModelKind::pmb)
-              {
-                model.pmb.micromodulus = m.pd.micromodulus > 0 ? m.pd.micromodulus :
-                                                                 18 * K / (M_PI * std::pow(delta, 4));
-                model.pmb.s00   = m.pd.s00 > 0 ? m.pd.s00 : s_c;
-                model.pmb.alpha = m.pd.alpha;
-                if (!(model.pmb.s00 > 0))
-                  throw InputError(file, section + "/s00",
-                                   "pmb needs a critical stretch: s00, 'critical stretch' or 'fracture energy'");
-                stiffest = std::max(stiffest, model.pmb.micromodulus);
-              }
-            else
-              stiffest = std::max(stiffest, 18 * (K + 4 * G / 3) / (M_PI * std::pow(delta, 4)));
-            models.push_back(model);
-          }
+        double stiffest = 0; // micromodulus scale for automatic penalties
+        const std::vector<pd::MaterialModel> models = pd_material_models(input, stiffest);
 
         // Particles: each body fills its shape; body ids follow the input order.
         pd::Particles particles;
@@ -423,63 +496,10 @@ namespace shard::app
       write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
       {
         (void)t;
-        const auto       &p     = pd_system->particles();
-        const std::size_t first = pd_system->owned_begin();
-        const std::size_t n     = pd_system->owned_end() - first;
-        const auto        rank_id = dealii::Utilities::MPI::this_mpi_process(comm);
-        std::vector<double> points(3 * n);
-        io::ParticleField displacement{"displacement", 3, std::vector<double>(3 * n)};
-        io::ParticleField velocity{"velocity", 3, std::vector<double>(3 * n)};
-        io::ParticleField damage{"damage", 1, std::vector<double>(n)};
-        io::ParticleField law_damage{"material_damage", 1, std::vector<double>(n)};
-        io::ParticleField pressure{"pressure", 1, std::vector<double>(n)};
-        io::ParticleField mises{"von_mises", 1, std::vector<double>(n)};
-        io::ParticleField stress{"stress", 6, std::vector<double>(6 * n)};
-        io::ParticleField plastic{"plastic_strain", 1, std::vector<double>(n)};
-        io::ParticleField body{"body", 1, std::vector<double>(n)};
-        io::ParticleField material{"material_id", 1, std::vector<double>(n)};
-        io::ParticleField fragment{"fragment", 1, std::vector<double>(n)};
-        io::ParticleField rank{"rank", 1, std::vector<double>(n, static_cast<double>(rank_id))};
-        auto finite = [](const double x) { return std::isfinite(x) ? x : 0.0; };
-        for (std::size_t k = 0; k < n; ++k)
-          {
-            const std::size_t i = first + k; // local particle, output slot k
-            const Vector3d u = pd_system->displacement(i), v = pd_system->velocity(i), x = p.position(i) + u;
-            for (int d = 0; d < 3; ++d)
-              {
-                points[3 * k + d]           = x[d];
-                displacement.values[3 * k + d] = u[d];
-                velocity.values[3 * k + d]     = v[d];
-              }
-            const Eigen::Matrix3d s = pd_system->stress(i);
-            const double voigt[6]   = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
-            std::copy(voigt, voigt + 6, stress.values.begin() + 6 * k);
-            damage.values[k]     = pd_system->local_damage(i);
-            law_damage.values[k] = finite(pd_system->material_damage(i));
-            pressure.values[k]   = -s.trace() / 3;
-            mises.values[k]      = materials::von_mises(s);
-            plastic.values[k]    = finite(pd_system->plastic_strain(i));
-            body.values[k]       = p.body[i];
-            material.values[k]   = p.material[i];
-            fragment.values[k]   = pd_system->is_fragment(i) ? 1 : 0;
-          }
-        const std::string stem = "particles_" + dealii::Utilities::int_to_string(counter, 4);
-        const std::string vtm  = "solution_" + dealii::Utilities::int_to_string(counter, 4) + ".vtm";
-        const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
-        // One rank: particles_XXXX.vtp; several: one piece per rank, particles_XXXX_rRRRR.vtp.
-        auto piece = [&](const unsigned int r) {
-          return ranks == 1 ? stem + ".vtp" : stem + "_r" + dealii::Utilities::int_to_string(r, 4) + ".vtp";
-        };
-        io::write_particles_vtp(folder + "/" + piece(rank_id), points,
-                                {displacement, velocity, damage, law_damage, pressure, mises, stress, plastic, body,
-                                 material, fragment, rank});
-        if (rank_id == 0)
-          {
-            std::vector<std::string> pieces;
-            for (unsigned int r = 0; r < ranks; ++r)
-              pieces.push_back(piece(r));
-            io::write_multiblock_index(folder + "/" + vtm, {{"particles", pieces}});
-          }
+        const std::vector<std::string> pieces = write_particle_pieces(*pd_system, folder, counter, comm);
+        const std::string vtm = "solution_" + dealii::Utilities::int_to_string(counter, 4) + ".vtm";
+        if (dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+          io::write_multiblock_index(folder + "/" + vtm, {{"particles", pieces}});
         return vtm;
       }
 

@@ -6,7 +6,9 @@
 #pragma once
 
 #include <shard/app/simulation.h>
+#include <shard/fem/elastic_far_field.h>
 #include <shard/io/input.h>
+#include <shard/io/output.h>
 #include <shard/time/explicit_system.h>
 
 #include <mpi.h>
@@ -45,6 +47,23 @@ namespace shard::app
     virtual std::string write_snapshot(const std::string &folder, unsigned int counter, double t) = 0;
   };
 
+  /// probes.csv: the values of the input's probes per recorded time (rank 0 writes), shared by
+  /// the FE and the coupled model.
+  class ProbeTable
+  {
+  public:
+    explicit ProbeTable(const io::Input &input);
+    void        record(double t, const std::vector<fem::ProbeValues> &values);
+    void        flush() const;
+    std::string side_files() const { return input.probes.empty() ? "" : ", probes.csv"; }
+
+  private:
+    const io::Input &input;
+    io::CsvTable     table;
+  };
+
   /// The all-peridynamic model of Problem/model = pd (src/app/pd_model.cc).
   std::unique_ptr<RunModel> make_pd_model(const io::Input &input, MPI_Comm comm);
+  /// The FE far field with a blended peridynamic core of Problem/model = coupled (coupled_model.cc).
+  std::unique_ptr<RunModel> make_coupled_model(const io::Input &input, MPI_Comm comm);
 } // namespace shard::app

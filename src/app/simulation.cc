@@ -106,6 +106,38 @@ namespace shard::app
       return out;
     }
 
+  } // namespace
+
+  ProbeTable::ProbeTable(const io::Input &input_)
+    : input(input_)
+    , table(input_.output_folder + "/probes.csv",
+            {"probe", "time", "x", "y", "z", "ux", "uy", "uz", "vx", "vy", "vz", "sxx", "syy", "szz", "sxy", "syz",
+             "sxz"})
+  {}
+
+  void
+  ProbeTable::record(const double t, const std::vector<fem::ProbeValues> &values)
+  {
+    for (unsigned int p = 0; p < values.size(); ++p)
+      {
+        std::vector<double> row{t};
+        row.insert(row.end(), input.probes[p].location.begin(), input.probes[p].location.end());
+        row.insert(row.end(), values[p].u.begin(), values[p].u.end());
+        row.insert(row.end(), values[p].v.begin(), values[p].v.end());
+        row.insert(row.end(), values[p].stress.begin(), values[p].stress.end());
+        table.add_row(input.probes[p].name, row);
+      }
+  }
+
+  void
+  ProbeTable::flush() const
+  {
+    if (!input.probes.empty())
+      table.flush();
+  }
+
+  namespace
+  {
     /// The FE far field on the mesh, with its probes (Problem/model = fe).
     template <int dim>
     class FeModel : public RunModel
@@ -115,9 +147,7 @@ namespace shard::app
         : input(input_)
         , comm(comm_)
         , tria(comm_)
-        , probes(input_.output_folder + "/probes.csv",
-                 {"probe", "time", "x", "y", "z", "ux", "uy", "uz", "vx", "vy", "vz", "sxx", "syy", "szz", "sxy",
-                  "syz", "sxz"})
+        , probes(input_)
       {
         io::create_mesh(input, tria);
         field = std::make_unique<fem::ElasticFarField<dim>>(input, tria);
@@ -159,29 +189,9 @@ namespace shard::app
         return field->get_operator().name();
       }
 
-      void
-      record(const double t) override
-      {
-        const auto values = field->probe_values();
-        for (unsigned int p = 0; p < values.size(); ++p)
-          {
-            std::vector<double> row{t};
-            row.insert(row.end(), input.probes[p].location.begin(), input.probes[p].location.end());
-            row.insert(row.end(), values[p].u.begin(), values[p].u.end());
-            row.insert(row.end(), values[p].v.begin(), values[p].v.end());
-            row.insert(row.end(), values[p].stress.begin(), values[p].stress.end());
-            probes.add_row(input.probes[p].name, row);
-          }
-      }
-
-      void
-      flush() const override
-      {
-        if (!input.probes.empty())
-          probes.flush();
-      }
-
-      std::string side_files() const override { return input.probes.empty() ? "" : ", probes.csv"; }
+      void record(const double t) override { probes.record(t, field->probe_values()); }
+      void flush() const override { probes.flush(); }
+      std::string side_files() const override { return probes.side_files(); }
 
       std::string
       write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
@@ -194,7 +204,7 @@ namespace shard::app
       MPI_Comm                                   comm;
       parallel::distributed::Triangulation<dim>  tria;
       std::unique_ptr<fem::ElasticFarField<dim>> field;
-      io::CsvTable                               probes;
+      ProbeTable                                 probes;
       double                                     mass = 0;
     };
 
@@ -203,6 +213,8 @@ namespace shard::app
     {
       if (input.model == "pd")
         return make_pd_model(input, comm);
+      if (input.model == "coupled")
+        return make_coupled_model(input, comm);
       if (input.dimension == 2)
         return std::make_unique<FeModel<2>>(input, comm);
       return std::make_unique<FeModel<3>>(input, comm);

@@ -158,6 +158,16 @@ namespace shard::fem
   ElasticFarField<dim>::~ElasticFarField() = default;
 
   template <int dim>
+  void
+  ElasticFarField<dim>::add_cell_output(const std::string &name, std::vector<float> values)
+  {
+    if (values.size() != tria.n_active_cells())
+      throw std::invalid_argument("cell output '" + name + "': one value per active cell expected");
+    Vector<float> v(values.begin(), values.end());
+    cell_outputs.emplace_back(name, std::move(v));
+  }
+
+  template <int dim>
   VectorType &
   ElasticFarField<dim>::coupling_force()
   {
@@ -736,6 +746,8 @@ namespace shard::fem
         }
     data_out.add_data_vector(material_id, "material_id", DataOut<dim>::type_cell_data);
     data_out.add_data_vector(rank, "rank", DataOut<dim>::type_cell_data);
+    for (const auto &[name, values] : cell_outputs)
+      data_out.add_data_vector(values, name, DataOut<dim>::type_cell_data);
     data_out.build_patches(mapping, fe.degree);
 
     DataOutBase::VtkFlags flags;

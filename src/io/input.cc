@@ -119,10 +119,11 @@ namespace shard::io
       prm.declare_entry("end time", "1e-5", Patterns::Double(0, max_double),
                         "Simulated time at which the run stops [s]");
       prm.declare_entry("title", "", Patterns::Anything(), "Free text describing the run");
-      prm.declare_entry("model", "fe", Patterns::Selection("fe|pd"),
-                        "What carries the solid: fe (deal.II finite elements on the mesh) or pd "
+      prm.declare_entry("model", "fe", Patterns::Selection("fe|pd|coupled"),
+                        "What carries the solid: fe (deal.II finite elements on the mesh), pd "
                         "(peridynamic particles of the 'Body <name>' subsections only; the Mesh "
-                        "section is not used)");
+                        "section is not used) or coupled (the mesh, with the Coupling section's core "
+                        "peridynamic and blended into the elements over a layer; one rank, 3D, Q1 for now)");
       prm.leave_subsection();
     }
 
@@ -179,6 +180,21 @@ namespace shard::io
                         "(normalised) [-]");
       prm.declare_entry("radius", "0", Patterns::Double(0, max_double), "sphere, cylinder: radius [m]");
       prm.declare_entry("length", "0", Patterns::Double(0, max_double), "cylinder: length along the axis [m]");
+    }
+
+    void
+    declare_coupling(ParameterHandler &prm)
+    {
+      prm.enter_subsection("Coupling");
+      declare_shape(prm, "box|cylinder|sphere", "box",
+                    "peridynamic core (beta = 1) of Problem/model = coupled; particles fill the mesh cells of the "
+                    "core, the layer around it and one horizon beyond");
+      prm.declare_entry("layer width", "2", Patterns::Double(0, max_double),
+                        "Width of the blended layer outside the core, in horizons (at least 2) [-]");
+      prm.declare_entry("profile", "cubic", Patterns::Selection("linear|cubic"),
+                        "Blending profile across the layer of the distance s = d / width from the core: "
+                        "linear 1 - s or cubic 1 - 3 s^2 + 2 s^3 (C1 at both ends)");
+      prm.leave_subsection();
     }
 
     void
@@ -413,6 +429,7 @@ namespace shard::io
       declare_mesh(prm);
       declare_numerics(prm);
       declare_peridynamics(prm);
+      declare_coupling(prm);
       for (const auto &n : names.bodies)
         declare_body(prm, n);
       for (const auto &n : names.rigid_bodies)
@@ -768,16 +785,41 @@ namespace shard::io
           in.particle_sets.push_back(c);
         }
 
+      prm.enter_subsection("Coupling");
+      if (in.model == "coupled") // the default box is empty: validated only where it is used
+        in.coupling.core = read_shape(prm, file, "Coupling", dim);
+      in.coupling.layer_width = prm.get_double("layer width");
+      in.coupling.profile     = prm.get("profile");
+      prm.leave_subsection();
+
       if (in.model != "pd")
         {
           if (!in.bodies.empty() || !in.rigid_bodies.empty() || !in.particle_sets.empty())
             throw InputError(file, "Problem/model",
-                             "'Body', 'Rigid body' and 'Particle set' subsections need model = pd");
-          return;
+                             "'Body', 'Rigid body' and 'Particle set' subsections need model = pd (in a coupled "
+                             "run the particles come from the Coupling section; projectiles are not supported "
+                             "there yet)");
+          if (in.model == "fe")
+            return;
         }
       require_positive(file, "Peridynamics/lattice spacing", pd.lattice_spacing);
       if ((pd.horizon > 0) == (pd.horizon_factor > 0))
         throw InputError(file, "Peridynamics/horizon", "give either 'horizon' or 'horizon factor' (not both)");
+      if (in.model == "coupled")
+        {
+          if (in.coupling.layer_width < 2)
+            throw InputError(file, "Coupling/layer width",
+                             "expected at least 2 horizons (so that no bond reaches across the layer), got " +
+                               std::to_string(in.coupling.layer_width));
+          if (dim != 3)
+            throw InputError(file, "Problem/dimension", "model = coupled is 3D for now");
+          if (in.fe_degree != 1)
+            throw InputError(file, "Finite elements/degree",
+                             "model = coupled ties particles with Q1 shape functions: expected 1");
+          if (pd.lattice != "centred")
+            throw InputError(file, "Peridynamics/lattice", "model = coupled fills mesh cells: expected centred");
+          return;
+        }
       if (in.bodies.empty())
         throw InputError(file, "", "model = pd needs at least one 'Body <name>' subsection");
       for (const auto &b : in.bodies)
@@ -898,11 +940,13 @@ namespace shard::io
       if (in.materials.empty())
         throw InputError(file, "", "no 'Material <id>' subsection: every material id of the "
                                    "mesh needs its elastic constants");
-      if (in.model == "fe")
+      if (in.model != "pd")
         for (const auto &mat : in.materials)
           if (mat.model != "elastic")
             throw InputError(file, "Material " + std::to_string(mat.id) + "/model",
-                             "the FE far field is linear elastic: model = " + mat.model + " needs Problem/model = pd");
+                             "the FE far field is linear elastic: model = " + mat.model +
+                               " needs Problem/model = pd (a coupled run with another law in its core is not "
+                               "supported yet)");
       read_peridynamics(prm, names, in);
 
       std::ostringstream echo;

@@ -169,3 +169,18 @@ shard_regression(pd_mesh_body INPUT ${IN}/pd_mesh_body.prm EXIT 0 REGEX "particl
 # A particle set of type initial-velocity (x only): a rigid translation of 0.018 J, no strain.
 shard_regression(pd_initial_velocity_set INPUT ${IN}/pd_initial_velocity_set.prm EXIT 0
                  REGEX "energy +kinetic 0\\.018 J, strain 0 J" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+# The coupled model (issue 5): a run (particle count and mass from the geometry, see the input)
+# and its input errors.
+shard_regression(coupled_bar INPUT ${IN}/coupled_bar.prm EXIT 0
+                 REGEX "particles +1920 \\(1664 tied.*mass +0\\.007536 kg" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+shard_regression(coupled_thin_layer INPUT ${IN}/coupled_thin_layer.prm EXIT 2
+                 REGEX "Coupling/layer width'?: expected at least 2 horizons")
+shard_regression(coupled_core_outside INPUT ${IN}/coupled_core_outside.prm EXIT 2
+                 REGEX "Coupling'?: the peridynamic core lies outside the mesh")
+shard_regression(coupled_coarse_mesh INPUT ${IN}/coupled_coarse_mesh.prm EXIT 2
+                 REGEX "Mesh'?: cells of .* coarser than the layer")
+shard_regression(coupled_with_body INPUT ${IN}/coupled_with_body.prm EXIT 2
+                 REGEX "need model = pd")
+# The coupled tutorial runs as its README says (examples/coupled_bar).
+shard_regression(example_coupled_bar INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_bar/coupled_bar.prm EXIT 0
+                 REGEX "particles +1920 \\(1664 tied.*probes\\.csv")

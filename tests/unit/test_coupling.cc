@@ -426,3 +426,33 @@ TEST(Coupling, WaveThroughTheLayersV3)
   EXPECT_LT(std::abs(peak_c / peak_fe - 1), 0.02);
   }
 }
+
+TEST(Coupling, UnitWeightReproducesTheFarField)
+{
+  // beta = 0 everywhere: the elements' weight is 1, and the weighted far field must be the
+  // unweighted one to round-off (mass, and K u for a random u), for both operators.
+  for (const std::string op : {"assembled", "matrix-free"})
+    {
+      const auto input = shard::testing::parse(shard::testing::box(3, "0.01, 0.006, 0.004", "5, 3, 2", 1e-5, 1, op) +
+                                               shard::testing::steel());
+      parallel::distributed::Triangulation<3> tria(MPI_COMM_WORLD);
+      io::create_mesh(input, tria);
+      fem::ElasticFarField<3> plain(input, tria);
+      fem::ElasticFarField<3> weighted(input, tria, [](const unsigned int, const Point<3> &) { return 1.0; });
+      for (auto *f : {&plain, &weighted})
+        for (types::global_dof_index k = 0; k < f->n_dofs(); ++k)
+          f->displacement()[k] = 1e-6 * std::sin(1.0 + 3.7 * k);
+      plain.compute_accelerations(0), weighted.compute_accelerations(0);
+      double df = 0, dm = 0, sf = 0;
+      for (types::global_dof_index k = 0; k < plain.n_dofs(); ++k)
+        {
+          df = std::max(df, std::abs(plain.internal_force()[k] - weighted.internal_force()[k]));
+          dm = std::max(dm, std::abs(plain.lumped_mass()[k] - weighted.lumped_mass()[k]));
+          sf = std::max(sf, std::abs(plain.internal_force()[k]));
+        }
+      std::printf("  weight 1, %s: max |K u| difference / max |K u| = %.3e, mass difference %.3e kg\n", op.c_str(),
+                  df / sf, dm);
+      EXPECT_LE(df, 1e-14 * sf);
+      EXPECT_EQ(dm, 0.0);
+    }
+}

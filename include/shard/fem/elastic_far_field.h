@@ -19,11 +19,14 @@
 #include <deal.II/fe/mapping.h>
 #include <deal.II/fe/mapping_q.h>
 #include <deal.II/lac/affine_constraints.h>
+#include <deal.II/lac/vector.h>
 #include <deal.II/matrix_free/matrix_free.h>
 
 #include <array>
 #include <map>
 #include <memory>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace shard::fem
@@ -73,6 +76,10 @@ namespace shard::fem
     /// id, rank) as VTU (one rank) or VTU pieces and a PVTU record (several ranks), each file
     /// written under a temporary name and renamed. Returns the file name to list in the PVD.
     std::string write_vtu(const std::string &folder, unsigned int counter, double t) const;
+
+    /// An extra cell field written by write_vtu from now on (one value per active cell, e.g. the
+    /// coupled model's beta).
+    void add_cell_output(const std::string &name, std::vector<float> values);
 
     /// Probe values, valid on rank 0 (collective call).
     std::vector<ProbeValues> probe_values() const;
@@ -151,6 +158,7 @@ namespace shard::fem
 
     VectorType u, v, a, du, mass, inverse_mass, f_internal, f_applied, f_applied_old, f_total, f_coupling;
     PointWeight<dim> weight;
+    std::vector<std::pair<std::string, dealii::Vector<float>>> cell_outputs;
     bool             coupled = false; ///< a coupling force is added
 
     std::vector<std::unique_ptr<dealii::FunctionParser<dim>>> functions;

@@ -126,6 +126,15 @@ namespace shard::io
     double       delta() const { return horizon > 0 ? horizon : horizon_factor * lattice_spacing; }
   };
 
+  /// The coupled model's blending (Problem/model = coupled, coupling/): the PD core and the
+  /// layer around it.
+  struct CouplingInput
+  {
+    ShapeInput  core;
+    double      layer_width = 2;       ///< in horizons, >= 2
+    std::string profile     = "cubic"; ///< linear | cubic
+  };
+
   struct ProbeInput
   {
     std::string           name;
@@ -176,9 +185,10 @@ namespace shard::io
     double      history_interval = 0; ///< simulated time between history rows
     bool        write_vtu        = true;
 
-    std::string model = "fe"; ///< fe | pd
+    std::string model = "fe"; ///< fe | pd | coupled
 
     PeridynamicsInput             peridynamics;
+    CouplingInput                 coupling;
     std::vector<BodyInput>        bodies;
     std::vector<RigidBodyInput>   rigid_bodies;
     std::vector<ParticleSetInput> particle_sets;
