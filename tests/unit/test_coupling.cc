@@ -105,6 +105,19 @@ namespace
       return comp;
     }
 
+    /// Linear momentum: the nodes (their lumped mass carries the tied particles') and the free
+    /// particles.
+    Vector3d momentum(const std::vector<unsigned int> &comp) const
+    {
+      Vector3d P = Vector3d::Zero();
+      for (types::global_dof_index k = 0; k < fe->n_dofs(); ++k)
+        P[comp[k]] += fe->lumped_mass()[k] * fe->velocity()[k];
+      for (std::size_t i = 0; i < pd->size(); ++i)
+        if (!pd->is_tied(i))
+          P += pd->mass(i) * pd->velocity(i);
+      return P;
+    }
+
     /// Support points of the FE dofs (component, location).
     std::map<types::global_dof_index, Point<3>> support_points() const
     {
@@ -321,18 +334,24 @@ TEST(Coupling, EnergyOfAFreeVibration)
     if (!c.pd->is_tied(i))
       for (int d = 0; d < 3; ++d)
         c.pd->v[d][i] = velocity(c.pd->particles().position(i))[d];
+  // No external force acts, and the tie maps forces by sum_a N_a = 1: the momentum must stay.
+  auto momentum = [&]() { return c.momentum(comp); };
   time::VelocityVerlet integrator(*c.system);
   integrator.initialise(0.0);
-  const double dt = 0.5 * c.system->stable_time_step();
-  const double E0 = c.system->energies().total();
-  double       worst = 0, strain_max = 0;
+  const double   dt = 0.5 * c.system->stable_time_step();
+  const double   E0 = c.system->energies().total();
+  const Vector3d P0 = momentum();
+  double         worst = 0, strain_max = 0, p_worst = 0;
   for (int k = 0; k < 300; ++k)
     {
       integrator.step(dt);
       const auto e = c.system->energies();
       worst        = std::max(worst, std::abs(e.total() - E0) / E0);
       strain_max   = std::max(strain_max, e.strain / E0);
+      p_worst      = std::max(p_worst, (momentum() - P0).norm() / P0.norm());
     }
+  std::printf("  V6 (free coupled body): |P0| = %.4g kg m/s, max |P - P0| / |P0| = %.3e\n", P0.norm(), p_worst);
+  EXPECT_LE(p_worst, 1e-10);
   std::printf("  V5 (300 steps, dt %.3g s): %zu particles (%zu tied), input energy %.4g J, max |E - E0| / E0 = %.3e, "
               "largest strain share %.3f\n",
               dt, c.pd->size(), c.system->n_tied(), E0, worst, strain_max);
@@ -455,4 +474,41 @@ TEST(Coupling, UnitWeightReproducesTheFarField)
       EXPECT_LE(df, 1e-14 * sf);
       EXPECT_EQ(dm, 0.0);
     }
+}
+
+TEST(Coupling, MomentumWithFreeParticlesV6)
+{
+  // V6 on a coupled body with free particles in its core (64 of 21832): a smooth velocity
+  // field with a net momentum, 40 steps; the total momentum (nodes + free particles) must stay.
+  Coupled    c(16e-3, 16, 0.5e-3, 3e-3, 2.0, coupling::Profile::cubic);
+  const auto points = c.support_points();
+  const auto comp   = c.dof_components();
+  auto velocity = [&](const Vector3d &x) {
+    return Vector3d(1.0 + std::sin(300 * x[1]), 0.5 * std::cos(200 * x[0]), -0.3 + std::sin(250 * x[2]));
+  };
+  for (const auto &[dof, x] : points)
+    c.fe->velocity()[dof] = velocity(Vector3d(x[0], x[1], x[2]))[comp[dof]];
+  std::size_t n_free = 0;
+  for (std::size_t i = 0; i < c.pd->size(); ++i)
+    if (!c.pd->is_tied(i))
+      {
+        ++n_free;
+        for (int d = 0; d < 3; ++d)
+          c.pd->v[d][i] = velocity(c.pd->particles().position(i))[d];
+      }
+  auto momentum = [&]() { return c.momentum(comp); };
+  time::VelocityVerlet integrator(*c.system);
+  integrator.initialise(0.0);
+  const double   dt = 0.5 * c.system->stable_time_step();
+  const Vector3d P0 = momentum();
+  double         worst = 0;
+  for (int k = 0; k < 40; ++k)
+    {
+      integrator.step(dt);
+      worst = std::max(worst, (momentum() - P0).norm() / P0.norm());
+    }
+  std::printf("  V6 with %zu free particles: |P0| = %.4g kg m/s, max |P - P0| / |P0| over 40 steps = %.3e\n", n_free,
+              P0.norm(), worst);
+  EXPECT_GT(n_free, 0u);
+  EXPECT_LE(worst, 1e-10);
 }
