@@ -80,7 +80,8 @@ namespace shard::app
           }
         field = std::make_unique<fem::ElasticFarField<3>>(
           input, tria, [this](const unsigned int cell, const dealii::Point<3> &) { return region.fe_weight(cell); });
-        coupled = std::make_unique<coupling::CoupledSystem<3>>(*field, *pd_system, region, tria);
+        coupled = std::make_unique<coupling::CoupledSystem<3>>(*field, *pd_system, region, tria,
+                                                               input.coupling.consistent);
 
         // Free particles start with their material's initial velocity (the nodes, and so the tied
         // particles, have theirs from the far field).
@@ -126,7 +127,14 @@ namespace shard::app
             << input.peridynamics.lattice_spacing << " m, horizon " << pd_system->settings().delta << " m, " << bonds
             << " bonds\n"
             << "coupling    " << input.coupling.core.kind << " core, layer " << input.coupling.layer_width
-            << " horizons, " << input.coupling.profile << " profile, strong tie\n"
+            << " horizons, " << input.coupling.profile << " profile, strong tie\n";
+        if (input.coupling.consistent)
+          {
+            const auto &c = coupled->correction();
+            log << "weights     consistent: " << c.rows << " node rows, max |gamma - beta| " << c.max_change
+                << ", least-squares residual " << c.residual << " after " << c.iterations << " iterations\n";
+          }
+        log
             << "mass        " << mass << " kg\n";
       }
 

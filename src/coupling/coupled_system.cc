@@ -3,7 +3,11 @@
 
 #include <deal.II/base/quadrature.h>
 #include <deal.II/fe/fe_values.h>
+#include <deal.II/base/quadrature_lib.h>
 #include <deal.II/base/symmetric_tensor.h>
+
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/Sparse>
 
 #include <algorithm>
 #include <array>
@@ -99,7 +103,8 @@ namespace shard::coupling
 
   template <int dim>
   CoupledSystem<dim>::CoupledSystem(fem::ElasticFarField<dim> &fe_, pd::PeridynamicSystem &pd_,
-                                    const BlendedRegion &region, const Triangulation<dim> &tria)
+                                    const BlendedRegion &region, const Triangulation<dim> &tria,
+                                    const bool consistent)
     : fe(fe_)
     , pd(pd_)
   {
@@ -163,7 +168,143 @@ namespace shard::coupling
               }
           }
       }
+    if (consistent && !tied_index.empty())
+      correct_subtraction_weights(region, tria);
     interpolate_tied();
+  }
+
+  // ---------------------------------------------------------------------------------------------
+  // Consistent subtraction weights. Under a uniform stress sigma (affine u, every particle with
+  // beta > 0 has its full family, so F_k is exact and P_k = sigma), the nodal force of node a is
+  //   -sigma . ( int_FE grad N_a + b_a - sum_k w_k grad N_a(x_k) ),
+  //   b_a = sum_k beta_k V_k dF_k/du_a = sum_k beta_k V_k sum_j c_kj (t_j N_a(x_j) - t_k N_a(x_k))
+  // (c_kj the PD gradient weights, t the tied flag), and the pure-FE force is
+  // -sigma . int_all grad N_a. With w_k = beta_k V_k the two differ by the nonlocal gradient's
+  // error on the Q1 field (the ghost force, docs/theory.md Sec. 13). Here the weights are
+  // corrected, w = beta V + dw, so that for every node of a tied cell
+  //   sum_k w_k grad N_a(x_k) = b_a - int_PD grad N_a      (3 equations per node),
+  // with the least-norm dw = B^T lambda, (B B^T) lambda = r, B_(a d),k = d_d N_a(x_k). The
+  // correction is geometric (computed once, no deformation enters), keeps the energy form (so
+  // the scheme still conserves energy and momentum) and makes the linear patch test exact: the
+  // idea of variationally consistent integration (Chen, Hillman & Rueter, IJNME 95 (2013) 387),
+  // applied to the particle quadrature of the FE share.
+  template <int dim>
+  void
+  CoupledSystem<dim>::correct_subtraction_weights(const BlendedRegion &region, const Triangulation<dim> &tria)
+  {
+    const std::size_t nt = tied_index.size();
+    std::vector<std::int32_t> tied_pos(pd.size(), -1);
+    for (std::size_t k = 0; k < nt; ++k)
+      tied_pos[tied_index[k]] = static_cast<std::int32_t>(k);
+    // Scalar nodes: the component-0 dof of each vertex.
+    std::vector<unsigned int> vertex_dofs;
+    for (unsigned int m = 0; m < n_cell_dofs; ++m)
+      if (component[m] == 0)
+        vertex_dofs.push_back(m);
+    const std::size_t nv = vertex_dofs.size();
+    std::map<types::global_dof_index, int> row;
+    std::vector<int>                       node(nt * nv);
+    for (std::size_t k = 0; k < nt; ++k)
+      for (std::size_t q = 0; q < nv; ++q)
+        node[k * nv + q] = row.emplace(dofs[k * n_cell_dofs + vertex_dofs[q]], static_cast<int>(row.size())).first->second;
+    const std::size_t n_rows = row.size();
+    auto N = [&](const std::size_t k, const std::size_t q) { return shape[k * n_cell_dofs + vertex_dofs[q]]; };
+    auto dN = [&](const std::size_t k, const std::size_t q, const unsigned int d) {
+      return gradient[(k * n_cell_dofs + vertex_dofs[q]) * dim + d];
+    };
+
+    std::vector<Eigen::Vector3d> r(n_rows, Eigen::Vector3d::Zero());
+    // Rows that a particle with a one-sided family (a free surface within its horizon: the first
+    // moment sum_j c_ij does not vanish) reaches get no equation: the PD surface effect is not a
+    // blending error, and chasing it with weights stiffens the layer unevenly (it doubled the
+    // V3 reflection in the 4 mm bar).
+    std::vector<std::uint8_t> skip(n_rows, 0);
+    const double              delta = pd.settings().delta;
+    // b_a from the PD gradient weights of every particle that carries energy.
+    for (std::size_t i = 0; i < pd.size(); ++i)
+      {
+        const double s = region.beta[i] * pd.particles().volume[i];
+        if (!(s > 0))
+          continue;
+        Eigen::Vector3d csum = Eigen::Vector3d::Zero();
+        pd.for_each_gradient_weight(i, [&](const std::size_t j, const Eigen::Vector3d &c) {
+          csum += c;
+          if (const auto kj = tied_pos[j]; kj >= 0)
+            for (std::size_t q = 0; q < nv; ++q)
+              r[node[kj * nv + q]] += s * N(kj, q) * c;
+        });
+        if (const auto ki = tied_pos[i]; ki >= 0)
+          for (std::size_t q = 0; q < nv; ++q)
+            r[node[ki * nv + q]] -= s * N(ki, q) * csum;
+        if (csum.norm() * delta > 1e-8)
+          pd.for_each_gradient_weight(i, [&](const std::size_t j, const Eigen::Vector3d &) {
+            if (const auto kj = tied_pos[j]; kj >= 0)
+              for (std::size_t q = 0; q < nv; ++q)
+                skip[node[kj * nv + q]] = 1;
+          });
+      }
+    // - int over the PD cells of grad N_a (2-point Gauss is exact for the Q1 gradient).
+    {
+      const auto   &dh = fe.get_dof_handler();
+      FEValues<dim> values(fe.get_mapping(), dh.get_fe(), QGauss<dim>(2), update_gradients | update_JxW_values);
+      std::vector<types::global_dof_index> cell_dofs(n_cell_dofs);
+      for (const auto &cell : dh.active_cell_iterators())
+        {
+          if (region.fe_cell.empty() || region.fe_cell[cell->active_cell_index()])
+            continue;
+          cell->get_dof_indices(cell_dofs);
+          values.reinit(cell);
+          for (const auto q : vertex_dofs)
+            if (const auto it = row.find(cell_dofs[q]); it != row.end())
+              for (const auto p : values.quadrature_point_indices())
+                {
+                  const auto g = values.shape_grad_component(q, p, 0);
+                  for (unsigned int d = 0; d < dim; ++d)
+                    r[it->second][d] -= g[d] * values.JxW(p);
+                }
+        }
+    }
+    // - the present weights' share, and B.
+    std::vector<Eigen::Triplet<double>> entries;
+    entries.reserve(nt * nv * dim);
+    for (std::size_t k = 0; k < nt; ++k)
+      for (std::size_t q = 0; q < nv; ++q)
+        for (unsigned int d = 0; d < dim; ++d)
+          {
+            r[node[k * nv + q]][d] -= weight[k] * dN(k, q, d);
+            if (!skip[node[k * nv + q]])
+              entries.emplace_back(static_cast<int>(dim * node[k * nv + q] + d), static_cast<int>(k), dN(k, q, d));
+          }
+    Eigen::SparseMatrix<double> B(static_cast<int>(dim * n_rows), static_cast<int>(nt));
+    B.setFromTriplets(entries.begin(), entries.end());
+    Eigen::VectorXd rhs(dim * n_rows);
+    for (std::size_t a = 0; a < n_rows; ++a)
+      for (unsigned int d = 0; d < dim; ++d)
+        rhs[dim * a + d] = skip[a] ? 0.0 : r[a][d];
+    // B is rank-deficient (sum_a N_a = 1 makes B^T vanish on a constant lambda, and a few
+    // patterns of the layer's edge add to that), so r is matched in the least-squares sense:
+    // CGLS from dw = 0 (Eigen's LeastSquaresConjugateGradient) stays in the range of B^T and
+    // converges to the least-norm least-squares dw; the unmatched part is reported as the residual.
+    Eigen::Vector3d net = Eigen::Vector3d::Zero();
+    for (std::size_t a = 0; a < n_rows; ++a)
+      net += r[a];
+    corr.net = net.norm();
+    Eigen::LeastSquaresConjugateGradient<Eigen::SparseMatrix<double>> cgls;
+    cgls.setTolerance(1e-12);
+    cgls.setMaxIterations(5000);
+    cgls.compute(B);
+    const Eigen::VectorXd dw = cgls.solve(rhs);
+    corr.iterations          = static_cast<unsigned int>(cgls.iterations());
+    corr.rows     = n_rows;
+    corr.initial  = rhs.norm();
+    corr.residual = rhs.norm() > 0 ? (B * dw - rhs).norm() / rhs.norm() : 0.0;
+    (void)tria;
+    for (std::size_t k = 0; k < nt; ++k)
+      {
+        weight[k] += dw[static_cast<Eigen::Index>(k)];
+        corr.max_change = std::max(corr.max_change, std::abs(dw[static_cast<Eigen::Index>(k)]) /
+                                                      pd.particles().volume[tied_index[k]]);
+      }
   }
 
   template <int dim>

@@ -194,6 +194,10 @@ namespace shard::io
       prm.declare_entry("profile", "cubic", Patterns::Selection("linear|cubic"),
                         "Blending profile across the layer of the distance s = d / width from the core: "
                         "linear 1 - s or cubic 1 - 3 s^2 + 2 s^3 (C1 at both ends)");
+      prm.declare_entry("consistent weights", "true", Patterns::Bool(),
+                        "Correct the particles' share of the element energy once at the start so that every "
+                        "uniform stress gives the pure-FE nodal forces (the patch test V4; docs/theory.md Sec. 13); "
+                        "false keeps the plain beta V weights");
       prm.leave_subsection();
     }
 
@@ -790,6 +794,7 @@ namespace shard::io
         in.coupling.core = read_shape(prm, file, "Coupling", dim);
       in.coupling.layer_width = prm.get_double("layer width");
       in.coupling.profile     = prm.get("profile");
+      in.coupling.consistent  = prm.get_bool("consistent weights");
       prm.leave_subsection();
 
       if (in.model != "pd")

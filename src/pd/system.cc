@@ -1092,6 +1092,22 @@ namespace shard::pd
     tied = std::move(tied_);
   }
 
+  void
+  PeridynamicSystem::for_each_gradient_weight(
+    const std::size_t i, const std::function<void(std::size_t, const Eigen::Vector3d &)> &fn) const
+  {
+    const auto &m = models[model_index[i]];
+    if (m.kind != ModelKind::correspondence || fragment[i])
+      return;
+    const Matrix3d Ki = mat(Kinv, i);
+    for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+      if (fam.bond_state[b])
+        {
+          const auto j = fam.neighbours[b];
+          fn(j, bond_weight(m, b) * (Ki * (p.position(j) - p.position(i))));
+        }
+  }
+
   std::size_t
   PeridynamicSystem::n_contact_ghosts() const
   {

@@ -40,20 +40,20 @@ namespace
     double                                         L, dx, delta;
 
     Coupled(const double L_, const unsigned int n, const double dx_, const double core_half, const double layers,
-            const coupling::Profile profile, const std::string &op = "assembled")
+            const coupling::Profile profile, const std::string &op = "assembled", const bool consistent = true)
       : Coupled(shard::testing::box(3, std::to_string(L_) + ", " + std::to_string(L_) + ", " + std::to_string(L_),
                                     std::to_string(n) + ", " + std::to_string(n) + ", " + std::to_string(n), 1e-3, 1,
                                     op) +
                   shard::testing::steel(),
                 Vector3d::Constant(0.5 * L_ - core_half), Vector3d::Constant(0.5 * L_ + core_half), dx_, layers,
-                profile)
+                profile, consistent)
     {
       L = L_;
     }
 
     /// Any deck (mesh, material 1, boundaries) with a box core [lower, upper].
     Coupled(const std::string &text, const Vector3d &lower, const Vector3d &upper, const double dx_,
-            const double layers, const coupling::Profile profile)
+            const double layers, const coupling::Profile profile, const bool consistent = true)
       : input(shard::testing::parse(text))
       , tria(MPI_COMM_WORLD)
       , L(0)
@@ -87,7 +87,7 @@ namespace
       fe = std::make_unique<fem::ElasticFarField<3>>(input, tria, [this](const unsigned int cell, const Point<3> &) {
         return region.fe_weight(cell);
       });
-      system = std::make_unique<coupling::CoupledSystem<3>>(*fe, *pd, region, tria);
+      system = std::make_unique<coupling::CoupledSystem<3>>(*fe, *pd, region, tria, consistent);
     }
 
     /// The vector component of every FE dof.
@@ -290,27 +290,42 @@ namespace
 
 TEST(Coupling, PatchTestV4)
 {
-  // Ghost forces in the layer and away from it, for both profiles and two layer widths. Away
-  // from the layer (pure FE nodes, free particles) the affine field is reproduced to round-off;
-  // in the layer the ghost force falls as the layer widens (the figures are printed; the issue's
-  // 1e-2 in the layer is not reached yet, see docs/validation.md).
+  // Ghost forces in the layer and away from it, for both profiles and two layer widths, with the
+  // subtraction weights w_i = beta_i V_i as they come and with the consistency correction (the
+  // default; CoupledSystem::correct_subtraction_weights). Away from the layer (pure FE nodes,
+  // free particles) the affine field is reproduced to round-off either way. Uncorrected, the
+  // layer's ghost force is the nonlocal gradient's error on the Q1 field (docs/theory.md Sec. 13)
+  // and falls as the layer widens; corrected, it is what the least-squares solve leaves.
   for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
     {
       double previous = 0;
       for (const double layers : {2.0, 3.0})
-      {
-        Coupled     c(18e-3, 18, 0.5e-3, 3e-3, layers, profile);
-        const auto  g = patch_test(c);
-        std::printf("  V4 %s, layer %.0f horizons: max |f| / (E eps dx^2) in the layer %.3e (at %.4g %.4g %.4g), "
-                    "away from it %.3e, free particles %.3e\n",
-                    profile == coupling::Profile::linear ? "linear" : "cubic", layers, g.layer, g.where[0], g.where[1],
-                    g.where[2], g.far, g.core);
-        EXPECT_LE(g.far, 1e-10);
-        EXPECT_LE(g.core, 1e-10);
-        if (previous > 0)
-          EXPECT_LT(g.layer, previous);
-        previous = g.layer;
-      }
+        for (const bool consistent : {false, true})
+          {
+            Coupled     c(18e-3, 18, 0.5e-3, 3e-3, layers, profile, "assembled", consistent);
+            const auto  g  = patch_test(c);
+            const auto &cr = c.system->correction();
+            std::printf("  V4 %s, layer %.0f horizons, %s: max |f| / (E eps dx^2) in the layer %.3e (at %.4g %.4g %.4g), "
+                        "away from it %.3e, free particles %.3e\n",
+                        profile == coupling::Profile::linear ? "linear" : "cubic", layers,
+                        consistent ? "corrected" : "w = beta V", g.layer, g.where[0], g.where[1], g.where[2], g.far,
+                        g.core);
+            EXPECT_LE(g.far, 1e-10);
+            EXPECT_LE(g.core, 1e-10);
+            if (!consistent)
+              {
+                if (previous > 0)
+                  EXPECT_LT(g.layer, previous);
+                previous = g.layer;
+                EXPECT_GT(g.layer, 1e-2); // the error the correction is for is there
+                continue;
+              }
+            std::printf("    correction: %zu node rows, max |gamma - beta| %.3f, least-squares residual %.2e after %u "
+                        "iterations\n",
+                        cr.rows, cr.max_change, cr.residual, cr.iterations);
+            EXPECT_LE(g.layer, 1e-2); // the target
+            EXPECT_LT(cr.max_change, 0.3);
+          }
     }
 }
 

@@ -71,8 +71,23 @@ namespace shard::coupling
   public:
     /// `pd` holds the particles of `region` in the same order, with set_blending(region.beta,
     /// region.tied) called; `fe` was built with region.fe_weight as its weight.
+    /// `consistent`: correct the subtraction weights so that every uniform stress gives the
+    /// pure-FE nodal forces (see correct_subtraction_weights); false keeps w_i = beta_i V_i.
     CoupledSystem(fem::ElasticFarField<dim> &fe, pd::PeridynamicSystem &pd, const BlendedRegion &region,
-                  const dealii::Triangulation<dim> &tria);
+                  const dealii::Triangulation<dim> &tria, bool consistent = true);
+
+    /// What the consistency correction did: the largest |gamma_i - beta_i| over the tied
+    /// particles, the relative residual of its least-squares solve, the number of node rows.
+    struct Correction
+    {
+      double       max_change = 0; ///< max |gamma_i - beta_i|
+      double       initial    = 0; ///< |r| before [m^2]
+      double       residual   = 0; ///< |B dw - r| / |r| after
+      double       net        = 0; ///< |sum_a r_a| [m^2]: the rows' net force, which no weight can mend
+      std::size_t  rows       = 0;
+      unsigned int iterations = 0;
+    };
+    const Correction &correction() const { return corr; }
 
     double         stable_time_step() const override;
     void           kick(double h) override;
@@ -103,7 +118,9 @@ namespace shard::coupling
     std::vector<double>                          weight;    ///< beta_i V_i per tied particle
     std::vector<double>                          lambda, mu; ///< the FE cell's Lame constants per tied particle
     double                                       fe_subtracted = 0;
+    Correction                                   corr;
 
+    void correct_subtraction_weights(const BlendedRegion &region, const dealii::Triangulation<dim> &tria);
     void interpolate_tied();
     void gather_tied_forces();
   };

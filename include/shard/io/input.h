@@ -133,6 +133,7 @@ namespace shard::io
     ShapeInput  core;
     double      layer_width = 2;       ///< in horizons, >= 2
     std::string profile     = "cubic"; ///< linear | cubic
+    bool        consistent  = true;    ///< correct the subtraction weights (patch test)
   };
 
   struct ProbeInput

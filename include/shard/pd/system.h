@@ -247,6 +247,11 @@ namespace shard::pd
     void   set_blending(std::vector<double> beta, std::vector<std::uint8_t> tied);
     bool   is_tied(std::size_t i) const { return !tied.empty() && tied[i] != 0; }
     double energy_weight(std::size_t i) const { return beta.empty() ? 1.0 : beta[i]; }
+    /// The weights of correspondence particle i's deformation gradient, F_i = I + sum_j
+    /// (u_j - u_i) (x) c_ij with c_ij = w_ij K_i^-1 xi_ij over its intact bonds: calls
+    /// `fn(j, c_ij)` for each (nothing for a fragment or a bond-based particle). Owned i.
+    void for_each_gradient_weight(std::size_t i,
+                                  const std::function<void(std::size_t, const Eigen::Vector3d &)> &fn) const;
 
     /// Contact ghosts of the current configuration on this rank (0 on one rank, or while the
     /// reference halo suffices).
