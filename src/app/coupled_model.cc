@@ -1,8 +1,12 @@
-// Problem/model = coupled (issue 5, first step): the mesh of the Mesh section carries the elastic
-// far field; the Coupling section's core is peridynamic (the materials' laws and their
-// Peridynamics keys), blended into the elements over a layer (coupling/coupled_system.h). One
-// rank, 3D, Q1 for now. Output: one VTK multiblock per snapshot with the mesh (beta and the cell
-// role as cell data) and the particles (beta and tied as point data).
+// Problem/model = coupled (issue 5): the mesh of the Mesh section is the target and carries the
+// elastic far field (a material with an inelastic law gives the elements its reference elastic
+// constants: the far field must stay elastic); the Coupling section's core is peridynamic (the
+// materials' laws and their Peridynamics keys), blended into the elements over a layer
+// (coupling/coupled_system.h). Body sections are peridynamic projectiles (free particles, beta =
+// 1, body ids 1, 2, ... in input order; the target is body 0) and Rigid body sections rigid
+// ones; contact is the Peridynamics section's. One rank, 3D, Q1 for now. Output: one VTK
+// multiblock per snapshot with the mesh (beta and the cell role as cell data) and the particles
+// (beta and tied as point data).
 #include "pd_setup.h"
 #include "run_model.h"
 
@@ -13,6 +17,8 @@
 
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/utilities.h>
+#include <deal.II/grid/grid_tools.h>
+#include <deal.II/grid/grid_tools_cache.h>
 
 #include <algorithm>
 #include <cmath>
@@ -29,6 +35,7 @@ namespace shard::app
     public:
       CoupledModel(const io::Input &input_, const MPI_Comm comm_)
         : input(input_)
+        , fe_input(with_reference_moduli(input_))
         , comm(comm_)
         , tria(comm_)
         , probes(input_)
@@ -64,12 +71,12 @@ namespace shard::app
 
         double stiffest = 0;
         const auto models = pd_material_models(input, stiffest);
+        add_projectiles();
         pd::Settings settings = pd_settings(input);
-        settings.contact.enabled = false; // one body, no fragments to meet yet
         try
           {
             pd_system = std::make_unique<pd::PeridynamicSystem>(region.particles, settings, models,
-                                                                std::vector<pd::RigidBody>{},
+                                                                rigid_bodies_of(input, stiffest),
                                                                 std::vector<pd::ParticleCondition>{}, MPI_COMM_NULL);
             region.assign_roles(pd_system->families());
             pd_system->set_blending(region.beta, region.tied);
@@ -79,7 +86,7 @@ namespace shard::app
             throw InputError(file, "Peridynamics", e.what());
           }
         field = std::make_unique<fem::ElasticFarField<3>>(
-          input, tria, [this](const unsigned int cell, const dealii::Point<3> &) { return region.fe_weight(cell); });
+          fe_input, tria, [this](const unsigned int cell, const dealii::Point<3> &) { return region.fe_weight(cell); });
         coupled = std::make_unique<coupling::CoupledSystem<3>>(*field, *pd_system, region, tria,
                                                                input.coupling.consistent);
 
@@ -90,11 +97,15 @@ namespace shard::app
           initial.emplace(static_cast<int>(m.id),
                           Expressions(m.initial_velocity.empty() ? "0; 0; 0" : m.initial_velocity, 3, false, file,
                                       "Material " + std::to_string(m.id) + "/initial velocity"));
+        std::vector<Expressions> body_velocity;
+        for (const auto &b : input.bodies)
+          body_velocity.emplace_back(b.initial_velocity, 3, false, file, "Body " + b.name + "/initial velocity");
         const auto &p = pd_system->particles();
         for (std::size_t i = 0; i < p.size(); ++i)
           if (!pd_system->is_tied(i))
             {
-              const Vector3d v0 = initial.at(p.material[i])(p.position(i), 0.0);
+              const Vector3d v0 = p.body[i] > 0 ? body_velocity[p.body[i] - 1](p.position(i), 0.0) :
+                                                  initial.at(p.material[i])(p.position(i), 0.0);
               for (int d = 0; d < 3; ++d)
                 pd_system->v[d][i] = v0[d];
             }
@@ -114,7 +125,8 @@ namespace shard::app
         for (std::size_t i = 0; i < p.size(); ++i)
           if (!pd_system->is_tied(i))
             mass += pd_system->mass(i);
-        bonds = pd_system->totals().bonds;
+        history = std::make_unique<PdHistory>(input, *pd_system);
+        bonds   = history->last().bonds;
       }
 
       time::ExplicitSystem &system() override { return *coupled; }
@@ -158,8 +170,16 @@ namespace shard::app
           << "  \"particles\": " << pd_system->size() << ",\n"
           << "  \"tied_particles\": " << coupled->n_tied() << ",\n"
           << "  \"layer_width_horizons\": " << input.coupling.layer_width << ",\n"
-          << "  \"profile\": \"" << input.coupling.profile << "\",\n";
+          << "  \"profile\": \"" << input.coupling.profile << "\",\n"
+          << "  \"broken_bonds\": " << history->last().broken_bonds << ",\n"
+          << region_json(*history);
+        const auto &p = coupled->phase_times();
+        j << "  \"phases\": {\"pd_forces\": " << p.pd << ", \"fe_forces\": " << p.fe << ", \"tie\": " << p.tie
+          << ", \"consistency_correction\": " << p.correction << "},\n";
       }
+
+      std::vector<std::string> history_columns() const override { return history->columns(); }
+      std::vector<double>      history_values() const override { return history->values(); }
 
       void record(const double t) override { probes.record(t, field->probe_values()); }
       void flush() const override { probes.flush(); }
@@ -182,6 +202,7 @@ namespace shard::app
 
     private:
       const io::Input                                 &input;
+      const io::Input                                  fe_input; ///< the input with elastic constants for every law
       MPI_Comm                                         comm;
       dealii::parallel::distributed::Triangulation<3>  tria;
       coupling::BlendedRegion                          region;
@@ -189,8 +210,86 @@ namespace shard::app
       std::unique_ptr<fem::ElasticFarField<3>>         field;
       std::unique_ptr<coupling::CoupledSystem<3>>      coupled;
       ProbeTable                                       probes;
+      std::unique_ptr<PdHistory>                       history;
       double                                           mass  = 0;
       unsigned long                                    bonds = 0;
+
+      /// The input with each material's elastic constants and density for the elements: an
+      /// inelastic law (JH-2, Johnson-Cook) gives its reference moduli, the far field stays elastic.
+      static io::Input
+      with_reference_moduli(const io::Input &in)
+      {
+        io::Input out = in;
+        for (auto &m : out.materials)
+          if (m.model != "elastic")
+            {
+              const auto law  = make_law(m, in.file);
+              m.density       = law->density();
+              m.bulk_modulus  = law->reference_bulk_modulus();
+              m.shear_modulus = law->reference_shear_modulus();
+              if (!(m.bulk_modulus > 0 && m.shear_modulus > 0))
+                throw InputError(in.file, "Material " + std::to_string(m.id) + "/model",
+                                 "model = " + m.model + " has no elastic constants for the far field");
+            }
+        return out;
+      }
+
+      /// The Body sections: free particles of body 1, 2, ... (beta = 1, no host cell), which must not
+      /// overlap the target at the start (neither its particles nor its mesh cells).
+      void
+      add_projectiles()
+      {
+        const auto &in = input.peridynamics;
+        std::vector<std::string> names{"target (the mesh)"};
+        pd::Particles            bodies;
+        for (std::size_t b = 0; b < input.bodies.size(); ++b)
+          {
+            const auto &body = input.bodies[b];
+            std::size_t added = 0;
+            try
+              {
+                added = pd::fill_shape(bodies, shape_of(body.shape), in.lattice_spacing, pd::LatticeAlignment::centred,
+                                       static_cast<int>(b + 1), static_cast<int>(body.material_id), 3, 1.0);
+              }
+            catch (const std::exception &e)
+              {
+                throw InputError(input.file, "Body " + body.name, e.what());
+              }
+            if (added == 0)
+              throw InputError(input.file, "Body " + body.name + "/shape",
+                               "no lattice point of spacing " + std::to_string(in.lattice_spacing) + " m lies in the shape");
+            names.push_back(body.name);
+          }
+        if (bodies.size() == 0)
+          return;
+        // Inside a mesh cell: overlapping the target (also where it has no particles). The mesh's
+        // bounding box first: deal.II's search for a point outside the mesh is slow (it was 20 s
+        // for 785 points above a 21,600-cell plate).
+        dealii::GridTools::Cache<3> cache(tria);
+        Vector3d                    lo = Vector3d::Constant(std::numeric_limits<double>::max()), hi = -lo;
+        for (const auto &v : tria.get_vertices())
+          for (int d = 0; d < 3; ++d)
+            lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
+        for (std::size_t i = 0; i < bodies.size(); ++i)
+          {
+            const Vector3d x = bodies.position(i);
+            if ((x.array() < lo.array()).any() || (x.array() > hi.array()).any())
+              continue;
+            const auto found =
+              dealii::GridTools::find_active_cell_around_point(cache, dealii::Point<3>(x[0], x[1], x[2]));
+            if (found.first.state() == dealii::IteratorState::valid)
+              throw InputError(input.file, "Body " + names[bodies.body[i]],
+                               "overlaps the target mesh at the start (a particle at " + std::to_string(x[0]) + ", " +
+                                 std::to_string(x[1]) + ", " + std::to_string(x[2]) + " lies in a cell)");
+          }
+        for (std::size_t i = 0; i < bodies.size(); ++i)
+          {
+            region.particles.add(bodies.position(i), bodies.volume[i], bodies.body[i], bodies.material[i]);
+            region.host_cell.push_back(coupling::BlendedRegion::no_cell);
+            region.beta.push_back(1.0);
+          }
+        check_bodies_apart(region.particles, names, input.file, in.lattice_spacing);
+      }
 
       void
       check_core_in_mesh(const coupling::Blending &b) const

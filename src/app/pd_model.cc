@@ -260,6 +260,122 @@ Expressions::operator()(const Vector3d &x, const double t) const
     return pieces;
   }
 
+  std::vector<pd::RigidBody>
+  rigid_bodies_of(const io::Input &input, const double stiffest)
+  {
+    const auto &in = input.peridynamics;
+    auto vec = [](const std::array<double, 3> &a) { return Vector3d(a[0], a[1], a[2]); };
+    std::vector<pd::RigidBody> rigid;
+    for (const auto &r : input.rigid_bodies)
+      {
+        pd::RigidBody body;
+        body.name       = r.name;
+        body.kind       = r.shape.kind == "sphere" ? pd::RigidBody::Kind::sphere :
+                          r.shape.kind == "plane"  ? pd::RigidBody::Kind::plane :
+                                                     pd::RigidBody::Kind::cylinder;
+        body.position   = vec(r.shape.centre);
+        body.axis       = vec(r.shape.axis);
+        body.radius     = r.shape.radius;
+        body.length     = r.shape.length;
+        body.velocity   = vec(r.velocity);
+        body.mass       = r.mass;
+        body.prescribed = r.prescribed;
+        body.law        = r.law == "quadratic" ? pd::RigidBody::Law::quadratic : pd::RigidBody::Law::linear;
+        // Automatic penalty: one contact neighbour's stiffness, 15 c dx^3 / delta.
+        body.stiffness = r.stiffness > 0 ? r.stiffness : 15 * stiffest * std::pow(in.lattice_spacing, 3) / in.delta();
+        rigid.push_back(body);
+      }
+    return rigid;
+  }
+
+  void
+  check_bodies_apart(const pd::Particles &p, const std::vector<std::string> &names, const std::string &file,
+                     const double dx)
+  {
+    if (names.size() < 2)
+      return;
+    // A cell grid of size dx: pairs of different bodies closer than 0.99 dx.
+    std::map<std::array<long long, 3>, std::vector<std::size_t>> cells;
+    auto cell = [&](const std::size_t i) {
+      return std::array<long long, 3>{{static_cast<long long>(std::floor(p.x[i] / dx)),
+                                       static_cast<long long>(std::floor(p.y[i] / dx)),
+                                       static_cast<long long>(std::floor(p.z[i] / dx))}};
+    };
+    for (std::size_t i = 0; i < p.size(); ++i)
+      cells[cell(i)].push_back(i);
+    for (std::size_t i = 0; i < p.size(); ++i)
+      {
+        const auto c = cell(i);
+        for (long long a = -1; a <= 1; ++a)
+          for (long long b = -1; b <= 1; ++b)
+            for (long long d = -1; d <= 1; ++d)
+              {
+                const auto it = cells.find({{c[0] + a, c[1] + b, c[2] + d}});
+                if (it == cells.end())
+                  continue;
+                for (const auto j : it->second)
+                  if (p.body[j] != p.body[i] && (p.position(j) - p.position(i)).norm() < 0.99 * dx)
+                    throw InputError(file, "Body " + names[p.body[j]],
+                                     "overlaps body '" + names[p.body[i]] + "' at the start (particles closer than dx at " +
+                                       std::to_string(p.x[i]) + ", " + std::to_string(p.y[i]) + ", " +
+                                       std::to_string(p.z[i]) + ")");
+              }
+      }
+  }
+
+  PdHistory::PdHistory(const io::Input &input, const pd::PeridynamicSystem &system_)
+    : system(system_)
+    , all(system_.totals())
+  {
+    if (input.peridynamics.damage_region.kind == "none")
+      return;
+    const pd::Shape   region = shape_of(input.peridynamics.damage_region);
+    const auto       &p      = system.particles();
+    mask.resize(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i)
+      mask[i] = region.contains(p.position(i), 1e-9 * input.peridynamics.lattice_spacing) ? 1 : 0;
+    part = system.totals(&mask);
+  }
+
+  std::vector<std::string>
+  PdHistory::columns() const
+  {
+    std::vector<std::string> c{"contact_energy", "dissipated_energy", "broken_bonds", "broken_bond_fraction",
+                               "damaged_fraction", "fragments"};
+    if (has_region())
+      c.insert(c.end(), {"region_broken_bonds", "region_damaged_fraction"});
+    return c;
+  }
+
+  std::vector<double>
+  PdHistory::values() const
+  {
+    all = system.totals();
+    std::vector<double> v{all.contact_energy,
+                          all.dissipated_energy,
+                          static_cast<double>(all.broken_bonds),
+                          all.bonds ? static_cast<double>(all.broken_bonds) / all.bonds : 0.0,
+                          all.damaged_fraction,
+                          static_cast<double>(all.fragments)};
+    if (has_region())
+      {
+        part = system.totals(&mask);
+        v.insert(v.end(), {static_cast<double>(part.broken_bonds), part.damaged_fraction});
+      }
+    return v;
+  }
+
+  std::string
+  region_json(const PdHistory &h)
+  {
+    if (!h.has_region())
+      return "";
+    std::ostringstream j;
+    j << "  \"region_broken_bonds\": " << h.last_region().broken_bonds << ",\n"
+      << "  \"region_damaged_fraction\": " << h.last_region().damaged_fraction << ",\n";
+    return j.str();
+  }
+
   namespace
   {
     class PdModel : public RunModel
@@ -311,29 +427,10 @@ Expressions::operator()(const Vector3d &x, const double t) const
             initial_velocity.emplace_back(body.initial_velocity, dim, false, file, section + "/initial velocity");
             names.push_back(body.name);
           }
-        check_bodies_apart(particles);
+        check_bodies_apart(particles, names, file, in.lattice_spacing);
         particles.permute(pd::morton_order(particles, delta));
 
-        std::vector<pd::RigidBody> rigid;
-        for (const auto &r : input.rigid_bodies)
-          {
-            pd::RigidBody body;
-            body.name       = r.name;
-            body.kind       = r.shape.kind == "sphere" ? pd::RigidBody::Kind::sphere :
-                              r.shape.kind == "plane"  ? pd::RigidBody::Kind::plane :
-                                                         pd::RigidBody::Kind::cylinder;
-            body.position   = vec(r.shape.centre);
-            body.axis       = vec(r.shape.axis);
-            body.radius     = r.shape.radius;
-            body.length     = r.shape.length;
-            body.velocity   = vec(r.velocity);
-            body.mass       = r.mass;
-            body.prescribed = r.prescribed;
-            body.law        = r.law == "quadratic" ? pd::RigidBody::Law::quadratic : pd::RigidBody::Law::linear;
-            // Automatic penalty: one contact neighbour's stiffness, 15 c dx^3 / delta.
-            body.stiffness = r.stiffness > 0 ? r.stiffness : 15 * stiffest * std::pow(in.lattice_spacing, 3) / delta;
-            rigid.push_back(body);
-          }
+        const std::vector<pd::RigidBody> rigid = rigid_bodies_of(input, stiffest);
 
         std::vector<pd::ParticleCondition> conditions;
         std::vector<std::pair<pd::Shape, std::pair<std::array<bool, 3>, Expressions>>> initial_sets;
@@ -390,7 +487,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
         for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
           mass += pd_system->mass(i);
         total_mass = pd_system->sum_over_ranks(std::vector<double>{mass})[0];
-        last_totals = pd_system->totals();
+        history     = std::make_unique<PdHistory>(input, *pd_system);
+        last_totals = history->last();
       }
 
       time::ExplicitSystem &system() override { return *pd_system; }
@@ -425,27 +523,17 @@ Expressions::operator()(const Vector3d &x, const double t) const
           << "  \"particles\": " << pd_system->global_size() << ",\n"
           << "  \"bonds\": " << t.bonds << ",\n"
           << "  \"broken_bonds\": " << t.broken_bonds << ",\n"
+          << region_json(*history)
           << "  \"bytes_per_bond\": " << pd::PeridynamicSystem::bytes_per_bond << ",\n";
       }
 
-      std::vector<std::string>
-      history_columns() const override
-      {
-        return {"contact_energy", "dissipated_energy", "broken_bonds", "broken_bond_fraction", "damaged_fraction",
-                "fragments"};
-      }
-
+      std::vector<std::string> history_columns() const override { return history->columns(); }
       std::vector<double>
       history_values() const override
       {
-        const auto t = pd_system->totals();
-        last_totals  = t;
-        return {t.contact_energy,
-                t.dissipated_energy,
-                static_cast<double>(t.broken_bonds),
-                t.bonds ? static_cast<double>(t.broken_bonds) / t.bonds : 0.0,
-                t.damaged_fraction,
-                static_cast<double>(t.fragments)};
+        auto v      = history->values();
+        last_totals = history->last();
+        return v;
       }
 
       void
@@ -508,6 +596,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
       MPI_Comm                                comm;
       std::unique_ptr<pd::PeridynamicSystem>  pd_system;
       double                                  total_mass = 0;
+      std::unique_ptr<PdHistory>              history;
       mutable pd::Totals                      last_totals; ///< of the last collective totals() call
       std::vector<std::string>                names;
       io::CsvTable                            bodies_table;
@@ -574,44 +663,6 @@ Expressions::operator()(const Vector3d &x, const double t) const
             particles.add(x, value.second, body_id, value.first);
           }
         return global.size();
-      }
-
-      /// Bodies must not overlap at the start: the closest particles of two bodies must be at
-      /// least one lattice spacing apart (contact would otherwise fire at full force).
-      void
-      check_bodies_apart(const pd::Particles &p) const
-      {
-        if (input.bodies.size() < 2)
-          return;
-        const double dx = input.peridynamics.lattice_spacing;
-        // A cell grid of size dx: pairs of different bodies closer than 0.99 dx.
-        std::map<std::array<long long, 3>, std::vector<std::size_t>> cells;
-        auto cell = [&](const std::size_t i) {
-          return std::array<long long, 3>{static_cast<long long>(std::floor(p.x[i] / dx)),
-                                          static_cast<long long>(std::floor(p.y[i] / dx)),
-                                          static_cast<long long>(std::floor(p.z[i] / dx))};
-        };
-        for (std::size_t i = 0; i < p.size(); ++i)
-          cells[cell(i)].push_back(i);
-        for (std::size_t i = 0; i < p.size(); ++i)
-          {
-            const auto c = cell(i);
-            for (long long a = -1; a <= 1; ++a)
-              for (long long b = -1; b <= 1; ++b)
-                for (long long d = -1; d <= 1; ++d)
-                  {
-                    const auto it = cells.find({c[0] + a, c[1] + b, c[2] + d});
-                    if (it == cells.end())
-                      continue;
-                    for (const auto j : it->second)
-                      if (p.body[j] != p.body[i] && (p.position(j) - p.position(i)).norm() < 0.99 * dx)
-                        throw InputError(input.file, "Body " + input.bodies[p.body[j]].name,
-                                         "overlaps body '" + input.bodies[p.body[i]].name +
-                                           "' at the start (particles closer than dx at " +
-                                           std::to_string(p.x[i]) + ", " + std::to_string(p.y[i]) + ", " +
-                                           std::to_string(p.z[i]) + ")");
-                  }
-          }
       }
     };
   } // namespace

@@ -33,11 +33,43 @@ namespace shard::app
     unsigned int                                dim;
   };
 
+  /// The constitutive law of a Material section (InputError naming the key on failure).
+  std::shared_ptr<const materials::Material> make_law(const io::MaterialInput &m, const std::string &file);
+
   /// Peridynamics and contact settings of the input.
   pd::Settings pd_settings(const io::Input &input);
   /// One model per material id (law from the materials library, the Material/Peridynamics keys);
   /// `stiffest`: the largest micromodulus scale, for automatic penalties. Throws InputError.
   std::vector<pd::MaterialModel> pd_material_models(const io::Input &input, double &stiffest);
+
+  /// The Rigid body sections; automatic penalties from `stiffest` (see pd_material_models).
+  std::vector<pd::RigidBody> rigid_bodies_of(const io::Input &input, double stiffest);
+  /// Bodies must not overlap at the start: particles of different bodies (names by body index)
+  /// closer than 0.99 dx are an InputError naming both (contact would fire at full force).
+  void check_bodies_apart(const pd::Particles &p, const std::vector<std::string> &names, const std::string &file,
+                          double dx);
+
+  /// The history columns of a peridynamic run: contact and dissipated energy, broken bonds (count,
+  /// fraction), damaged fraction, fragments, and with a Peridynamics/Damage region the same
+  /// count and fraction over its particles (region_broken_bonds, region_damaged_fraction).
+  class PdHistory
+  {
+  public:
+    PdHistory(const io::Input &input, const pd::PeridynamicSystem &system);
+    std::vector<std::string> columns() const;
+    std::vector<double>      values() const; ///< collective
+    const pd::Totals        &last() const { return all; }        ///< of the last values() call
+    const pd::Totals        &last_region() const { return part; } ///< likewise, over the region
+    bool                     has_region() const { return !mask.empty(); }
+
+  private:
+    const pd::PeridynamicSystem &system;
+    std::vector<std::uint8_t>    mask; ///< per local particle: in the damage region (empty: none)
+    mutable pd::Totals           all, part;
+  };
+
+  /// The region figures of the last history row as JSON members ("" without a region).
+  std::string region_json(const PdHistory &h);
 
   /// Write this rank's particles (displacement, velocity, damage, JH-2 damage, pressure, von Mises,
   /// stress, plastic strain, body, material, fragment, rank, and `extra` per owned particle) as

@@ -10,6 +10,7 @@
 #include <Eigen/Sparse>
 
 #include <algorithm>
+#include <chrono>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -41,6 +42,8 @@ namespace shard::coupling
     std::vector<std::uint8_t> has_particles(cell_in_layer.size(), 0);
     for (std::size_t i = 0; i < beta.size(); ++i)
       {
+        if (host_cell[i] == no_cell)
+          continue; // a projectile's particle: free
         has_particles[host_cell[i]] = 1;
         bool layer = beta[i] < 1;
         for (auto b = families.offsets[i]; b < families.offsets[i + 1] && !layer; ++b)
@@ -53,7 +56,7 @@ namespace shard::coupling
         fe_cell[k] = 1; // no particles: the elements carry it
     tied.resize(beta.size());
     for (std::size_t i = 0; i < beta.size(); ++i)
-      tied[i] = fe_cell[host_cell[i]];
+      tied[i] = host_cell[i] == no_cell ? 0 : fe_cell[host_cell[i]];
   }
 
   template <int dim>
@@ -169,7 +172,11 @@ namespace shard::coupling
           }
       }
     if (consistent && !tied_index.empty())
-      correct_subtraction_weights(region, tria);
+      {
+        const auto start = std::chrono::steady_clock::now();
+        correct_subtraction_weights(region, tria);
+        times.correction = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      }
     interpolate_tied();
   }
 
@@ -416,10 +423,22 @@ namespace shard::coupling
   void
   CoupledSystem<dim>::compute_accelerations(const double t)
   {
+    using clock  = std::chrono::steady_clock;
+    auto seconds = [](const clock::time_point a, const clock::time_point b) {
+      return std::chrono::duration<double>(b - a).count();
+    };
+    const auto t0 = clock::now();
     interpolate_tied();
+    const auto t1 = clock::now();
     pd.compute_accelerations(t);
+    const auto t2 = clock::now();
     gather_tied_forces();
+    const auto t3 = clock::now();
     fe.compute_accelerations(t);
+    const auto t4 = clock::now();
+    times.tie += seconds(t0, t1) + seconds(t2, t3);
+    times.pd += seconds(t1, t2);
+    times.fe += seconds(t3, t4);
   }
 
   template <int dim>

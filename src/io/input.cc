@@ -183,6 +183,19 @@ namespace shard::io
     }
 
     void
+    declare_damage_region(ParameterHandler &prm)
+    {
+      prm.enter_subsection("Peridynamics");
+      prm.enter_subsection("Damage region");
+      declare_shape(prm, "none|box|cylinder|sphere", "none",
+                    "region whose particles (by their reference position) the history columns region_broken_bonds "
+                    "and region_damaged_fraction count, e.g. the core of a coupled run and the same volume of an "
+                    "all-PD twin; none: no such columns");
+      prm.leave_subsection();
+      prm.leave_subsection();
+    }
+
+    void
     declare_coupling(ParameterHandler &prm)
     {
       prm.enter_subsection("Coupling");
@@ -434,6 +447,7 @@ namespace shard::io
       declare_numerics(prm);
       declare_peridynamics(prm);
       declare_coupling(prm);
+      declare_damage_region(prm);
       for (const auto &n : names.bodies)
         declare_body(prm, n);
       for (const auto &n : names.rigid_bodies)
@@ -733,6 +747,10 @@ namespace shard::io
       pd.contact_skin             = prm.get_double("skin");
       pd.contact_search_interval  = prm.get_integer("search interval");
       prm.leave_subsection();
+      prm.enter_subsection("Damage region");
+      if (prm.get("shape") != "none")
+        pd.damage_region = read_shape(prm, file, "Peridynamics/Damage region", dim);
+      prm.leave_subsection();
       prm.leave_subsection();
 
       for (const auto &n : names.bodies)
@@ -797,16 +815,23 @@ namespace shard::io
       in.coupling.consistent  = prm.get_bool("consistent weights");
       prm.leave_subsection();
 
-      if (in.model != "pd")
+      if (in.model == "fe" && (!in.bodies.empty() || !in.rigid_bodies.empty() || !in.particle_sets.empty()))
+        throw InputError(file, "Problem/model", "'Body', 'Rigid body' and 'Particle set' subsections need model = pd "
+                                                "or coupled");
+      if (in.model == "coupled")
         {
-          if (!in.bodies.empty() || !in.rigid_bodies.empty() || !in.particle_sets.empty())
-            throw InputError(file, "Problem/model",
-                             "'Body', 'Rigid body' and 'Particle set' subsections need model = pd (in a coupled "
-                             "run the particles come from the Coupling section; projectiles are not supported "
-                             "there yet)");
-          if (in.model == "fe")
-            return;
+          if (!in.particle_sets.empty())
+            throw InputError(file, "Particle set " + in.particle_sets.front().name,
+                             "particle sets need model = pd (in a coupled run the target's conditions are the "
+                             "mesh boundaries')");
+          for (const auto &b : in.bodies)
+            if (b.shape.kind == "mesh")
+              throw InputError(file, "Body " + b.name + "/shape",
+                               "in a coupled run the mesh is the target; a projectile body is a box, cylinder or "
+                               "sphere");
         }
+      if (in.model == "fe")
+        return;
       require_positive(file, "Peridynamics/lattice spacing", pd.lattice_spacing);
       if ((pd.horizon > 0) == (pd.horizon_factor > 0))
         throw InputError(file, "Peridynamics/horizon", "give either 'horizon' or 'horizon factor' (not both)");
@@ -945,13 +970,13 @@ namespace shard::io
       if (in.materials.empty())
         throw InputError(file, "", "no 'Material <id>' subsection: every material id of the "
                                    "mesh needs its elastic constants");
-      if (in.model != "pd")
+      if (in.model == "fe")
         for (const auto &mat : in.materials)
           if (mat.model != "elastic")
             throw InputError(file, "Material " + std::to_string(mat.id) + "/model",
                              "the FE far field is linear elastic: model = " + mat.model +
-                               " needs Problem/model = pd (a coupled run with another law in its core is not "
-                               "supported yet)");
+                               " needs Problem/model = pd or coupled (where the elements take the law's reference "
+                               "elastic constants and the core the law)");
       read_peridynamics(prm, names, in);
 
       std::ostringstream echo;

@@ -113,7 +113,9 @@ namespace shard::io
                              std::to_string(id) + " but the input has no subsection 'Material " +
                              std::to_string(id) + "'");
       for (const auto &m : input.materials)
-        if (materials.count(m.id) == 0 && input.model != "pd") // pd: other bodies may use it
+        if (materials.count(m.id) == 0 && input.model != "pd" && // pd: other bodies may use it
+            std::none_of(input.bodies.begin(), input.bodies.end(),
+                         [&m](const auto &b) { return b.material_id == m.id; })) // coupled: a projectile's
           throw InputError(input.file, "Material " + std::to_string(m.id),
                            "the mesh (" + mesh_name + ") has no material id " + std::to_string(m.id) +
                              "; its material ids are: " + list(materials));

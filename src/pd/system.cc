@@ -1255,24 +1255,25 @@ namespace shard::pd
   }
 
   Totals
-  PeridynamicSystem::totals() const
+  PeridynamicSystem::totals(const std::vector<std::uint8_t> *region) const
   {
     Totals t;
     double contact_sum = contact_energy;
-    const auto b_lo = static_cast<std::size_t>(fam.offsets[own_lo]), b_hi = static_cast<std::size_t>(fam.offsets[own_hi]);
-    t.bonds = b_hi - b_lo;
-    for (std::size_t b = b_lo; b < b_hi; ++b)
-      t.broken_bonds += fam.bond_state[b] ? 0 : 1;
     double dissipated = dissipated_bonds;
-    unsigned long damaged = 0;
+    unsigned long damaged = 0, counted = 0;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         if (models[model_index[i]].law)
           dissipated += p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
+        if (region && !(*region)[i])
+          continue;
+        ++counted;
         // phi > 0 needs a broken bond: a byte scan first, the weighted sum only then.
         bool any_broken = false;
-        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1] && !any_broken; ++b)
-          any_broken = fam.bond_state[b] == 0;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          if (fam.bond_state[b] == 0)
+            any_broken = true, ++t.broken_bonds;
+        t.bonds += fam.offsets[i + 1] - fam.offsets[i];
         damaged += any_broken && local_damage(i) > 1e-12 ? 1 : 0;
         t.fragments += fragment[i];
       }
@@ -1283,14 +1284,14 @@ namespace shard::pd
         t.bonds        = halo->sum(t.bonds);
         t.broken_bonds = halo->sum(t.broken_bonds);
         damaged        = halo->sum(damaged);
+        counted        = halo->sum(counted);
         t.fragments    = halo->sum(t.fragments);
       }
     t.contact_energy = contact_sum;
     for (const auto &r : rigid)
       t.contact_energy += r.contact_energy;
     t.dissipated_energy = dissipated;
-    const std::size_t n_all = global_size();
-    t.damaged_fraction  = n_all ? static_cast<double>(damaged) / n_all : 0.0;
+    t.damaged_fraction  = counted ? static_cast<double>(damaged) / counted : 0.0;
     return t;
   }
 

@@ -179,8 +179,13 @@ shard_regression(coupled_core_outside INPUT ${IN}/coupled_core_outside.prm EXIT 
                  REGEX "Coupling'?: the peridynamic core lies outside the mesh")
 shard_regression(coupled_coarse_mesh INPUT ${IN}/coupled_coarse_mesh.prm EXIT 2
                  REGEX "Mesh'?: cells of .* coarser than the layer")
-shard_regression(coupled_with_body INPUT ${IN}/coupled_with_body.prm EXIT 2
-                 REGEX "need model = pd")
+shard_regression(coupled_overlap INPUT ${IN}/coupled_overlap.prm EXIT 2
+                 REGEX "Body ball'?: overlaps the target mesh at the start")
 # The coupled tutorial runs as its README says (examples/coupled_bar).
 shard_regression(example_coupled_bar INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_bar/coupled_bar.prm EXIT 0
                  REGEX "particles +1920 \\(1664 tied.*probes\\.csv")
+# The coupled plate impact tutorial (examples/coupled_plate_impact, about 2 minutes): label long.
+shard_regression(example_coupled_plate_impact
+                 INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_plate_impact/coupled_plate_impact.prm EXIT 0
+                 REGEX "particles +32720 \\(21552 tied.*history\\.csv")
+set_tests_properties(regression.example_coupled_plate_impact PROPERTIES LABELS "regression;long")

@@ -15,6 +15,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <memory>
 
 #include "test_inputs.h"
@@ -52,8 +53,11 @@ namespace
     }
 
     /// Any deck (mesh, material 1, boundaries) with a box core [lower, upper].
+    /// `add` may append free particles (a projectile: host_cell no_cell, beta 1, another body);
+    /// contact is on when it is given.
     Coupled(const std::string &text, const Vector3d &lower, const Vector3d &upper, const double dx_,
-            const double layers, const coupling::Profile profile, const bool consistent = true)
+            const double layers, const coupling::Profile profile, const bool consistent = true,
+            const std::function<void(coupling::BlendedRegion &)> &add = {})
       : input(shard::testing::parse(text))
       , tria(MPI_COMM_WORLD)
       , L(0)
@@ -68,10 +72,12 @@ namespace
       b.width      = layers * delta;
       b.profile    = profile;
       region       = coupling::fill_blended_region<3>(tria, b, dx, 1.0, 0, delta);
+      if (add)
+        add(region);
       pd::Settings s;
       s.dx              = dx;
       s.delta           = delta;
-      s.contact.enabled = false;
+      s.contact.enabled = static_cast<bool>(add);
       materials::ElasticParameters e;
       e.density       = rho;
       e.bulk_modulus  = E / (3 * (1 - 2 * nu));
@@ -526,4 +532,57 @@ TEST(Coupling, MomentumWithFreeParticlesV6)
               P0.norm(), worst);
   EXPECT_GT(n_free, 0u);
   EXPECT_LE(worst, 1e-10);
+}
+
+TEST(Coupling, FreeCoupledImpactV6)
+{
+  // V6 for a free coupled impact: a steel sphere (r = 1.5 mm, free particles of body 1, 200 m/s)
+  // hits the top face of a free steel cube (12 mm, h = 1 mm) whose upper middle is a PD core
+  // reaching the face, blended over 2 horizons. Contact acts between the sphere and the target's
+  // free and tied particles (the latter return it to the nodes through N_a). No external force:
+  // the total momentum (nodes + free particles) must stay to 1e-10 of the sphere's, and the
+  // contact must have moved a visible share of it into the target.
+  const double L = 12e-3, dx = 0.5e-3, R = 1.5e-3;
+  auto sphere = [&](coupling::BlendedRegion &r) {
+    pd::Particles ball;
+    pd::Shape     s;
+    s.kind   = pd::Shape::Kind::sphere;
+    s.centre = Vector3d(0.5 * L, 0.5 * L, L + R + 0.6e-3);
+    s.radius = R;
+    pd::fill_shape(ball, s, dx, pd::LatticeAlignment::centred, 1, 1, 3, 1.0);
+    for (std::size_t i = 0; i < ball.size(); ++i)
+      {
+        r.particles.add(ball.position(i), ball.volume[i], 1, 1);
+        r.host_cell.push_back(coupling::BlendedRegion::no_cell);
+        r.beta.push_back(1.0);
+      }
+  };
+  Coupled c(shard::testing::box(3, "0.012, 0.012, 0.012", "12, 12, 12", 1e-3, 1, "assembled") +
+              shard::testing::steel(),
+            Vector3d(3e-3, 3e-3, 7e-3), Vector3d(9e-3, 9e-3, 15e-3), dx, 2.0, coupling::Profile::cubic, true, sphere);
+  const auto comp = c.dof_components();
+  std::size_t n_ball = 0;
+  for (std::size_t i = 0; i < c.pd->size(); ++i)
+    if (c.pd->particles().body[i] == 1)
+      ++n_ball, c.pd->v[2][i] = -200.0;
+  time::VelocityVerlet integrator(*c.system);
+  integrator.initialise(0.0);
+  const double   dt = 0.5 * c.system->stable_time_step();
+  const Vector3d P0 = c.momentum(comp);
+  double         worst = 0;
+  for (int k = 0; k < 160; ++k)
+    {
+      integrator.step(dt);
+      worst = std::max(worst, (c.momentum(comp) - P0).norm() / P0.norm());
+    }
+  Vector3d P_ball = Vector3d::Zero();
+  for (std::size_t i = 0; i < c.pd->size(); ++i)
+    if (c.pd->particles().body[i] == 1)
+      P_ball += c.pd->mass(i) * c.pd->velocity(i);
+  const double moved = 1.0 - P_ball[2] / P0[2];
+  std::printf("  V6 free coupled impact: %zu ball particles, %zu target particles (%zu tied), %lu steps, |P0| = %.4g "
+              "kg m/s, max |P - P0| / |P0| = %.3e, share of P0 moved into the target %.3f\n",
+              n_ball, c.pd->size() - n_ball, c.system->n_tied(), integrator.n_steps(), P0.norm(), worst, moved);
+  EXPECT_LE(worst, 1e-10);
+  EXPECT_GT(moved, 0.05);
 }

@@ -45,6 +45,9 @@ namespace shard::coupling
   /// Points with beta = 0 are kept only within the skirt (see fill_blended_region).
   struct BlendedRegion
   {
+    /// host_cell of a particle outside the mesh (a projectile's): free, beta = 1.
+    static constexpr unsigned int no_cell = static_cast<unsigned int>(-1);
+
     Blending                  blending;
     pd::Particles             particles;
     std::vector<unsigned int> host_cell;   ///< active cell index of each particle
@@ -89,6 +92,14 @@ namespace shard::coupling
     };
     const Correction &correction() const { return corr; }
 
+    /// Wall time spent so far [s]: PD forces, FE forces, the tie (interpolation and the return of
+    /// forces and of the FE share), and the consistency correction at the start.
+    struct PhaseTimes
+    {
+      double pd = 0, fe = 0, tie = 0, correction = 0;
+    };
+    const PhaseTimes &phase_times() const { return times; }
+
     double         stable_time_step() const override;
     void           kick(double h) override;
     void           apply_kinematic_conditions(double t, double dt) override;
@@ -119,6 +130,7 @@ namespace shard::coupling
     std::vector<double>                          lambda, mu; ///< the FE cell's Lame constants per tied particle
     double                                       fe_subtracted = 0;
     Correction                                   corr;
+    PhaseTimes                                   times;
 
     void correct_subtraction_weights(const BlendedRegion &region, const dealii::Triangulation<dim> &tria);
     void interpolate_tied();

@@ -124,6 +124,7 @@ namespace shard::io
     double       contact_skin             = 0;
     unsigned int contact_search_interval  = 1;
     double       delta() const { return horizon > 0 ? horizon : horizon_factor * lattice_spacing; }
+    ShapeInput   damage_region{"none"}; ///< history columns region_* (kind none: off)
   };
 
   /// The coupled model's blending (Problem/model = coupled, coupling/): the PD core and the

@@ -221,7 +221,9 @@ namespace shard::pd
     unsigned long       sum_over_ranks(unsigned long partial) const;
     const std::vector<RigidBody> &rigid_bodies() const { return rigid; }
     std::vector<RigidBody>       &rigid_bodies() { return rigid; }
-    Totals                        totals() const; ///< collective
+    /// Collective. With `region` (a flag per local particle), the bond, damage and fragment
+    /// counts cover the flagged owned particles only, and damaged_fraction is over them.
+    Totals totals(const std::vector<std::uint8_t> *region = nullptr) const;
 
     /// Displacement, velocity, acceleration, force [N] per particle (SoA, 3 arrays each).
     std::array<std::vector<double>, 3> u, v, a, f;
