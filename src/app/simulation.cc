@@ -358,11 +358,17 @@ namespace shard::app
           {
             // Relative to all the energy that entered: the initial energy plus |work| of the loads.
             const double drift = summary.final.total() - summary.initial.total();
-            const double scale = std::max(summary.initial.kinetic + summary.initial.strain +
-                                            summary.final.work_magnitude, 1e-300);
+            // No energy entered (a short run before any load acts): a ratio of round-off to
+            // nothing says nothing.
+            const double scale = summary.initial.kinetic + summary.initial.strain + summary.final.work_magnitude;
+            std::ostringstream balance;
+            if (scale > 1e-20)
+              balance << drift / scale << " (relative)";
+            else
+              balance << "n/a (no energy entered yet)";
             log << "energy      kinetic " << summary.final.kinetic << " J, strain " << summary.final.strain
-                << " J, external work " << summary.final.external_work << " J, balance error "
-                << drift / scale << " (relative)\n"
+                << " J, external work " << summary.final.external_work << " J, balance error " << balance.str()
+                << "\n"
                 << "output      " << folder << "/solution.pvd (open in ParaView), history.csv"
                 << model->side_files() << ", run.json\n";
           }

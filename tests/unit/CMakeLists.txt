@@ -33,3 +33,7 @@ shard_add_pd_test(unit.pd.correspondence test_pd_correspondence.cc)
 shard_add_gtest(unit.pd_mpi LABELS unit SOURCES test_pd_mpi.cc ALSO_ON_TWO_RANKS)
 # The coupled model (issue 5): blending, exact mass split, patch test, energy.
 shard_add_gtest(unit.coupling LABELS unit SOURCES test_coupling.cc)
+# The 10,000-step V5 runs under the 'long' label only.
+set_tests_properties(unit.coupling PROPERTIES ENVIRONMENT "GTEST_FILTER=-Long*")
+add_test(NAME unit.coupling.long COMMAND unit.coupling --gtest_filter=Long*)
+set_tests_properties(unit.coupling.long PROPERTIES LABELS "unit;long" WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -1,8 +1,7 @@
 // The coupled model (issue 5, coupling/): the blending weight, the exact split of mass and
 // energy between elements and particles, the patch test V4 (ghost forces under an affine field),
-// the wave through the layers V3,
-// and the energy balance of a free coupled vibration (V5 in its short form; the 10,000-step
-// run of the issue is still to be added).
+// the wave through the layers V3, the energy balance of a free coupled vibration (V5) and the
+// momentum of free coupled bodies and of a free coupled impact (V6).
 #include <shard/coupling/coupled_system.h>
 #include <shard/io/mesh.h>
 #include <shard/materials/linear_elastic.h>
@@ -335,49 +334,64 @@ TEST(Coupling, PatchTestV4)
     }
 }
 
+namespace
+{
+  /// V5: a free coupled cube (30 mm, h = 2 mm, dx = 1 mm, cubic layer of 2 horizons) set
+  /// vibrating by a smooth velocity field on the nodes and the free particles; the total energy
+  /// (FE kinetic + FE strain - the particles' FE share + PD strain + PD kinetic) over `steps`
+  /// steps of 0.5 x the stable step must stay within 1e-3 of the input, and (no external force,
+  /// sum_a N_a = 1) the momentum to 1e-10. All particles are tied here: the core is too small for
+  /// a free family at this spacing.
+  void
+  free_vibration(const int steps)
+  {
+    Coupled    c(30e-3, 15, 1e-3, 3e-3, 2.0, coupling::Profile::cubic);
+    const auto points = c.support_points();
+    const auto comp   = c.dof_components();
+    auto velocity = [&](const Vector3d &x) {
+      const double s = std::sin(M_PI * x[0] / c.L) * std::sin(M_PI * x[1] / c.L) * std::sin(M_PI * x[2] / c.L);
+      return Vector3d(0.2 * s, -0.1 * s, 0.3 * s);
+    };
+    for (const auto &[dof, x] : points)
+      c.fe->velocity()[dof] = velocity(Vector3d(x[0], x[1], x[2]))[comp[dof]];
+    for (std::size_t i = 0; i < c.pd->size(); ++i)
+      if (!c.pd->is_tied(i))
+        for (int d = 0; d < 3; ++d)
+          c.pd->v[d][i] = velocity(c.pd->particles().position(i))[d];
+    auto momentum = [&]() { return c.momentum(comp); };
+    time::VelocityVerlet integrator(*c.system);
+    integrator.initialise(0.0);
+    const double   dt = 0.5 * c.system->stable_time_step();
+    const double   E0 = c.system->energies().total();
+    const Vector3d P0 = momentum();
+    double         worst = 0, strain_max = 0, p_worst = 0;
+    for (int k = 0; k < steps; ++k)
+      {
+        integrator.step(dt);
+        const auto e = c.system->energies();
+        worst        = std::max(worst, std::abs(e.total() - E0) / E0);
+        strain_max   = std::max(strain_max, e.strain / E0);
+        p_worst      = std::max(p_worst, (momentum() - P0).norm() / P0.norm());
+      }
+    std::printf("  V6 (free coupled body, %d steps): |P0| = %.4g kg m/s, max |P - P0| / |P0| = %.3e\n", steps, P0.norm(),
+                p_worst);
+    EXPECT_LE(p_worst, 1e-10);
+    std::printf("  V5 (%d steps, dt %.3g s): %zu particles (%zu tied), input energy %.4g J, max |E - E0| / E0 = %.3e, "
+                "largest strain share %.3f\n",
+                steps, dt, c.pd->size(), c.system->n_tied(), E0, worst, strain_max);
+    EXPECT_LE(worst, 1e-3);
+    EXPECT_GT(strain_max, 0.05); // the energy did move into the springs
+  }
+} // namespace
+
 TEST(Coupling, EnergyOfAFreeVibration)
 {
-  // V5 (short form): a free coupled cube set vibrating by a smooth velocity field on the nodes
-  // and the free particles; the total energy (FE kinetic + FE strain - the particles' FE share +
-  // PD strain + PD kinetic) must stay within 1e-3 of the input over 300 steps of 0.5 x the
-  // stable step (the issue's 10,000-step run is still to be added). All particles are tied here:
-  // the core is too small for a free family at this spacing.
-  Coupled    c(30e-3, 15, 1e-3, 3e-3, 2.0, coupling::Profile::cubic);
-  const auto points = c.support_points();
-  const auto comp   = c.dof_components();
-  auto velocity = [&](const Vector3d &x) {
-    const double s = std::sin(M_PI * x[0] / c.L) * std::sin(M_PI * x[1] / c.L) * std::sin(M_PI * x[2] / c.L);
-    return Vector3d(0.2 * s, -0.1 * s, 0.3 * s);
-  };
-  for (const auto &[dof, x] : points)
-    c.fe->velocity()[dof] = velocity(Vector3d(x[0], x[1], x[2]))[comp[dof]];
-  for (std::size_t i = 0; i < c.pd->size(); ++i)
-    if (!c.pd->is_tied(i))
-      for (int d = 0; d < 3; ++d)
-        c.pd->v[d][i] = velocity(c.pd->particles().position(i))[d];
-  // No external force acts, and the tie maps forces by sum_a N_a = 1: the momentum must stay.
-  auto momentum = [&]() { return c.momentum(comp); };
-  time::VelocityVerlet integrator(*c.system);
-  integrator.initialise(0.0);
-  const double   dt = 0.5 * c.system->stable_time_step();
-  const double   E0 = c.system->energies().total();
-  const Vector3d P0 = momentum();
-  double         worst = 0, strain_max = 0, p_worst = 0;
-  for (int k = 0; k < 300; ++k)
-    {
-      integrator.step(dt);
-      const auto e = c.system->energies();
-      worst        = std::max(worst, std::abs(e.total() - E0) / E0);
-      strain_max   = std::max(strain_max, e.strain / E0);
-      p_worst      = std::max(p_worst, (momentum() - P0).norm() / P0.norm());
-    }
-  std::printf("  V6 (free coupled body): |P0| = %.4g kg m/s, max |P - P0| / |P0| = %.3e\n", P0.norm(), p_worst);
-  EXPECT_LE(p_worst, 1e-10);
-  std::printf("  V5 (300 steps, dt %.3g s): %zu particles (%zu tied), input energy %.4g J, max |E - E0| / E0 = %.3e, "
-              "largest strain share %.3f\n",
-              dt, c.pd->size(), c.system->n_tied(), E0, worst, strain_max);
-  EXPECT_LE(worst, 1e-3);
-  EXPECT_GT(strain_max, 0.05); // the energy did move into the springs
+  free_vibration(300); // the default suite's short form
+}
+
+TEST(LongCoupling, EnergyOfAFreeVibrationV5)
+{
+  free_vibration(10000); // the issue's V5 (label long: about 7 minutes)
 }
 
 TEST(Coupling, WeightedOperatorsAgree)
@@ -415,56 +429,107 @@ namespace
   }
 } // namespace
 
+namespace
+{
+  /// A V3 case: a raised-cosine velocity pulse of `pulse` seconds enters a free steel bar
+  /// (length x w x w, h = 1 mm) at x = 0 and crosses a PD core x in [core_lo, core_hi] (all of the
+  /// section, dx = 0.5 mm) blended over `layers` horizons on each side. Reference: the same bar
+  /// all FE with the same dt. Reflected: the largest difference of the section velocity at
+  /// x_reflected between the two runs once the incident pulse has passed (t > t_reflected), over
+  /// the incident peak; transmitted: the peak at x_transmitted (t > t_transmitted) against the FE
+  /// run's.
+  struct WaveCase
+  {
+    double length, width, pulse, core_lo, core_hi, x_reflected, t_reflected, x_transmitted, t_transmitted, end;
+    unsigned int cells_along;
+  };
+  struct WaveResult
+  {
+    double incident = 0, reflected = 0, transmitted = 0;
+  };
+
+  WaveResult
+  wave_through_layers(const WaveCase &w, const coupling::Profile profile, const double layers, const bool consistent)
+  {
+    const std::string T     = std::to_string(w.pulse);
+    const std::string pulse = "if(t < " + T + ", 0.5 * (1 - cos(2 * pi * t / " + T + ")), 0); 0; 0";
+    const std::string W     = std::to_string(w.width);
+    const std::string n     = std::to_string(static_cast<int>(std::lround(w.width / 1e-3)));
+    const std::string text  = shard::testing::box(3, std::to_string(w.length) + ", " + W + ", " + W,
+                                                 std::to_string(w.cells_along) + ", " + n + ", " + n, w.end, 1,
+                                                 "assembled") +
+                             shard::testing::steel() + shard::testing::boundary(0, "velocity", "x", pulse);
+    Coupled c(text, Vector3d(w.core_lo, -0.001, -0.001), Vector3d(w.core_hi, w.width + 0.001, w.width + 0.001), 0.5e-3,
+              layers, profile, consistent);
+    io::Input                               input = shard::testing::parse(text);
+    parallel::distributed::Triangulation<3> tria(MPI_COMM_WORLD);
+    io::create_mesh(input, tria);
+    fem::ElasticFarField<3> reference(input, tria);
+    const auto   points = c.support_points();
+    const auto   comp   = c.dof_components();
+    const double dt     = 0.5 * c.system->stable_time_step();
+    time::VelocityVerlet a(*c.system), b(reference);
+    a.initialise(0.0), b.initialise(0.0);
+    WaveResult r;
+    double     peak_fe = 0, peak_c = 0;
+    while (a.time() < w.end)
+      {
+        a.step(dt), b.step(dt);
+        const double t   = a.time();
+        const double v1c = section_velocity(*c.fe, points, comp, w.x_reflected);
+        const double v1f = section_velocity(reference, points, comp, w.x_reflected);
+        if (t < w.t_reflected)
+          r.incident = std::max(r.incident, v1f);
+        else
+          r.reflected = std::max(r.reflected, std::abs(v1c - v1f));
+        if (t > w.t_transmitted)
+          {
+            peak_c  = std::max(peak_c, section_velocity(*c.fe, points, comp, w.x_transmitted));
+            peak_fe = std::max(peak_fe, section_velocity(reference, points, comp, w.x_transmitted));
+          }
+      }
+    r.reflected /= r.incident;
+    r.transmitted = peak_c / peak_fe - 1;
+    std::printf("  V3 (%g x %g x %g mm, pulse %g us, %s, %.0f horizons, %s, %zu particles, %zu tied, %lu steps of %.3g s): "
+                "incident peak %.4f m/s, reflected / incident %.4f, transmitted %+.3f %%\n",
+                1e3 * w.length, 1e3 * w.width, 1e3 * w.width, 1e6 * w.pulse,
+                profile == coupling::Profile::linear ? "linear" : "cubic", layers, consistent ? "corrected" : "w = beta V",
+                c.pd->size(), c.system->n_tied(), a.n_steps(), dt, r.incident, r.reflected, 100 * r.transmitted);
+    return r;
+  }
+} // namespace
+
 TEST(Coupling, WaveThroughTheLayersV3)
 {
-  // V3: a raised-cosine velocity pulse (2 us) enters a free steel bar (60 x 4 x 4 mm, h = 1 mm)
-  // at x = 0 and crosses a PD core (x in [27, 33] mm, dx = 0.5 mm) blended over 2 horizons on
-  // each side. Reference: the same bar all FE, same dt. Reflected: the largest difference of the
-  // section velocity at x = 12 mm between the two runs once the incident pulse has passed
-  // (t in [5, 14] us), over the incident peak; transmitted: the peak at x = 48 mm against the
-  // FE run's.
-  const std::string pulse = "if(t < 2e-6, 0.5 * (1 - cos(2 * pi * t / 2e-6)), 0); 0; 0";
-  const std::string text  = shard::testing::box(3, "0.06, 0.004, 0.004", "60, 4, 4", 1.4e-5, 1, "assembled") +
-                           shard::testing::steel() + shard::testing::boundary(0, "velocity", "x", pulse);
+  // V3 with a smooth pulse (docs/validation.md: so that PD dispersion does not dominate): a 6 us
+  // raised cosine (wavelength about 31 mm, k delta = 0.3) in a 150 x 4 x 4 mm bar, core
+  // [72, 78] mm, probes at 30 mm (reflected, t > 13 us) and 120 mm (transmitted, t > 20 us).
+  // The issue's targets, asserted: reflected at most 1 % of the incident, transmitted within 2 %.
+  const WaveCase w{0.15, 0.004, 6e-6, 0.072, 0.078, 0.03, 13e-6, 0.12, 20e-6, 3.5e-5, 150};
   for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
-  for (const double layers : {2.0, 3.0})
-  {
-  Coupled c(text, Vector3d(0.027, -0.001, -0.001), Vector3d(0.033, 0.005, 0.005), 0.5e-3, layers, profile);
-  io::Input                               input = shard::testing::parse(text);
-  parallel::distributed::Triangulation<3> tria(MPI_COMM_WORLD);
-  io::create_mesh(input, tria);
-  fem::ElasticFarField<3> reference(input, tria);
+    for (const double layers : {2.0, 3.0})
+      {
+        const auto r = wave_through_layers(w, profile, layers, true);
+        EXPECT_GT(r.incident, 0.9);
+        EXPECT_LE(r.reflected, 0.01);
+        EXPECT_LT(std::abs(r.transmitted), 0.02);
+      }
+}
 
-  const auto   points = c.support_points();
-  const auto   comp   = c.dof_components();
-  const double dt     = 0.5 * c.system->stable_time_step();
-  time::VelocityVerlet a(*c.system), b(reference);
-  a.initialise(0.0), b.initialise(0.0);
-  double incident = 0, reflected = 0, peak_c = 0, peak_fe = 0;
-  while (a.time() < 1.4e-5)
-    {
-      a.step(dt), b.step(dt);
-      const double t = a.time();
-      const double v1c = section_velocity(*c.fe, points, comp, 0.012), v1f = section_velocity(reference, points, comp, 0.012);
-      if (t < 5e-6)
-        incident = std::max(incident, v1f);
-      else
-        reflected = std::max(reflected, std::abs(v1c - v1f));
-      if (t > 8e-6)
-        {
-          peak_c  = std::max(peak_c, section_velocity(*c.fe, points, comp, 0.048));
-          peak_fe = std::max(peak_fe, section_velocity(reference, points, comp, 0.048));
-        }
-    }
-  std::printf("  V3 (%s, %.0f horizons, %zu particles, %zu tied, %lu steps of %.3g s): incident peak %.4f m/s, "
-              "reflected / incident %.4f, transmitted peak %.4f vs FE %.4f (%+.3f %%)\n",
-              profile == coupling::Profile::linear ? "linear" : "cubic", layers, c.pd->size(), c.system->n_tied(), a.n_steps(), dt, incident, reflected / incident, peak_c, peak_fe,
-              100 * (peak_c / peak_fe - 1));
-  EXPECT_GT(incident, 0.5);
-  // The issue's targets: transmitted within 2 % (asserted); reflected at most 1 % of the
-  // incident: NOT met yet (1.5-2.2 %, printed; docs/validation.md), so not asserted.
-  EXPECT_LT(std::abs(peak_c / peak_fe - 1), 0.02);
-  }
+TEST(Coupling, WaveThroughTheLayersV3ShortPulse)
+{
+  // The harder form: a 2 us pulse (wavelength about 10 mm, k delta = 0.9) in a 60 x 4 x 4 mm bar,
+  // core [27, 33] mm, probes at 12 and 48 mm. The PD core's dispersion and surface effect show:
+  // reflected 1.5-2.2 % (printed, above the 1 % target, not asserted), transmitted asserted
+  // within 2 %.
+  const WaveCase w{0.06, 0.004, 2e-6, 0.027, 0.033, 0.012, 5e-6, 0.048, 8e-6, 1.4e-5, 60};
+  for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
+    for (const double layers : {2.0, 3.0})
+      {
+        const auto r = wave_through_layers(w, profile, layers, true);
+        EXPECT_GT(r.incident, 0.5);
+        EXPECT_LT(std::abs(r.transmitted), 0.02);
+      }
 }
 
 TEST(Coupling, UnitWeightReproducesTheFarField)
