@@ -651,3 +651,42 @@ TEST(Coupling, FreeCoupledImpactV6)
   EXPECT_LE(worst, 1e-10);
   EXPECT_GT(moved, 0.05);
 }
+
+TEST(Coupling, UnitBetaReproducesThePdRun)
+{
+  // beta = 1 everywhere (a core larger than the mesh): every cell is a PD cell, no particle is
+  // tied, the elements carry weight 0 (inert, massless dofs), and the coupled run must be the
+  // all-PD run of the same particles to round-off (same dt, 100 steps of a smooth vibration).
+  Coupled c(shard::testing::box(3, "0.008, 0.008, 0.008", "8, 8, 8", 1e-3, 1, "assembled") + shard::testing::steel(),
+            Vector3d::Constant(-1e-3), Vector3d::Constant(9e-3), 0.5e-3, 2.0, coupling::Profile::cubic);
+  ASSERT_EQ(c.system->n_tied(), 0u);
+  pd::Settings s = c.pd->settings();
+  pd::PeridynamicSystem alone(c.region.particles, s, std::vector<pd::MaterialModel>{c.pd->model_of(0)},
+                              std::vector<pd::RigidBody>{}, std::vector<pd::ParticleCondition>{}, MPI_COMM_NULL);
+  ASSERT_EQ(alone.size(), c.pd->size());
+  for (std::size_t i = 0; i < alone.size(); ++i)
+    {
+      const Vector3d x = alone.particles().position(i);
+      const Vector3d v(std::sin(400 * x[1]), 0.5 * std::cos(300 * x[2]), -std::sin(350 * x[0]));
+      for (int d = 0; d < 3; ++d)
+        alone.v[d][i] = c.pd->v[d][i] = v[d];
+    }
+  const double         dt = 0.5 * alone.stable_time_step();
+  time::VelocityVerlet a(*c.system), b(alone);
+  a.initialise(0.0), b.initialise(0.0);
+  for (int k = 0; k < 100; ++k)
+    a.step(dt), b.step(dt);
+  double du = 0, dv = 0, su = 0, sv = 0;
+  for (std::size_t i = 0; i < alone.size(); ++i)
+    {
+      du = std::max(du, (c.pd->displacement(i) - alone.displacement(i)).norm());
+      dv = std::max(dv, (c.pd->velocity(i) - alone.velocity(i)).norm());
+      su = std::max(su, alone.displacement(i).norm());
+      sv = std::max(sv, alone.velocity(i).norm());
+    }
+  std::printf("  beta = 1: %zu particles, none tied; after 100 steps max |u - u_PD| / max |u| = %.3e, "
+              "max |v - v_PD| / max |v| = %.3e\n",
+              alone.size(), du / su, dv / sv);
+  EXPECT_LE(du, 1e-12 * su);
+  EXPECT_LE(dv, 1e-12 * sv);
+}
