@@ -21,6 +21,7 @@
 #include <deal.II/grid/grid_tools_cache.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 
@@ -48,10 +49,15 @@ namespace shard::app
         const double delta = in.delta();
 
         coupling::Blending blending;
-        blending.core    = shape_of(input.coupling.core);
         blending.width   = input.coupling.layer_width * delta;
         blending.profile = coupling::profile_from_name(input.coupling.profile);
-        check_core_in_mesh(blending);
+        if (input.coupling.core.kind == "material")
+          blending.cells = core_cells(blending.width + delta);
+        else
+          {
+            blending.core = shape_of(input.coupling.core);
+            check_core_in_mesh(blending);
+          }
 
         region = coupling::fill_blended_region<3>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
         if (region.particles.size() == 0)
@@ -79,6 +85,7 @@ namespace shard::app
                                                                 rigid_bodies_of(input, stiffest),
                                                                 std::vector<pd::ParticleCondition>{}, MPI_COMM_NULL);
             region.assign_roles(pd_system->families());
+            check_boundaries_on_elements();
             pd_system->set_blending(region.beta, region.tied);
           }
         catch (const std::invalid_argument &e)
@@ -289,6 +296,41 @@ namespace shard::app
             region.beta.push_back(1.0);
           }
         check_bodies_apart(region.particles, names, input.file, in.lattice_spacing);
+      }
+
+      /// The core of Coupling/shape = material: the bounding boxes of the cells of those material ids.
+      std::shared_ptr<const coupling::BoxUnion>
+      core_cells(const double reach) const
+      {
+        const auto &ids = input.coupling.material_ids;
+        std::vector<std::array<Vector3d, 2>> boxes;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (std::find(ids.begin(), ids.end(), cell->material_id()) != ids.end())
+            {
+              const auto bb = cell->bounding_box();
+              boxes.push_back({Vector3d(bb.lower_bound(0), bb.lower_bound(1), bb.lower_bound(2)),
+                               Vector3d(bb.upper_bound(0), bb.upper_bound(1), bb.upper_bound(2))});
+            }
+        if (boxes.empty())
+          throw InputError(input.file, "Coupling/material ids", "no cell of the mesh has one of these material ids");
+        return std::make_shared<coupling::BoxUnion>(std::move(boxes), reach);
+      }
+
+      /// A loaded boundary must lie on elements: the faces of PD cells carry no element, and their
+      /// particles are free, so a condition there would act on inert nodes only.
+      void
+      check_boundaries_on_elements() const
+      {
+        for (const auto &cell : tria.active_cell_iterators())
+          if (region.fe_weight(cell->active_cell_index()) == 0)
+            for (const auto f : cell->face_indices())
+              if (cell->face(f)->at_boundary())
+                for (const auto &b : input.boundaries)
+                  if (b.id == cell->face(f)->boundary_id() && b.type != io::BoundaryType::free)
+                    throw InputError(input.file, "Boundary " + std::to_string(b.id),
+                                     "its faces touch the peridynamic core (cells without elements, free "
+                                     "particles), where the condition would act on nothing; keep the core and its "
+                                     "layer away from loaded boundaries");
       }
 
       void

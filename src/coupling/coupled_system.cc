@@ -94,7 +94,7 @@ namespace shard::coupling
               // energy) completes the families of the particles that carry energy, so that their
               // force under a uniform stress is the layer's sigma grad beta and nothing else.
               const double b = blending.beta(x);
-              if (!(b > 0) && distance_outside(blending.core, x) >= blending.width + skirt)
+              if (!(b > 0) && blending.distance(x) >= blending.width + skirt)
                 continue;
               r.particles.add(x, share, body, static_cast<int>(cell->material_id()));
               r.host_cell.push_back(cell->active_cell_index());

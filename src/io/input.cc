@@ -199,9 +199,12 @@ namespace shard::io
     declare_coupling(ParameterHandler &prm)
     {
       prm.enter_subsection("Coupling");
-      declare_shape(prm, "box|cylinder|sphere", "box",
+      declare_shape(prm, "box|cylinder|sphere|material", "box",
                     "peridynamic core (beta = 1) of Problem/model = coupled; particles fill the mesh cells of the "
-                    "core, the layer around it and one horizon beyond");
+                    "core, the layer around it and one horizon beyond; material: the cells of the 'material ids' "
+                    "(gmsh physical groups are material ids)");
+      prm.declare_entry("material ids", "", Patterns::List(Patterns::Integer(0)),
+                        "shape = material: the mesh material ids whose cells form the core");
       prm.declare_entry("layer width", "2", Patterns::Double(0, max_double),
                         "Width of the blended layer outside the core, in horizons (at least 2) [-]");
       prm.declare_entry("profile", "cubic", Patterns::Selection("linear|cubic"),
@@ -809,7 +812,17 @@ namespace shard::io
 
       prm.enter_subsection("Coupling");
       if (in.model == "coupled") // the default box is empty: validated only where it is used
-        in.coupling.core = read_shape(prm, file, "Coupling", dim);
+        {
+          if (prm.get("shape") == "material")
+            {
+              in.coupling.core.kind     = "material";
+              in.coupling.material_ids = integers(prm.get("material ids"));
+              if (in.coupling.material_ids.empty())
+                throw InputError(file, "Coupling/material ids", "shape = material needs at least one material id");
+            }
+          else
+            in.coupling.core = read_shape(prm, file, "Coupling", dim);
+        }
       in.coupling.layer_width = prm.get_double("layer width");
       in.coupling.profile     = prm.get("profile");
       in.coupling.consistent  = prm.get_bool("consistent weights");

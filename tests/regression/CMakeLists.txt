@@ -179,6 +179,12 @@ shard_regression(coupled_core_outside INPUT ${IN}/coupled_core_outside.prm EXIT 
                  REGEX "Coupling'?: the peridynamic core lies outside the mesh")
 shard_regression(coupled_coarse_mesh INPUT ${IN}/coupled_coarse_mesh.prm EXIT 2
                  REGEX "Mesh'?: cells of .* coarser than the layer")
+shard_regression(coupled_material_core INPUT ${IN}/coupled_material_core.prm EXIT 0
+                 REGEX "particles +7680 \\(0 tied.*mass +0\\.007536 kg")
+shard_regression(coupled_material_missing INPUT ${IN}/coupled_material_missing.prm EXIT 2
+                 REGEX "Coupling/material ids'?: no cell of the mesh has one of these material ids")
+shard_regression(coupled_boundary_on_core INPUT ${IN}/coupled_boundary_on_core.prm EXIT 2
+                 REGEX "Boundary 0'?: its faces touch the peridynamic core")
 shard_regression(coupled_overlap INPUT ${IN}/coupled_overlap.prm EXIT 2
                  REGEX "Body ball'?: overlaps the target mesh at the start")
 # The coupled tutorial runs as its README says (examples/coupled_bar).

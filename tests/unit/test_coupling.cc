@@ -14,6 +14,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <array>
 #include <functional>
 #include <memory>
 
@@ -689,4 +690,51 @@ TEST(Coupling, UnitBetaReproducesThePdRun)
               alone.size(), du / su, dv / sv);
   EXPECT_LE(du, 1e-12 * su);
   EXPECT_LE(dv, 1e-12 * sv);
+}
+
+TEST(Coupling, CoreOfMeshCellsMatchesTheBox)
+{
+  // Coupling/shape = material: a core made of mesh cells (a BoxUnion of their bounding boxes).
+  // The cells of [6, 12]^3 mm of an 18 mm cube must give the same particles, the same beta and the
+  // same roles as the box [6, 12]^3 given geometrically (the distance to a union of adjacent
+  // boxes that fill a box is the distance to that box).
+  const auto input = shard::testing::parse(shard::testing::box(3, "0.018, 0.018, 0.018", "18, 18, 18", 1e-3, 1,
+                                                               "assembled") +
+                                           shard::testing::steel());
+  parallel::distributed::Triangulation<3> tria(MPI_COMM_WORLD);
+  io::create_mesh(input, tria);
+  const double dx = 0.5e-3, delta = 3.015 * dx;
+  coupling::Blending geometric;
+  geometric.core.kind  = pd::Shape::Kind::box;
+  geometric.core.lower = Vector3d::Constant(6e-3);
+  geometric.core.upper = Vector3d::Constant(12e-3);
+  geometric.width      = 2 * delta;
+  std::vector<std::array<Vector3d, 2>> boxes;
+  for (const auto &cell : tria.active_cell_iterators())
+    {
+      const auto c = cell->center();
+      if (c[0] > 6e-3 && c[0] < 12e-3 && c[1] > 6e-3 && c[1] < 12e-3 && c[2] > 6e-3 && c[2] < 12e-3)
+        {
+          const auto bb = cell->bounding_box();
+          boxes.push_back({Vector3d(bb.lower_bound(0), bb.lower_bound(1), bb.lower_bound(2)),
+                           Vector3d(bb.upper_bound(0), bb.upper_bound(1), bb.upper_bound(2))});
+        }
+    }
+  ASSERT_EQ(boxes.size(), 216u);
+  coupling::Blending cells = geometric;
+  cells.cells = std::make_shared<coupling::BoxUnion>(std::move(boxes), geometric.width + delta);
+  const auto a = coupling::fill_blended_region<3>(tria, geometric, dx, 1.0, 0, delta);
+  const auto b = coupling::fill_blended_region<3>(tria, cells, dx, 1.0, 0, delta);
+  ASSERT_EQ(a.particles.size(), b.particles.size());
+  double dbeta = 0, dx_max = 0;
+  for (std::size_t i = 0; i < a.particles.size(); ++i)
+    {
+      dbeta  = std::max(dbeta, std::abs(a.beta[i] - b.beta[i]));
+      dx_max = std::max(dx_max, (a.particles.position(i) - b.particles.position(i)).norm());
+    }
+  std::printf("  core of 216 mesh cells vs the box: %zu particles each, max |beta difference| %.3e, positions %.3e m\n",
+              a.particles.size(), dbeta, dx_max);
+  EXPECT_LE(dbeta, 1e-12);
+  EXPECT_EQ(dx_max, 0.0);
+  EXPECT_EQ(a.cell_in_layer, b.cell_in_layer);
 }

@@ -11,7 +11,11 @@
 
 #include <Eigen/Core>
 
+#include <array>
+#include <cstdint>
+#include <memory>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 namespace shard::coupling
@@ -29,12 +33,33 @@ namespace shard::coupling
   /// Distance from x to the shape (0 inside or on it) [m].
   double distance_outside(const pd::Shape &shape, const Eigen::Vector3d &x);
 
+  /// A core made of boxes (the bounding boxes of the mesh cells of some material ids, i.e. of
+  /// gmsh physical groups), hashed on a grid of the largest box size for the distance query.
+  class BoxUnion
+  {
+  public:
+    /// `reach`: distances beyond it are reported as `reach` (the layer plus the skirt suffice).
+    BoxUnion(std::vector<std::array<Eigen::Vector3d, 2>> boxes, double reach);
+    double      distance(const Eigen::Vector3d &x) const; ///< 0 inside a box, at most reach
+    std::size_t size() const { return boxes.size(); }
+    void        bounding_box(Eigen::Vector3d &lo, Eigen::Vector3d &hi) const;
+
+  private:
+    std::vector<std::array<Eigen::Vector3d, 2>>                 boxes;
+    double                                                      reach = 0, h = 0;
+    std::unordered_map<long long, std::vector<std::uint32_t>>   grid;
+    long long key(long long i, long long j, long long k) const;
+  };
+
   struct Blending
   {
-    pd::Shape core;          ///< the peridynamic core (beta = 1)
+    pd::Shape core;          ///< the peridynamic core (beta = 1), unless `cells` is set
+    std::shared_ptr<const BoxUnion> cells; ///< a core of mesh cells (material ids)
     double    width = 0;     ///< of the layer outside the core [m]
     Profile   profile = Profile::cubic;
 
+    /// Distance from x to the core [m] (for a cell core: at most the union's reach).
+    double distance(const Eigen::Vector3d &x) const;
     /// beta(x) in [0, 1].
     double beta(const Eigen::Vector3d &x) const;
   };

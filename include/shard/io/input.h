@@ -135,6 +135,7 @@ namespace shard::io
     double      layer_width = 2;       ///< in horizons, >= 2
     std::string profile     = "cubic"; ///< linear | cubic
     bool        consistent  = true;    ///< correct the subtraction weights (patch test)
+    std::vector<unsigned int> material_ids; ///< core.kind == "material": the core's cells
   };
 
   struct ProbeInput
