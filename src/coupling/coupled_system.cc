@@ -470,7 +470,10 @@ namespace shard::coupling
     return e;
   }
 
+  template BlendedRegion fill_blended_region<2>(const Triangulation<2> &, const Blending &, double, double, int,
+                                                double);
   template BlendedRegion fill_blended_region<3>(const Triangulation<3> &, const Blending &, double, double, int,
                                                 double);
+  template class CoupledSystem<2>;
   template class CoupledSystem<3>;
 } // namespace shard::coupling

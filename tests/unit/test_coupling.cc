@@ -29,35 +29,39 @@ namespace
   constexpr double E = 200e9, nu = 0.3, rho = 7850;
 
   /// A steel cube of side L on an n^3 mesh with a cubic PD core in its middle, blended over a
-  /// layer of `layers` horizons; particles of spacing dx, horizon 3.015 dx.
-  struct Coupled
+  /// layer of `layers` horizons; particles of spacing dx, horizon 3.015 dx. CoupledT<2> is the
+  /// plane-strain form (per unit thickness: particle volumes are cell areas x 1 m, as the
+  /// elements integrate).
+  template <int dim>
+  struct CoupledT
   {
     io::Input                                      input;
-    parallel::distributed::Triangulation<3>        tria;
+    parallel::distributed::Triangulation<dim>      tria;
     coupling::BlendedRegion                        region;
-    std::unique_ptr<fem::ElasticFarField<3>>       fe;
+    std::unique_ptr<fem::ElasticFarField<dim>>     fe;
     std::unique_ptr<pd::PeridynamicSystem>         pd;
-    std::unique_ptr<coupling::CoupledSystem<3>>    system;
+    std::unique_ptr<coupling::CoupledSystem<dim>>  system;
     double                                         L, dx, delta;
 
-    Coupled(const double L_, const unsigned int n, const double dx_, const double core_half, const double layers,
-            const coupling::Profile profile, const std::string &op = "assembled", const bool consistent = true)
-      : Coupled(shard::testing::box(3, std::to_string(L_) + ", " + std::to_string(L_) + ", " + std::to_string(L_),
-                                    std::to_string(n) + ", " + std::to_string(n) + ", " + std::to_string(n), 1e-3, 1,
-                                    op) +
-                  shard::testing::steel(),
-                Vector3d::Constant(0.5 * L_ - core_half), Vector3d::Constant(0.5 * L_ + core_half), dx_, layers,
-                profile, consistent)
+    CoupledT(const double L_, const unsigned int n, const double dx_, const double core_half, const double layers,
+             const coupling::Profile profile, const std::string &op = "assembled", const bool consistent = true)
+      : CoupledT(shard::testing::box(3, std::to_string(L_) + ", " + std::to_string(L_) + ", " + std::to_string(L_),
+                                     std::to_string(n) + ", " + std::to_string(n) + ", " + std::to_string(n), 1e-3, 1,
+                                     op) +
+                   shard::testing::steel(),
+                 Vector3d::Constant(0.5 * L_ - core_half), Vector3d::Constant(0.5 * L_ + core_half), dx_, layers,
+                 profile, consistent)
     {
+      static_assert(dim == 3, "the cube constructor is 3D");
       L = L_;
     }
 
     /// Any deck (mesh, material 1, boundaries) with a box core [lower, upper].
     /// `add` may append free particles (a projectile: host_cell no_cell, beta 1, another body);
     /// contact is on when it is given.
-    Coupled(const std::string &text, const Vector3d &lower, const Vector3d &upper, const double dx_,
-            const double layers, const coupling::Profile profile, const bool consistent = true,
-            const std::function<void(coupling::BlendedRegion &)> &add = {})
+    CoupledT(const std::string &text, const Vector3d &lower, const Vector3d &upper, const double dx_,
+             const double layers, const coupling::Profile profile, const bool consistent = true,
+             const std::function<void(coupling::BlendedRegion &)> &add = {})
       : input(shard::testing::parse(text))
       , tria(MPI_COMM_WORLD)
       , L(0)
@@ -71,10 +75,11 @@ namespace
       b.core.upper = upper;
       b.width      = layers * delta;
       b.profile    = profile;
-      region       = coupling::fill_blended_region<3>(tria, b, dx, 1.0, 0, delta);
+      region       = coupling::fill_blended_region<dim>(tria, b, dx, 1.0, 0, delta);
       if (add)
         add(region);
       pd::Settings s;
+      s.dimension       = dim;
       s.dx              = dx;
       s.delta           = delta;
       s.contact.enabled = static_cast<bool>(add);
@@ -90,10 +95,10 @@ namespace
                                                    MPI_COMM_NULL);
       region.assign_roles(pd->families());
       pd->set_blending(region.beta, region.tied);
-      fe = std::make_unique<fem::ElasticFarField<3>>(input, tria, [this](const unsigned int cell, const Point<3> &) {
+      fe = std::make_unique<fem::ElasticFarField<dim>>(input, tria, [this](const unsigned int cell, const Point<dim> &) {
         return region.fe_weight(cell);
       });
-      system = std::make_unique<coupling::CoupledSystem<3>>(*fe, *pd, region, tria, consistent);
+      system = std::make_unique<coupling::CoupledSystem<dim>>(*fe, *pd, region, tria, consistent);
     }
 
     /// The vector component of every FE dof.
@@ -125,13 +130,14 @@ namespace
     }
 
     /// Support points of the FE dofs (component, location).
-    std::map<types::global_dof_index, Point<3>> support_points() const
+    std::map<types::global_dof_index, Point<dim>> support_points() const
     {
-      std::map<types::global_dof_index, Point<3>> points;
+      std::map<types::global_dof_index, Point<dim>> points;
       DoFTools::map_dofs_to_support_points(fe->get_mapping(), fe->get_dof_handler(), points);
       return points;
     }
   };
+  using Coupled = CoupledT<3>;
 } // namespace
 
 TEST(Blending, ProfilesAndDistances)
@@ -417,8 +423,9 @@ TEST(Coupling, WeightedOperatorsAgree)
 namespace
 {
   /// The mean x velocity of the FE nodes of the cross-section at x (a probe of the bar).
+  template <int dim>
   double
-  section_velocity(const fem::ElasticFarField<3> &fe, const std::map<types::global_dof_index, Point<3>> &points,
+  section_velocity(const fem::ElasticFarField<dim> &fe, const std::map<types::global_dof_index, Point<dim>> &points,
                    const std::vector<unsigned int> &comp, const double x)
   {
     double sum = 0;
@@ -449,23 +456,25 @@ namespace
     double incident = 0, reflected = 0, transmitted = 0;
   };
 
+  template <int dim>
   WaveResult
   wave_through_layers(const WaveCase &w, const coupling::Profile profile, const double layers, const bool consistent)
   {
     const std::string T     = std::to_string(w.pulse);
-    const std::string pulse = "if(t < " + T + ", 0.5 * (1 - cos(2 * pi * t / " + T + ")), 0); 0; 0";
+    const std::string pulse = std::string("if(t < ") + T + ", 0.5 * (1 - cos(2 * pi * t / " + T + ")), 0); 0" +
+                              (dim == 3 ? "; 0" : "");
     const std::string W     = std::to_string(w.width);
     const std::string n     = std::to_string(static_cast<int>(std::lround(w.width / 1e-3)));
-    const std::string text  = shard::testing::box(3, std::to_string(w.length) + ", " + W + ", " + W,
-                                                 std::to_string(w.cells_along) + ", " + n + ", " + n, w.end, 1,
-                                                 "assembled") +
+    const std::string text  = shard::testing::box(dim, std::to_string(w.length) + ", " + W + (dim == 3 ? ", " + W : ""),
+                                                 std::to_string(w.cells_along) + ", " + n + (dim == 3 ? ", " + n : ""),
+                                                 w.end, 1, "assembled") +
                              shard::testing::steel() + shard::testing::boundary(0, "velocity", "x", pulse);
-    Coupled c(text, Vector3d(w.core_lo, -0.001, -0.001), Vector3d(w.core_hi, w.width + 0.001, w.width + 0.001), 0.5e-3,
-              layers, profile, consistent);
-    io::Input                               input = shard::testing::parse(text);
-    parallel::distributed::Triangulation<3> tria(MPI_COMM_WORLD);
+    CoupledT<dim> c(text, Vector3d(w.core_lo, -0.001, -0.001), Vector3d(w.core_hi, w.width + 0.001, w.width + 0.001),
+                    0.5e-3, layers, profile, consistent);
+    io::Input                                 input = shard::testing::parse(text);
+    parallel::distributed::Triangulation<dim> tria(MPI_COMM_WORLD);
     io::create_mesh(input, tria);
-    fem::ElasticFarField<3> reference(input, tria);
+    fem::ElasticFarField<dim> reference(input, tria);
     const auto   points = c.support_points();
     const auto   comp   = c.dof_components();
     const double dt     = 0.5 * c.system->stable_time_step();
@@ -477,23 +486,23 @@ namespace
       {
         a.step(dt), b.step(dt);
         const double t   = a.time();
-        const double v1c = section_velocity(*c.fe, points, comp, w.x_reflected);
-        const double v1f = section_velocity(reference, points, comp, w.x_reflected);
+        const double v1c = section_velocity<dim>(*c.fe, points, comp, w.x_reflected);
+        const double v1f = section_velocity<dim>(reference, points, comp, w.x_reflected);
         if (t < w.t_reflected)
           r.incident = std::max(r.incident, v1f);
         else
           r.reflected = std::max(r.reflected, std::abs(v1c - v1f));
         if (t > w.t_transmitted)
           {
-            peak_c  = std::max(peak_c, section_velocity(*c.fe, points, comp, w.x_transmitted));
-            peak_fe = std::max(peak_fe, section_velocity(reference, points, comp, w.x_transmitted));
+            peak_c  = std::max(peak_c, section_velocity<dim>(*c.fe, points, comp, w.x_transmitted));
+            peak_fe = std::max(peak_fe, section_velocity<dim>(reference, points, comp, w.x_transmitted));
           }
       }
     r.reflected /= r.incident;
     r.transmitted = peak_c / peak_fe - 1;
-    std::printf("  V3 (%g x %g x %g mm, pulse %g us, %s, %.0f horizons, %s, %zu particles, %zu tied, %lu steps of %.3g s): "
+    std::printf("  V3 %dD (%g x %g mm, pulse %g us, %s, %.0f horizons, %s, %zu particles, %zu tied, %lu steps of %.3g s): "
                 "incident peak %.4f m/s, reflected / incident %.4f, transmitted %+.3f %%\n",
-                1e3 * w.length, 1e3 * w.width, 1e3 * w.width, 1e6 * w.pulse,
+                dim, 1e3 * w.length, 1e3 * w.width, 1e6 * w.pulse,
                 profile == coupling::Profile::linear ? "linear" : "cubic", layers, consistent ? "corrected" : "w = beta V",
                 c.pd->size(), c.system->n_tied(), a.n_steps(), dt, r.incident, r.reflected, 100 * r.transmitted);
     return r;
@@ -510,7 +519,22 @@ TEST(Coupling, WaveThroughTheLayersV3)
   for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
     for (const double layers : {2.0, 3.0})
       {
-        const auto r = wave_through_layers(w, profile, layers, true);
+        const auto r = wave_through_layers<3>(w, profile, layers, true);
+        EXPECT_GT(r.incident, 0.9);
+        EXPECT_LE(r.reflected, 0.01);
+        EXPECT_LT(std::abs(r.transmitted), 0.02);
+      }
+}
+
+TEST(Coupling, WaveThroughTheLayersV3In2D)
+{
+  // V3 in 2D (plane strain): the same smooth 6 us pulse along a free 150 x 4 mm strip, PD core
+  // [72, 78] mm over the whole width, probes at 30 and 120 mm; targets as in 3D, asserted.
+  const WaveCase w{0.15, 0.004, 6e-6, 0.072, 0.078, 0.03, 13e-6, 0.12, 20e-6, 3.5e-5, 150};
+  for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
+    for (const double layers : {2.0, 3.0})
+      {
+        const auto r = wave_through_layers<2>(w, profile, layers, true);
         EXPECT_GT(r.incident, 0.9);
         EXPECT_LE(r.reflected, 0.01);
         EXPECT_LT(std::abs(r.transmitted), 0.02);
@@ -527,7 +551,7 @@ TEST(Coupling, WaveThroughTheLayersV3ShortPulse)
   for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
     for (const double layers : {2.0, 3.0})
       {
-        const auto r = wave_through_layers(w, profile, layers, true);
+        const auto r = wave_through_layers<3>(w, profile, layers, true);
         EXPECT_GT(r.incident, 0.5);
         EXPECT_LT(std::abs(r.transmitted), 0.02);
       }
