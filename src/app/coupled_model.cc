@@ -4,7 +4,8 @@
 // materials' laws and their Peridynamics keys), blended into the elements over a layer
 // (coupling/coupled_system.h). Body sections are peridynamic projectiles (free particles, beta =
 // 1, body ids 1, 2, ... in input order; the target is body 0) and Rigid body sections rigid
-// ones; contact is the Peridynamics section's. One rank, 3D, Q1 for now. Output: one VTK
+// ones; contact is the Peridynamics section's. One rank, Q1, 2D (plane strain, per unit thickness)
+// or 3D. Output: one VTK
 // multiblock per snapshot with the mesh (beta and the cell role as cell data) and the particles
 // (beta and tied as point data).
 #include "pd_setup.h"
@@ -31,6 +32,17 @@ namespace shard::app
   {
     using Eigen::Vector3d;
 
+    template <int dim>
+    Vector3d
+    vec(const dealii::Point<dim> &p)
+    {
+      Vector3d x = Vector3d::Zero();
+      for (unsigned int d = 0; d < dim; ++d)
+        x[d] = p[d];
+      return x;
+    }
+
+    template <int dim>
     class CoupledModel : public RunModel
     {
     public:
@@ -59,7 +71,7 @@ namespace shard::app
             check_core_in_mesh(blending);
           }
 
-        region = coupling::fill_blended_region<3>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
+        region = coupling::fill_blended_region<dim>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
         if (region.particles.size() == 0)
           throw InputError(file, "Coupling", "no lattice point of the mesh cells lies in the core or its layer");
         // The layer must span at least one element: cells that hold particles are no wider than it.
@@ -92,9 +104,9 @@ namespace shard::app
           {
             throw InputError(file, "Peridynamics", e.what());
           }
-        field = std::make_unique<fem::ElasticFarField<3>>(
-          fe_input, tria, [this](const unsigned int cell, const dealii::Point<3> &) { return region.fe_weight(cell); });
-        coupled = std::make_unique<coupling::CoupledSystem<3>>(*field, *pd_system, region, tria,
+        field = std::make_unique<fem::ElasticFarField<dim>>(
+          fe_input, tria, [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); });
+        coupled = std::make_unique<coupling::CoupledSystem<dim>>(*field, *pd_system, region, tria,
                                                                input.coupling.consistent);
 
         // Free particles start with their material's initial velocity (the nodes, and so the tied
@@ -102,11 +114,11 @@ namespace shard::app
         std::map<int, Expressions> initial;
         for (const auto &m : input.materials)
           initial.emplace(static_cast<int>(m.id),
-                          Expressions(m.initial_velocity.empty() ? "0; 0; 0" : m.initial_velocity, 3, false, file,
+                          Expressions(m.initial_velocity.empty() ? (dim == 3 ? "0; 0; 0" : "0; 0") : m.initial_velocity, dim, false, file,
                                       "Material " + std::to_string(m.id) + "/initial velocity"));
         std::vector<Expressions> body_velocity;
         for (const auto &b : input.bodies)
-          body_velocity.emplace_back(b.initial_velocity, 3, false, file, "Body " + b.name + "/initial velocity");
+          body_velocity.emplace_back(b.initial_velocity, dim, false, file, "Body " + b.name + "/initial velocity");
         const auto &p = pd_system->particles();
         for (std::size_t i = 0; i < p.size(); ++i)
           if (!pd_system->is_tied(i))
@@ -122,7 +134,7 @@ namespace shard::app
         for (const auto &cell : tria.active_cell_iterators())
           {
             const auto c = cell->center();
-            beta[cell->active_cell_index()] = static_cast<float>(blending.beta(Vector3d(c[0], c[1], c[2])));
+            beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(c)));
             role[cell->active_cell_index()] = static_cast<float>(region.fe_weight(cell->active_cell_index()));
           }
         field->add_cell_output("beta", beta);
@@ -141,7 +153,7 @@ namespace shard::app
       void
       report(std::ostream &log) const override
       {
-        log << "mesh        " << tria.n_global_active_cells() << " cells, 3D, FE_Q(1), " << field->n_dofs() << " dofs\n"
+        log << "mesh        " << tria.n_global_active_cells() << " cells, " << dim << "D, FE_Q(1), " << field->n_dofs() << " dofs\n"
             << "particles   " << pd_system->size() << " (" << coupled->n_tied() << " tied to the elements), dx "
             << input.peridynamics.lattice_spacing << " m, horizon " << pd_system->settings().delta << " m, " << bonds
             << " bonds\n"
@@ -211,11 +223,11 @@ namespace shard::app
       const io::Input                                 &input;
       const io::Input                                  fe_input; ///< the input with elastic constants for every law
       MPI_Comm                                         comm;
-      dealii::parallel::distributed::Triangulation<3>  tria;
+      dealii::parallel::distributed::Triangulation<dim> tria;
       coupling::BlendedRegion                          region;
       std::unique_ptr<pd::PeridynamicSystem>           pd_system;
-      std::unique_ptr<fem::ElasticFarField<3>>         field;
-      std::unique_ptr<coupling::CoupledSystem<3>>      coupled;
+      std::unique_ptr<fem::ElasticFarField<dim>>       field;
+      std::unique_ptr<coupling::CoupledSystem<dim>>    coupled;
       ProbeTable                                       probes;
       std::unique_ptr<PdHistory>                       history;
       double                                           mass  = 0;
@@ -256,7 +268,7 @@ namespace shard::app
             try
               {
                 added = pd::fill_shape(bodies, shape_of(body.shape), in.lattice_spacing, pd::LatticeAlignment::centred,
-                                       static_cast<int>(b + 1), static_cast<int>(body.material_id), 3, 1.0);
+                                       static_cast<int>(b + 1), static_cast<int>(body.material_id), dim, 1.0);
               }
             catch (const std::exception &e)
               {
@@ -272,10 +284,12 @@ namespace shard::app
         // Inside a mesh cell: overlapping the target (also where it has no particles). The mesh's
         // bounding box first: deal.II's search for a point outside the mesh is slow (it was 20 s
         // for 785 points above a 21,600-cell plate).
-        dealii::GridTools::Cache<3> cache(tria);
-        Vector3d                    lo = Vector3d::Constant(std::numeric_limits<double>::max()), hi = -lo;
+        dealii::GridTools::Cache<dim> cache(tria);
+        Vector3d                      lo = Vector3d::Zero(), hi = Vector3d::Zero();
+        for (unsigned int d = 0; d < dim; ++d)
+          lo[d] = std::numeric_limits<double>::max(), hi[d] = -lo[d];
         for (const auto &v : tria.get_vertices())
-          for (int d = 0; d < 3; ++d)
+          for (unsigned int d = 0; d < dim; ++d)
             lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
         for (std::size_t i = 0; i < bodies.size(); ++i)
           {
@@ -283,7 +297,7 @@ namespace shard::app
             if ((x.array() < lo.array()).any() || (x.array() > hi.array()).any())
               continue;
             const auto found =
-              dealii::GridTools::find_active_cell_around_point(cache, dealii::Point<3>(x[0], x[1], x[2]));
+              dealii::GridTools::find_active_cell_around_point(cache, point(x));
             if (found.first.state() == dealii::IteratorState::valid)
               throw InputError(input.file, "Body " + names[bodies.body[i]],
                                "overlaps the target mesh at the start (a particle at " + std::to_string(x[0]) + ", " +
@@ -308,8 +322,10 @@ namespace shard::app
           if (std::find(ids.begin(), ids.end(), cell->material_id()) != ids.end())
             {
               const auto bb = cell->bounding_box();
-              boxes.push_back({Vector3d(bb.lower_bound(0), bb.lower_bound(1), bb.lower_bound(2)),
-                               Vector3d(bb.upper_bound(0), bb.upper_bound(1), bb.upper_bound(2))});
+              Vector3d lower = Vector3d::Zero(), upper = Vector3d::Zero();
+              for (unsigned int d = 0; d < dim; ++d)
+                lower[d] = bb.lower_bound(d), upper[d] = bb.upper_bound(d);
+              boxes.push_back({lower, upper});
             }
         if (boxes.empty())
           throw InputError(input.file, "Coupling/material ids", "no cell of the mesh has one of these material ids");
@@ -333,16 +349,27 @@ namespace shard::app
                                      "layer away from loaded boundaries");
       }
 
+      static dealii::Point<dim>
+      point(const Vector3d &x)
+      {
+        dealii::Point<dim> p;
+        for (unsigned int d = 0; d < dim; ++d)
+          p[d] = x[d];
+        return p;
+      }
+
       void
       check_core_in_mesh(const coupling::Blending &b) const
       {
-        Vector3d lo, hi, mlo = Vector3d::Constant(std::numeric_limits<double>::max()), mhi = -mlo;
+        Vector3d lo, hi, mlo = Vector3d::Zero(), mhi = Vector3d::Zero();
         b.core.bounding_box(lo, hi);
+        for (unsigned int d = 0; d < dim; ++d)
+          mlo[d] = std::numeric_limits<double>::max(), mhi[d] = -mlo[d];
         for (const auto &v : tria.get_vertices())
-          for (int d = 0; d < 3; ++d)
+          for (unsigned int d = 0; d < dim; ++d)
             mlo[d] = std::min(mlo[d], v[d]), mhi[d] = std::max(mhi[d], v[d]);
         const double tol = 1e-9 * (mhi - mlo).norm();
-        for (int d = 0; d < 3; ++d)
+        for (unsigned int d = 0; d < dim; ++d)
           if (hi[d] < mlo[d] - tol || lo[d] > mhi[d] + tol)
             throw InputError(input.file, "Coupling", "the peridynamic core lies outside the mesh");
       }
@@ -352,6 +379,8 @@ namespace shard::app
   std::unique_ptr<RunModel>
   make_coupled_model(const io::Input &input, const MPI_Comm comm)
   {
-    return std::make_unique<CoupledModel>(input, comm);
+    if (input.dimension == 2)
+      return std::make_unique<CoupledModel<2>>(input, comm);
+    return std::make_unique<CoupledModel<3>>(input, comm);
   }
 } // namespace shard::app

@@ -123,7 +123,7 @@ namespace shard::io
                         "What carries the solid: fe (deal.II finite elements on the mesh), pd "
                         "(peridynamic particles of the 'Body <name>' subsections only; the Mesh "
                         "section is not used) or coupled (the mesh, with the Coupling section's core "
-                        "peridynamic and blended into the elements over a layer; one rank, 3D, Q1 for now)");
+                        "peridynamic and blended into the elements over a layer; one rank, Q1 for now)");
       prm.leave_subsection();
     }
 
@@ -680,10 +680,18 @@ namespace shard::io
     {
       ShapeInput sh;
       sh.kind   = prm.get("shape");
-      sh.lower  = point(prm, file, section, "lower corner", dim);
-      sh.upper  = point(prm, file, section, "upper corner", dim);
-      sh.centre = point(prm, file, section, "centre", dim);
-      sh.axis   = point(prm, file, section, "axis", dim);
+      // Only the keys of this kind are read (and checked): a 2D box needs no 3-value centre.
+      if (sh.kind == "box" || sh.kind == "mesh")
+        {
+          sh.lower = point(prm, file, section, "lower corner", dim);
+          sh.upper = point(prm, file, section, "upper corner", dim);
+        }
+      else
+        {
+          sh.centre = point(prm, file, section, "centre", dim);
+          if (sh.kind != "sphere")
+            sh.axis = point(prm, file, section, "axis", dim);
+        }
       sh.radius = prm.get_double("radius");
       sh.length = prm.get_double("length");
       if (sh.kind == "mesh")
@@ -854,8 +862,9 @@ namespace shard::io
             throw InputError(file, "Coupling/layer width",
                              "expected at least 2 horizons (so that no bond reaches across the layer), got " +
                                std::to_string(in.coupling.layer_width));
-          if (dim != 3)
-            throw InputError(file, "Problem/dimension", "model = coupled is 3D for now");
+          if (dim == 2 && pd.thickness != 1)
+            throw InputError(file, "Peridynamics/thickness",
+                             "a 2D coupled run is per unit thickness, as the elements: expected 1");
           if (in.fe_degree != 1)
             throw InputError(file, "Finite elements/degree",
                              "model = coupled ties particles with Q1 shape functions: expected 1");
