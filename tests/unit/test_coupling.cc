@@ -129,6 +129,25 @@ namespace
       return P;
     }
 
+    /// Set v = velocity(x) on the FE nodes and the free particles; returns the free particles' count.
+    template <class Velocity>
+    std::size_t set_velocity(const Velocity &velocity)
+    {
+      const auto comp = dof_components();
+      for (const auto &[dof, x] : support_points())
+        fe->velocity()[dof] = velocity(Vector3d(x[0], x[1], dim == 3 ? x[dim - 1] : 0.0))[comp[dof]];
+      std::size_t n_free = 0;
+      for (std::size_t i = 0; i < pd->size(); ++i)
+        if (!pd->is_tied(i))
+          {
+            ++n_free;
+            const Vector3d v = velocity(pd->particles().position(i));
+            for (int d = 0; d < 3; ++d)
+              pd->v[d][i] = v[d];
+          }
+      return n_free;
+    }
+
     /// Support points of the FE dofs (component, location).
     std::map<types::global_dof_index, Point<dim>> support_points() const
     {
@@ -353,18 +372,12 @@ namespace
   free_vibration(const int steps)
   {
     Coupled    c(30e-3, 15, 1e-3, 3e-3, 2.0, coupling::Profile::cubic);
-    const auto points = c.support_points();
-    const auto comp   = c.dof_components();
+    const auto comp = c.dof_components();
     auto velocity = [&](const Vector3d &x) {
       const double s = std::sin(M_PI * x[0] / c.L) * std::sin(M_PI * x[1] / c.L) * std::sin(M_PI * x[2] / c.L);
       return Vector3d(0.2 * s, -0.1 * s, 0.3 * s);
     };
-    for (const auto &[dof, x] : points)
-      c.fe->velocity()[dof] = velocity(Vector3d(x[0], x[1], x[2]))[comp[dof]];
-    for (std::size_t i = 0; i < c.pd->size(); ++i)
-      if (!c.pd->is_tied(i))
-        for (int d = 0; d < 3; ++d)
-          c.pd->v[d][i] = velocity(c.pd->particles().position(i))[d];
+    c.set_velocity(velocity);
     auto momentum = [&]() { return c.momentum(comp); };
     time::VelocityVerlet integrator(*c.system);
     integrator.initialise(0.0);
@@ -509,36 +522,41 @@ namespace
   }
 } // namespace
 
+namespace
+{
+  /// Both profiles, 2 and 3 horizons: the incident peak above `incident`, the transmitted peak
+  /// within 2 %, and (when `reflected` > 0) the reflection at most `reflected` of the incident.
+  template <int dim>
+  void
+  check_waves(const WaveCase &w, const double incident, const double reflected)
+  {
+    for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
+      for (const double layers : {2.0, 3.0})
+        {
+          const auto r = wave_through_layers<dim>(w, profile, layers, true);
+          EXPECT_GT(r.incident, incident);
+          if (reflected > 0)
+            EXPECT_LE(r.reflected, reflected);
+          EXPECT_LT(std::abs(r.transmitted), 0.02);
+        }
+  }
+
+  // The smooth pulse of V3 (docs/validation.md: so that PD dispersion does not dominate): a 6 us
+  // raised cosine (wavelength about 31 mm, k delta = 0.3) in a 150 mm bar of 4 mm section, core
+  // [72, 78] mm, probes at 30 mm (reflected, t > 13 us) and 120 mm (transmitted, t > 20 us).
+  const WaveCase smooth_pulse{0.15, 0.004, 6e-6, 0.072, 0.078, 0.03, 13e-6, 0.12, 20e-6, 3.5e-5, 150};
+} // namespace
+
 TEST(Coupling, WaveThroughTheLayersV3)
 {
-  // V3 with a smooth pulse (docs/validation.md: so that PD dispersion does not dominate): a 6 us
-  // raised cosine (wavelength about 31 mm, k delta = 0.3) in a 150 x 4 x 4 mm bar, core
-  // [72, 78] mm, probes at 30 mm (reflected, t > 13 us) and 120 mm (transmitted, t > 20 us).
   // The targets, asserted: reflected at most 1 % of the incident, transmitted within 2 %.
-  const WaveCase w{0.15, 0.004, 6e-6, 0.072, 0.078, 0.03, 13e-6, 0.12, 20e-6, 3.5e-5, 150};
-  for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
-    for (const double layers : {2.0, 3.0})
-      {
-        const auto r = wave_through_layers<3>(w, profile, layers, true);
-        EXPECT_GT(r.incident, 0.9);
-        EXPECT_LE(r.reflected, 0.01);
-        EXPECT_LT(std::abs(r.transmitted), 0.02);
-      }
+  check_waves<3>(smooth_pulse, 0.9, 0.01);
 }
 
 TEST(Coupling, WaveThroughTheLayersV3In2D)
 {
-  // V3 in 2D (plane strain): the same smooth 6 us pulse along a free 150 x 4 mm strip, PD core
-  // [72, 78] mm over the whole width, probes at 30 and 120 mm; targets as in 3D, asserted.
-  const WaveCase w{0.15, 0.004, 6e-6, 0.072, 0.078, 0.03, 13e-6, 0.12, 20e-6, 3.5e-5, 150};
-  for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
-    for (const double layers : {2.0, 3.0})
-      {
-        const auto r = wave_through_layers<2>(w, profile, layers, true);
-        EXPECT_GT(r.incident, 0.9);
-        EXPECT_LE(r.reflected, 0.01);
-        EXPECT_LT(std::abs(r.transmitted), 0.02);
-      }
+  // V3 in 2D (plane strain): the same pulse along a free 150 x 4 mm strip; targets as in 3D.
+  check_waves<2>(smooth_pulse, 0.9, 0.01);
 }
 
 TEST(Coupling, WaveThroughTheLayersV3ShortPulse)
@@ -547,14 +565,7 @@ TEST(Coupling, WaveThroughTheLayersV3ShortPulse)
   // core [27, 33] mm, probes at 12 and 48 mm. The PD core's dispersion and surface effect show:
   // reflected 1.5-2.2 % (printed, above the 1 % target, not asserted), transmitted asserted
   // within 2 %.
-  const WaveCase w{0.06, 0.004, 2e-6, 0.027, 0.033, 0.012, 5e-6, 0.048, 8e-6, 1.4e-5, 60};
-  for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
-    for (const double layers : {2.0, 3.0})
-      {
-        const auto r = wave_through_layers<3>(w, profile, layers, true);
-        EXPECT_GT(r.incident, 0.5);
-        EXPECT_LT(std::abs(r.transmitted), 0.02);
-      }
+  check_waves<3>(WaveCase{0.06, 0.004, 2e-6, 0.027, 0.033, 0.012, 5e-6, 0.048, 8e-6, 1.4e-5, 60}, 0.5, 0);
 }
 
 TEST(Coupling, UnitWeightReproducesTheFarField)
@@ -592,21 +603,11 @@ TEST(Coupling, MomentumWithFreeParticlesV6)
   // V6 on a coupled body with free particles in its core (64 of 21832): a smooth velocity
   // field with a net momentum, 40 steps; the total momentum (nodes + free particles) must stay.
   Coupled    c(16e-3, 16, 0.5e-3, 3e-3, 2.0, coupling::Profile::cubic);
-  const auto points = c.support_points();
-  const auto comp   = c.dof_components();
+  const auto comp = c.dof_components();
   auto velocity = [&](const Vector3d &x) {
     return Vector3d(1.0 + std::sin(300 * x[1]), 0.5 * std::cos(200 * x[0]), -0.3 + std::sin(250 * x[2]));
   };
-  for (const auto &[dof, x] : points)
-    c.fe->velocity()[dof] = velocity(Vector3d(x[0], x[1], x[2]))[comp[dof]];
-  std::size_t n_free = 0;
-  for (std::size_t i = 0; i < c.pd->size(); ++i)
-    if (!c.pd->is_tied(i))
-      {
-        ++n_free;
-        for (int d = 0; d < 3; ++d)
-          c.pd->v[d][i] = velocity(c.pd->particles().position(i))[d];
-      }
+  const std::size_t n_free = c.set_velocity(velocity);
   auto momentum = [&]() { return c.momentum(comp); };
   time::VelocityVerlet integrator(*c.system);
   integrator.initialise(0.0);
