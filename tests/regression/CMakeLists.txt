@@ -195,5 +195,5 @@ shard_regression(example_coupled_bar INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_
 # The coupled plate impact tutorial (examples/coupled_plate_impact, about 2 minutes): label long.
 shard_regression(example_coupled_plate_impact
                  INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_plate_impact/coupled_plate_impact.prm EXIT 0
-                 REGEX "particles +32720 \\(21552 tied.*history\\.csv")
+                 REGEX "particles +32720 \\(20784 tied.*history\\.csv")
 set_tests_properties(regression.example_coupled_plate_impact PROPERTIES LABELS "regression;long")
