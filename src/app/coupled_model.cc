@@ -106,8 +106,15 @@ namespace shard::app
           }
         field = std::make_unique<fem::ElasticFarField<dim>>(
           fe_input, tria, [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); });
-        coupled = std::make_unique<coupling::CoupledSystem<dim>>(*field, *pd_system, region, tria,
-                                                               input.coupling.consistent);
+        try
+          {
+            coupled = std::make_unique<coupling::CoupledSystem<dim>>(*field, *pd_system, region, tria,
+                                                                   input.coupling.consistent);
+          }
+        catch (const std::invalid_argument &e)
+          {
+            throw InputError(file, "Mesh", e.what());
+          }
 
         // Free particles start with their material's initial velocity (the nodes, and so the tied
         // particles, have theirs from the far field).

@@ -153,6 +153,12 @@ namespace shard::coupling
         FEValues<dim> values(fe.get_mapping(), fe_sys, Quadrature<dim>(unit), update_values | update_gradients);
         values.reinit(cell);
         cell->get_dof_indices(cell_dofs);
+        // A hanging node would take the tie's force without passing it on to its masters.
+        for (const auto g : cell_dofs)
+          if (fe.get_hanging_constraints().is_constrained(g))
+            throw std::invalid_argument("coupled model: a cell with tied particles has a hanging node; refine the "
+                                        "mesh so that the refinement boundary lies outside the blended region and "
+                                        "its skirt");
         const auto &material = fe.elastic_material(cell->material_id());
         for (std::size_t m = 0; m < particles.size(); ++m)
           {

@@ -100,6 +100,8 @@ namespace shard::fem
     const VectorType &velocity() const { return v; }
     const VectorType &lumped_mass() const { return mass; }
     const dealii::Mapping<dim> &get_mapping() const { return mapping; }
+    /// The hanging-node constraints of the mesh (empty without local refinement).
+    const dealii::AffineConstraints<double> &get_hanging_constraints() const { return hanging_constraints; }
 
     /// Coupling hook: a nodal force vector added to the total force in compute_accelerations
     /// from the first call of this accessor on (the tie's forces, coupling/); the caller fills it
