@@ -332,7 +332,7 @@ namespace shard::app
               Vector3d lower = Vector3d::Zero(), upper = Vector3d::Zero();
               for (unsigned int d = 0; d < dim; ++d)
                 lower[d] = bb.lower_bound(d), upper[d] = bb.upper_bound(d);
-              boxes.push_back({lower, upper});
+              boxes.push_back({{lower, upper}});
             }
         if (boxes.empty())
           throw InputError(input.file, "Coupling/material ids", "no cell of the mesh has one of these material ids");

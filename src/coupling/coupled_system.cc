@@ -180,7 +180,7 @@ namespace shard::coupling
     if (consistent && !tied_index.empty())
       {
         const auto start = std::chrono::steady_clock::now();
-        correct_subtraction_weights(region, tria);
+        correct_subtraction_weights(region);
         times.correction = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       }
     interpolate_tied();
@@ -203,7 +203,7 @@ namespace shard::coupling
   // applied to the particle quadrature of the FE share.
   template <int dim>
   void
-  CoupledSystem<dim>::correct_subtraction_weights(const BlendedRegion &region, const Triangulation<dim> &tria)
+  CoupledSystem<dim>::correct_subtraction_weights(const BlendedRegion &region)
   {
     const std::size_t nt = tied_index.size();
     std::vector<std::int32_t> tied_pos(pd.size(), -1);
@@ -298,10 +298,6 @@ namespace shard::coupling
     // patterns of the layer's edge add to that), so r is matched in the least-squares sense:
     // CGLS from dw = 0 (Eigen's LeastSquaresConjugateGradient) stays in the range of B^T and
     // converges to the least-norm least-squares dw; the unmatched part is reported as the residual.
-    Eigen::Vector3d net = Eigen::Vector3d::Zero();
-    for (std::size_t a = 0; a < n_rows; ++a)
-      net += r[a];
-    corr.net = net.norm();
     Eigen::LeastSquaresConjugateGradient<Eigen::SparseMatrix<double>> cgls;
     cgls.setTolerance(1e-12);
     cgls.setMaxIterations(5000);
@@ -309,9 +305,7 @@ namespace shard::coupling
     const Eigen::VectorXd dw = cgls.solve(rhs);
     corr.iterations          = static_cast<unsigned int>(cgls.iterations());
     corr.rows     = n_rows;
-    corr.initial  = rhs.norm();
     corr.residual = rhs.norm() > 0 ? (B * dw - rhs).norm() / rhs.norm() : 0.0;
-    (void)tria;
     for (std::size_t k = 0; k < nt; ++k)
       {
         weight[k] += dw[static_cast<Eigen::Index>(k)];

@@ -85,6 +85,20 @@ namespace shard::pd
         return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
       }
     };
+    /// The contact repulsion of a pair at squared distance r2 closer than d: |f| = k (d - r) /
+    /// delta along the pair, returned as g = |f| / r (f_i -= g b, f_j += g b, b = y_j - y_i) and the
+    /// pair's energy e = |f| (d - r) / 2; false (nothing to add) when r >= d.
+    inline bool
+    repulsion(const double r2, const double d, const double k, const double inv_delta, double &g, double &e)
+    {
+      if (r2 >= d * d)
+        return false;
+      const double r   = std::sqrt(r2);
+      const double mag = k * (d - r) * inv_delta;
+      g                = r > 0 ? mag / r : 0.0;
+      e                = 0.5 * mag * (d - r);
+      return true;
+    }
   } // namespace
 
   // ---------------------------------------------------------------------------------------------
@@ -772,17 +786,14 @@ namespace shard::pd
         const auto   i = c.first[k], j = c.second[k];
         const double d = c.distance[k];
         const double bx = cx[j] - cx[i], by = cy[j] - cy[i], bz = cz[j] - cz[i];
-        const double r2 = bx * bx + by * by + bz * bz;
-        if (r2 >= d * d)
+        double       g = 0, e = 0;
+        if (!repulsion(bx * bx + by * by + bz * bz, d, c.stiffness[k], inv_delta, g, e))
           continue;
-        const double r   = std::sqrt(r2);
-        const double mag = c.stiffness[k] * (d - r) * inv_delta;
-        const double g   = r > 0 ? mag / r : 0.0;
         if (!halo)
           {
             f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
             f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
-            energy += 0.5 * mag * (d - r);
+            energy += e;
             continue;
           }
         // Each rank applies the pair to its owned ends; the owner of the lower index books the
@@ -790,7 +801,7 @@ namespace shard::pd
         if (is_owned(i))
           {
             f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
-            energy += 0.5 * mag * (d - r);
+            energy += e;
           }
         if (is_owned(j))
           f[0][j] += g * bx, f[1][j] += g * by, f[2][j] += g * bz;
@@ -803,15 +814,12 @@ namespace shard::pd
         const double *q = c.ghost_current.data() + 3 * c.ghost_second[k];
         const double  d = c.ghost_distance[k];
         const double  bx = q[0] - cx[i], by = q[1] - cy[i], bz = q[2] - cz[i];
-        const double  r2 = bx * bx + by * by + bz * bz;
-        if (r2 >= d * d)
+        double        g = 0, e = 0;
+        if (!repulsion(bx * bx + by * by + bz * bz, d, c.ghost_stiffness[k], inv_delta, g, e))
           continue;
-        const double r   = std::sqrt(r2);
-        const double mag = c.ghost_stiffness[k] * (d - r) * inv_delta;
-        const double g   = r > 0 ? mag / r : 0.0;
         f[0][i] -= g * bx, f[1][i] -= g * by, f[2][i] -= g * bz;
         if (global_index(i) < halo->contact_ghost_global(c.ghost_second[k]))
-          energy += 0.5 * mag * (d - r);
+          energy += e;
       }
     contact_energy = energy;
   }

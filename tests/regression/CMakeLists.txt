@@ -194,7 +194,9 @@ shard_regression(coupled_overlap INPUT ${IN}/coupled_overlap.prm EXIT 2
 # The coupled tutorial runs as its README says (examples/coupled_bar).
 shard_regression(example_coupled_bar INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_bar/coupled_bar.prm EXIT 0
                  REGEX "particles +1920 \\(1664 tied.*probes\\.csv")
-# The coupled plate impact tutorial (examples/coupled_plate_impact, about 2 minutes): label long.
+# The coupled plate impact tutorial (examples/coupled_plate_impact, about 1.5 minutes): label long.
+# 32720 / 20784 are the counts the tutorial printed at commit a654029 (its README): a smoke test
+# that the deck runs as documented, not an independent reference.
 shard_regression(example_coupled_plate_impact
                  INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_plate_impact/coupled_plate_impact.prm EXIT 0
                  REGEX "particles +32720 \\(20784 tied.*history\\.csv")

@@ -84,9 +84,7 @@ namespace shard::coupling
     struct Correction
     {
       double       max_change = 0; ///< max |gamma_i - beta_i|
-      double       initial    = 0; ///< |r| before [m^2]
       double       residual   = 0; ///< |B dw - r| / |r| after
-      double       net        = 0; ///< |sum_a r_a| [m^2]: the rows' net force, which no weight can mend
       std::size_t  rows       = 0;
       unsigned int iterations = 0;
     };
@@ -132,7 +130,7 @@ namespace shard::coupling
     Correction                                   corr;
     PhaseTimes                                   times;
 
-    void correct_subtraction_weights(const BlendedRegion &region, const dealii::Triangulation<dim> &tria);
+    void correct_subtraction_weights(const BlendedRegion &region);
     void interpolate_tied();
     void gather_tied_forces();
   };
