@@ -4,10 +4,11 @@
 // materials' laws and their Peridynamics keys), blended into the elements over a layer
 // (coupling/coupled_system.h). Body sections are peridynamic projectiles (free particles, beta =
 // 1, body ids 1, 2, ... in input order; the target is body 0) and Rigid body sections rigid
-// ones; contact is the Peridynamics section's. One rank, Q1, 2D (plane strain, per unit thickness)
-// or 3D. Output: one VTK
-// multiblock per snapshot with the mesh (beta and the cell role as cell data) and the particles
-// (beta and tied as point data).
+// ones; contact is the Peridynamics section's. Q1, 2D (plane strain, per unit thickness) or 3D.
+// MPI: the particles of a cell belong to the rank that owns the cell (coupling/coupled_system.h);
+// the projectiles' particles to the last rank. Output: one VTK multiblock per snapshot with the
+// mesh (beta and the cell role as cell data; one piece per rank) and the particles (beta and
+// tied as point data; one piece per rank).
 #include "pd_setup.h"
 #include "run_model.h"
 
@@ -54,9 +55,8 @@ namespace shard::app
         , probes(input_)
       {
         const std::string &file = input.file;
-        if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
-          throw InputError(file, "Problem/model", "model = coupled runs on one MPI rank for now");
         io::create_mesh(input, tria);
+        const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
         const auto  &in    = input.peridynamics;
         const double delta = in.delta();
 
@@ -72,7 +72,7 @@ namespace shard::app
           }
 
         region = coupling::fill_blended_region<dim>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
-        if (region.particles.size() == 0)
+        if (dealii::Utilities::MPI::sum(region.particles.size(), comm) == 0)
           throw InputError(file, "Coupling", "no lattice point of the mesh cells lies in the core or its layer");
         // The layer must span at least one element: cells that hold particles are no wider than it.
         std::vector<bool> hosts(tria.n_active_cells(), false);
@@ -82,6 +82,7 @@ namespace shard::app
         for (const auto &cell : tria.active_cell_iterators())
           if (hosts[cell->active_cell_index()])
             widest = std::max(widest, cell->diameter() / std::sqrt(3.0));
+        widest = dealii::Utilities::MPI::max(widest, comm);
         if (widest > blending.width * (1 + 1e-9))
           throw InputError(file, "Mesh",
                            "cells of " + std::to_string(widest) + " m in the blended region are coarser than the layer (" +
@@ -89,21 +90,25 @@ namespace shard::app
 
         double stiffest = 0;
         const auto models = pd_material_models(input, stiffest);
-        add_projectiles();
+        const std::vector<std::string> names = add_projectiles();
+        // Every rank's particles in rank order: the global set, partitioned as the mesh is.
+        auto gathered = coupling::gather_region(region, comm);
+        check_bodies_apart(gathered.particles, names, input.file, in.lattice_spacing);
         pd::Settings settings = pd_settings(input);
         try
           {
-            pd_system = std::make_unique<pd::PeridynamicSystem>(region.particles, settings, models,
-                                                                rigid_bodies_of(input, stiffest),
-                                                                std::vector<pd::ParticleCondition>{}, MPI_COMM_NULL);
-            region.assign_roles(pd_system->families());
-            check_boundaries_on_elements();
+            pd_system = std::make_unique<pd::PeridynamicSystem>(
+              std::move(gathered.particles), settings, models, rigid_bodies_of(input, stiffest),
+              std::vector<pd::ParticleCondition>{}, ranks > 1 ? comm : MPI_COMM_NULL, gathered.counts);
+            region.localise(*pd_system, gathered.beta);
+            region.assign_roles(*pd_system);
             pd_system->set_blending(region.beta, region.tied);
           }
         catch (const std::invalid_argument &e)
           {
             throw InputError(file, "Peridynamics", e.what());
           }
+        collective_check(comm, [this] { check_boundaries_on_elements(); });
         field = std::make_unique<fem::ElasticFarField<dim>>(
           fe_input, tria, [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); });
         try
@@ -147,10 +152,13 @@ namespace shard::app
         field->add_cell_output("beta", beta);
         field->add_cell_output("fe_cell", role);
 
-        mass = field->total_mass();
-        for (std::size_t i = 0; i < p.size(); ++i)
+        double free_mass = 0;
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
           if (!pd_system->is_tied(i))
-            mass += pd_system->mass(i);
+            free_mass += pd_system->mass(i);
+        mass            = field->total_mass() + dealii::Utilities::MPI::sum(free_mass, comm);
+        n_particles     = pd_system->global_size();
+        n_tied          = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
         history = std::make_unique<PdHistory>(input, *pd_system);
         bonds   = history->last().bonds;
       }
@@ -161,7 +169,7 @@ namespace shard::app
       report(std::ostream &log) const override
       {
         log << "mesh        " << tria.n_global_active_cells() << " cells, " << dim << "D, FE_Q(1), " << field->n_dofs() << " dofs\n"
-            << "particles   " << pd_system->size() << " (" << coupled->n_tied() << " tied to the elements), dx "
+            << "particles   " << n_particles << " (" << n_tied << " tied to the elements), dx "
             << input.peridynamics.lattice_spacing << " m, horizon " << pd_system->settings().delta << " m, " << bonds
             << " bonds\n"
             << "coupling    " << input.coupling.core.kind << " core, layer " << input.coupling.layer_width
@@ -181,7 +189,7 @@ namespace shard::app
       {
         s.cells     = tria.n_global_active_cells();
         s.dofs      = field->n_dofs();
-        s.particles = pd_system->size();
+        s.particles = n_particles;
         s.bonds     = bonds;
         s.mass      = mass;
         s.h_min     = std::min(field->minimum_cell_size(), input.peridynamics.lattice_spacing);
@@ -193,8 +201,8 @@ namespace shard::app
         j << "  \"model\": \"coupled\",\n"
           << "  \"cells\": " << tria.n_global_active_cells() << ",\n"
           << "  \"dofs\": " << field->n_dofs() << ",\n"
-          << "  \"particles\": " << pd_system->size() << ",\n"
-          << "  \"tied_particles\": " << coupled->n_tied() << ",\n"
+          << "  \"particles\": " << n_particles << ",\n"
+          << "  \"tied_particles\": " << n_tied << ",\n"
           << "  \"layer_width_horizons\": " << input.coupling.layer_width << ",\n"
           << "  \"profile\": \"" << input.coupling.profile << "\",\n"
           << "  \"broken_bonds\": " << history->last().broken_bonds << ",\n"
@@ -215,14 +223,15 @@ namespace shard::app
       write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
       {
         const std::string mesh = field->write_vtu(folder, counter, t);
-        const std::size_t n    = pd_system->size();
-        io::ParticleField beta{"beta", 1, std::vector<double>(region.beta.begin(), region.beta.end())};
+        const std::size_t lo = pd_system->owned_begin(), n = pd_system->owned_end() - lo;
+        io::ParticleField beta{"beta", 1, std::vector<double>(region.beta.begin() + lo, region.beta.begin() + lo + n)};
         io::ParticleField tied{"tied", 1, std::vector<double>(n)};
-        for (std::size_t i = 0; i < n; ++i)
-          tied.values[i] = pd_system->is_tied(i) ? 1 : 0;
+        for (std::size_t k = 0; k < n; ++k)
+          tied.values[k] = pd_system->is_tied(lo + k) ? 1 : 0;
         const auto        pieces = write_particle_pieces(*pd_system, folder, counter, comm, {beta, tied});
         const std::string vtm    = "solution_" + dealii::Utilities::int_to_string(counter, 4) + ".vtm";
-        io::write_multiblock_index(folder + "/" + vtm, {{"mesh", {mesh}}, {"particles", pieces}});
+        if (dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+          io::write_multiblock_index(folder + "/" + vtm, {{"mesh", {mesh}}, {"particles", pieces}});
         return vtm;
       }
 
@@ -239,6 +248,7 @@ namespace shard::app
       std::unique_ptr<PdHistory>                       history;
       double                                           mass  = 0;
       unsigned long                                    bonds = 0;
+      std::size_t                                      n_particles = 0, n_tied = 0; ///< over the ranks
 
       /// The input with each material's elastic constants and density for the elements: an
       /// inelastic law (JH-2, Johnson-Cook) gives its reference moduli, the far field stays elastic.
@@ -261,8 +271,9 @@ namespace shard::app
       }
 
       /// The Body sections: free particles of body 1, 2, ... (beta = 1, no host cell), which must not
-      /// overlap the target at the start (neither its particles nor its mesh cells).
-      void
+      /// overlap the target's mesh cells at the start (collective); the last rank takes them. Returns
+      /// the body names by body index (target first) for check_bodies_apart.
+      std::vector<std::string>
       add_projectiles()
       {
         const auto &in = input.peridynamics;
@@ -287,10 +298,24 @@ namespace shard::app
             names.push_back(body.name);
           }
         if (bodies.size() == 0)
-          return;
-        // Inside a mesh cell: overlapping the target (also where it has no particles). The mesh's
-        // bounding box first: deal.II's search for a point outside the mesh is slow (it was 20 s
-        // for 785 points above a 21,600-cell plate).
+          return names;
+        collective_check(comm, [&] { check_projectiles_outside(bodies, names); });
+        if (dealii::Utilities::MPI::this_mpi_process(comm) + 1 == dealii::Utilities::MPI::n_mpi_processes(comm))
+          for (std::size_t i = 0; i < bodies.size(); ++i)
+            {
+              region.particles.add(bodies.position(i), bodies.volume[i], bodies.body[i], bodies.material[i]);
+              region.host_cell.push_back(coupling::BlendedRegion::no_cell);
+              region.beta.push_back(1.0);
+            }
+        return names;
+      }
+
+      /// A projectile particle inside one of this rank's mesh cells overlaps the target (also where
+      /// it has no particles). The mesh's bounding box first: deal.II's search for a point outside
+      /// the mesh is slow (it was 20 s for 785 points above a 21,600-cell plate).
+      void
+      check_projectiles_outside(const pd::Particles &bodies, const std::vector<std::string> &names) const
+      {
         dealii::GridTools::Cache<dim> cache(tria);
         Vector3d                      lo = Vector3d::Zero(), hi = Vector3d::Zero();
         for (unsigned int d = 0; d < dim; ++d)
@@ -305,18 +330,11 @@ namespace shard::app
               continue;
             const auto found =
               dealii::GridTools::find_active_cell_around_point(cache, point(x));
-            if (found.first.state() == dealii::IteratorState::valid)
+            if (found.first.state() == dealii::IteratorState::valid && found.first->is_locally_owned())
               throw InputError(input.file, "Body " + names[bodies.body[i]],
                                "overlaps the target mesh at the start (a particle at " + std::to_string(x[0]) + ", " +
                                  std::to_string(x[1]) + ", " + std::to_string(x[2]) + " lies in a cell)");
           }
-        for (std::size_t i = 0; i < bodies.size(); ++i)
-          {
-            region.particles.add(bodies.position(i), bodies.volume[i], bodies.body[i], bodies.material[i]);
-            region.host_cell.push_back(coupling::BlendedRegion::no_cell);
-            region.beta.push_back(1.0);
-          }
-        check_bodies_apart(region.particles, names, input.file, in.lattice_spacing);
       }
 
       /// The core of Coupling/shape = material: the bounding boxes of the cells of those material ids.
@@ -324,16 +342,20 @@ namespace shard::app
       core_cells(const double reach) const
       {
         const auto &ids = input.coupling.material_ids;
-        std::vector<std::array<Vector3d, 2>> boxes;
+        std::vector<double> mine; // the boxes of this rank's cells: lower, upper
         for (const auto &cell : tria.active_cell_iterators())
-          if (std::find(ids.begin(), ids.end(), cell->material_id()) != ids.end())
+          if (cell->is_locally_owned() && std::find(ids.begin(), ids.end(), cell->material_id()) != ids.end())
             {
               const auto bb = cell->bounding_box();
-              Vector3d lower = Vector3d::Zero(), upper = Vector3d::Zero();
-              for (unsigned int d = 0; d < dim; ++d)
-                lower[d] = bb.lower_bound(d), upper[d] = bb.upper_bound(d);
-              boxes.push_back({{lower, upper}});
+              for (unsigned int d = 0; d < 3; ++d)
+                mine.push_back(d < dim ? bb.lower_bound(d) : 0.0);
+              for (unsigned int d = 0; d < 3; ++d)
+                mine.push_back(d < dim ? bb.upper_bound(d) : 0.0);
             }
+        std::vector<std::array<Vector3d, 2>> boxes;
+        for (const auto &part : dealii::Utilities::MPI::all_gather(comm, mine))
+          for (std::size_t q = 0; q + 5 < part.size(); q += 6)
+            boxes.push_back({{Vector3d(part[q], part[q + 1], part[q + 2]), Vector3d(part[q + 3], part[q + 4], part[q + 5])}});
         if (boxes.empty())
           throw InputError(input.file, "Coupling/material ids", "no cell of the mesh has one of these material ids");
         return std::make_shared<coupling::BoxUnion>(std::move(boxes), reach);
@@ -345,7 +367,7 @@ namespace shard::app
       check_boundaries_on_elements() const
       {
         for (const auto &cell : tria.active_cell_iterators())
-          if (region.fe_weight(cell->active_cell_index()) == 0)
+          if (cell->is_locally_owned() && region.fe_weight(cell->active_cell_index()) == 0)
             for (const auto f : cell->face_indices())
               if (cell->face(f)->at_boundary())
                 for (const auto &b : input.boundaries)

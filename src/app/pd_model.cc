@@ -289,6 +289,31 @@ Expressions::operator()(const Vector3d &x, const double t) const
   }
 
   void
+  collective_check(const MPI_Comm comm, const std::function<void()> &check)
+  {
+    if (dealii::Utilities::MPI::n_mpi_processes(comm) == 1)
+      {
+        check();
+        return;
+      }
+    std::vector<std::string> error;
+    try
+      {
+        check();
+      }
+    catch (const InputError &e)
+      {
+        error = {e.file, e.key, e.reason};
+      }
+    const unsigned int me    = dealii::Utilities::MPI::this_mpi_process(comm);
+    const unsigned int first = dealii::Utilities::MPI::min(error.empty() ? ~0u : me, comm);
+    if (first == ~0u)
+      return;
+    error = dealii::Utilities::MPI::broadcast(comm, error, first);
+    throw InputError(error[0], error[1], error[2]);
+  }
+
+  void
   check_bodies_apart(const pd::Particles &p, const std::vector<std::string> &names, const std::string &file,
                      const double dx)
   {

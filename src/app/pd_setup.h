@@ -11,6 +11,7 @@
 
 #include <mpi.h>
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -48,6 +49,11 @@ namespace shard::app
   /// closer than 0.99 dx are an InputError naming both (contact would fire at full force).
   void check_bodies_apart(const pd::Particles &p, const std::vector<std::string> &names, const std::string &file,
                           double dx);
+
+  /// Run a check that may fail on some ranks only (it looks at this rank's cells): if `check`
+  /// throws InputError on any rank, every rank throws the error of the lowest such rank
+  /// (collective over `comm`; on one rank the check runs as it is).
+  void collective_check(MPI_Comm comm, const std::function<void()> &check);
 
   /// The history columns of a peridynamic run: contact and dissipated energy, broken bonds (count,
   /// fraction), damaged fraction, fragments, and with a Peridynamics/Damage region the same

@@ -20,5 +20,6 @@ namespace shard
     : std::runtime_error(compose(file_, key_, what))
     , file(file_)
     , key(key_)
+    , reason(what)
   {}
 } // namespace shard

@@ -1,5 +1,9 @@
 #include <shard/coupling/coupled_system.h>
 #include <shard/io/mesh.h>
+#include <shard/pd/halo.h>
+
+#include <deal.II/base/mpi.h>
+#include <deal.II/distributed/tria_base.h>
 
 #include <deal.II/base/quadrature.h>
 #include <deal.II/fe/fe_values.h>
@@ -33,6 +37,53 @@ namespace shard::coupling
         x[d] = p[d];
       return x;
     }
+
+    /// A lattice point of the region: beta > 0, or within `skirt` (a horizon) of beta > 0. The
+    /// skirt (beta = 0: no mass, no energy) completes the families of the particles that carry
+    /// energy, so that their force under a uniform stress is the layer's sigma grad beta and
+    /// nothing else.
+    bool
+    in_region(const Blending &blending, const Eigen::Vector3d &x, const double skirt)
+    {
+      return blending.beta(x) > 0 || blending.distance(x) < blending.width + skirt;
+    }
+
+    /// The lattice points of this rank's cells at the partition boundary (a vertex shared with a
+    /// ghost cell) that a cell of a lower rank also holds: they belong to that rank (collective on
+    /// a distributed mesh; empty otherwise).
+    template <int dim>
+    std::set<std::array<long long, 3>>
+    claimed_by_lower_ranks(const Triangulation<dim> &tria, const std::array<double, 3> &lo, const double dx)
+    {
+      std::set<std::array<long long, 3>> out;
+      const MPI_Comm                     comm = tria.get_communicator();
+      if (dynamic_cast<const parallel::TriangulationBase<dim> *>(&tria) == nullptr ||
+          Utilities::MPI::n_mpi_processes(comm) == 1)
+        return out;
+      std::vector<bool> ghost_vertex(tria.n_vertices(), false);
+      for (const auto &cell : tria.active_cell_iterators())
+        if (cell->is_ghost())
+          for (const auto v : cell->vertex_indices())
+            ghost_vertex[cell->vertex_index(v)] = true;
+      std::vector<long long> mine;
+      for (const auto &cell : tria.active_cell_iterators())
+        {
+          if (!cell->is_locally_owned())
+            continue;
+          bool boundary = false;
+          for (const auto v : cell->vertex_indices())
+            boundary = boundary || ghost_vertex[cell->vertex_index(v)];
+          if (boundary)
+            for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo.data(), dx, 0.5))
+              mine.insert(mine.end(), index.begin(), index.end());
+        }
+      const auto         all = Utilities::MPI::all_gather(comm, mine);
+      const unsigned int me  = Utilities::MPI::this_mpi_process(comm);
+      for (unsigned int r = 0; r < me; ++r)
+        for (std::size_t q = 0; q + 2 < all[r].size(); q += 3)
+          out.insert(std::array<long long, 3>{{all[r][q], all[r][q + 1], all[r][q + 2]}});
+      return out;
+    }
   } // namespace
 
   void
@@ -59,6 +110,67 @@ namespace shard::coupling
       tied[i] = host_cell[i] == no_cell ? 0 : fe_cell[host_cell[i]];
   }
 
+  void
+  BlendedRegion::assign_roles(const pd::PeridynamicSystem &pd)
+  {
+    if (host_cell.size() != pd.size())
+      throw std::invalid_argument("coupled model: the region is not in the particle system's numbering");
+    assign_roles(pd.families());
+    if (pd.distributed())
+      pd.decomposition()->exchange({{nullptr, tied.data(), 1}});
+  }
+
+  void
+  BlendedRegion::localise(const pd::PeridynamicSystem &pd, const std::vector<double> &global_beta)
+  {
+    if (!pd.distributed())
+      return;
+    const std::size_t n = pd.size(), lo = pd.owned_begin();
+    if (pd.owned_end() - lo > host_cell.size())
+      throw std::invalid_argument("coupled model: the particle system owns more particles than this rank's region");
+    std::vector<unsigned int> cells(n, no_cell);
+    std::vector<double>       b(n);
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        b[i] = global_beta[pd.global_index(i)];
+        if (pd.is_owned(i))
+          cells[i] = host_cell[i - lo];
+      }
+    host_cell = std::move(cells);
+    beta      = std::move(b);
+    particles = pd.particles();
+  }
+
+  GatheredRegion
+  gather_region(const BlendedRegion &owned, const MPI_Comm comm)
+  {
+    GatheredRegion g;
+    if (Utilities::MPI::n_mpi_processes(comm) == 1)
+      {
+        g.particles = owned.particles;
+        g.beta      = owned.beta;
+        g.counts    = {owned.particles.size()};
+        return g;
+      }
+    const auto         &p = owned.particles;
+    std::vector<double> mine;
+    mine.reserve(7 * p.size());
+    for (std::size_t i = 0; i < p.size(); ++i)
+      mine.insert(mine.end(), {p.x[i], p.y[i], p.z[i], p.volume[i], static_cast<double>(p.body[i]),
+                               static_cast<double>(p.material[i]), owned.beta[i]});
+    for (const auto &part : Utilities::MPI::all_gather(comm, mine))
+      {
+        g.counts.push_back(part.size() / 7);
+        for (std::size_t q = 0; q + 6 < part.size(); q += 7)
+          {
+            g.particles.add(Eigen::Vector3d(part[q], part[q + 1], part[q + 2]), part[q + 3],
+                            static_cast<int>(std::lround(part[q + 4])), static_cast<int>(std::lround(part[q + 5])));
+            g.beta.push_back(part[q + 6]);
+          }
+      }
+    return g;
+  }
+
   template <int dim>
   BlendedRegion
   fill_blended_region(const Triangulation<dim> &tria, const Blending &blending, const double dx,
@@ -68,10 +180,12 @@ namespace shard::coupling
     r.blending = blending;
     const std::array<double, 3> lo = io::lower_corner<dim>(tria);
     const double          t = dim == 2 ? thickness : 1.0;
-    std::set<std::array<long long, 3>> taken;
+    std::set<std::array<long long, 3>> taken = claimed_by_lower_ranks<dim>(tria, lo, dx);
     r.cell_in_layer.assign(tria.n_active_cells(), 0);
     for (const auto &cell : tria.active_cell_iterators())
       {
+        if (!cell->is_locally_owned())
+          continue;
         bool in_layer = false;
         for (const auto v : cell->vertex_indices())
           in_layer = in_layer || blending.beta(to_eigen<dim>(cell->vertex(v))) < 1;
@@ -90,12 +204,9 @@ namespace shard::coupling
               Eigen::Vector3d x = Eigen::Vector3d::Zero();
               for (unsigned int d = 0; d < dim; ++d)
                 x[d] = lo[d] + (index[d] + 0.5) * dx;
-              // beta > 0, or within `skirt` (a horizon) of beta > 0: the skirt (beta = 0: no mass, no
-              // energy) completes the families of the particles that carry energy, so that their
-              // force under a uniform stress is the layer's sigma grad beta and nothing else.
-              const double b = blending.beta(x);
-              if (!(b > 0) && blending.distance(x) >= blending.width + skirt)
+              if (!in_region(blending, x, skirt))
                 continue;
+              const double b = blending.beta(x);
               r.particles.add(x, share, body, static_cast<int>(cell->material_id()));
               r.host_cell.push_back(cell->active_cell_index());
               r.beta.push_back(b);
@@ -110,9 +221,10 @@ namespace shard::coupling
                                     const bool consistent)
     : fe(fe_)
     , pd(pd_)
+    , comm(tria.get_communicator())
   {
-    if (Utilities::MPI::n_mpi_processes(tria.get_communicator()) > 1 || pd.distributed())
-      throw std::invalid_argument("coupled model: one MPI rank only for now");
+    if ((Utilities::MPI::n_mpi_processes(comm) > 1) != pd.distributed())
+      throw std::invalid_argument("coupled model: the mesh and the particles must be distributed over the same ranks");
     const auto &dof_handler = fe.get_dof_handler();
     const auto &fe_sys      = dof_handler.get_fe();
     if (fe_sys.degree != 1)
@@ -133,14 +245,17 @@ namespace shard::coupling
       {
         if (pd.is_tied(i) != (region.tied[i] != 0))
           throw std::invalid_argument("coupled model: the particle system's tied flags differ from the region's");
-        if (pd.is_tied(i))
+        if (pd.is_tied(i) && pd.is_owned(i))
           per_cell[region.host_cell[i]].push_back(static_cast<std::int32_t>(i));
       }
 
     std::vector<types::global_dof_index> cell_dofs(n_cell_dofs);
+    bool                                 hanging = false;
     for (const auto &[index, particles] : per_cell)
       {
         const auto             &cell = by_index[index];
+        if (!cell->is_locally_owned())
+          throw std::invalid_argument("coupled model: a tied particle's cell is not owned by its rank");
         std::vector<Point<dim>> unit(particles.size());
         for (std::size_t m = 0; m < particles.size(); ++m)
           {
@@ -155,10 +270,7 @@ namespace shard::coupling
         cell->get_dof_indices(cell_dofs);
         // A hanging node would take the tie's force without passing it on to its masters.
         for (const auto g : cell_dofs)
-          if (fe.get_hanging_constraints().is_constrained(g))
-            throw std::invalid_argument("coupled model: a cell with tied particles has a hanging node; refine the "
-                                        "mesh so that the refinement boundary lies outside the blended region and "
-                                        "its skirt");
+          hanging = hanging || fe.get_hanging_constraints().is_constrained(g);
         const auto &material = fe.elastic_material(cell->material_id());
         for (std::size_t m = 0; m < particles.size(); ++m)
           {
@@ -177,7 +289,11 @@ namespace shard::coupling
               }
           }
       }
-    if (consistent && !tied_index.empty())
+    if (Utilities::MPI::logical_or(hanging, comm))
+      throw std::invalid_argument("coupled model: a cell with tied particles has a hanging node; refine the "
+                                  "mesh so that the refinement boundary lies outside the blended region and "
+                                  "its skirt");
+    if (consistent && Utilities::MPI::sum(tied_index.size(), comm) > 0)
       {
         const auto start = std::chrono::steady_clock::now();
         correct_subtraction_weights(region);
@@ -191,6 +307,7 @@ namespace shard::coupling
   // beta > 0 has its full family, so F_k is exact and P_k = sigma), the nodal force of node a is
   //   -sigma . ( int_FE grad N_a + b_a - sum_k w_k grad N_a(x_k) ),
   //   b_a = sum_k beta_k V_k dF_k/du_a = sum_k beta_k V_k sum_j c_kj (t_j N_a(x_j) - t_k N_a(x_k))
+  //       = sum_(tied j) N_a(x_j) G_j,   G_j = sum_k beta_k V_k c_kj - beta_j V_j sum_m c_jm
   // (c_kj the PD gradient weights, t the tied flag), and the pure-FE force is
   // -sigma . int_all grad N_a. With w_k = beta_k V_k the two differ by the nonlocal gradient's
   // error on the Q1 field (the ghost force, docs/theory.md Sec. 13). Here the weights are
@@ -201,40 +318,31 @@ namespace shard::coupling
   // the scheme still conserves energy and momentum) and makes the linear patch test exact: the
   // idea of variationally consistent integration (Chen, Hillman & Rueter, IJNME 95 (2013) 387),
   // applied to the particle quadrature of the FE share.
+  //
+  // On several ranks each rank forms G at its particles (the ghosts' shares travel back to their
+  // owners, Halo::accumulate), its tied particles' columns of B and its partial right-hand sides;
+  // these are gathered, and every rank solves the same problem (rows in dof order, columns in
+  // global particle order), so the weights do not depend on the partition beyond round-off.
   template <int dim>
   void
   CoupledSystem<dim>::correct_subtraction_weights(const BlendedRegion &region)
   {
     const std::size_t nt = tied_index.size();
-    std::vector<std::int32_t> tied_pos(pd.size(), -1);
-    for (std::size_t k = 0; k < nt; ++k)
-      tied_pos[tied_index[k]] = static_cast<std::int32_t>(k);
     // Scalar nodes: the component-0 dof of each vertex.
     std::vector<unsigned int> vertex_dofs;
     for (unsigned int m = 0; m < n_cell_dofs; ++m)
       if (component[m] == 0)
         vertex_dofs.push_back(m);
     const std::size_t nv = vertex_dofs.size();
-    std::map<types::global_dof_index, int> row;
-    std::vector<int>                       node(nt * nv);
-    for (std::size_t k = 0; k < nt; ++k)
-      for (std::size_t q = 0; q < nv; ++q)
-        node[k * nv + q] = row.emplace(dofs[k * n_cell_dofs + vertex_dofs[q]], static_cast<int>(row.size())).first->second;
-    const std::size_t n_rows = row.size();
-    auto N = [&](const std::size_t k, const std::size_t q) { return shape[k * n_cell_dofs + vertex_dofs[q]]; };
-    auto dN = [&](const std::size_t k, const std::size_t q, const unsigned int d) {
-      return gradient[(k * n_cell_dofs + vertex_dofs[q]) * dim + d];
-    };
 
-    std::vector<Eigen::Vector3d> r(n_rows, Eigen::Vector3d::Zero());
-    // Rows that a particle with a one-sided family (a free surface within its horizon: the first
-    // moment sum_j c_ij does not vanish) reaches get no equation: the PD surface effect is not a
-    // blending error, and chasing it with weights stiffens the layer unevenly (it doubled the
-    // V3 reflection in the 4 mm bar).
-    std::vector<std::uint8_t> skip(n_rows, 0);
-    const double              delta = pd.settings().delta;
-    // b_a from the PD gradient weights of every particle that carries energy.
-    for (std::size_t i = 0; i < pd.size(); ++i)
+    // G_j and the one-sided flag at every local particle. Rows that a particle with a one-sided
+    // family (a free surface within its horizon: the first moment sum_j c_ij does not vanish)
+    // reaches get no equation: the PD surface effect is not a blending error, and chasing it with
+    // weights stiffens the layer unevenly (it doubled the V3 reflection in the 4 mm bar).
+    const std::size_t   n = pd.size();
+    std::vector<double> G(3 * n, 0.0), one_sided(n, 0.0);
+    const double        delta = pd.settings().delta;
+    for (std::size_t i = pd.owned_begin(); i < pd.owned_end(); ++i)
       {
         const double s = region.beta[i] * pd.particles().volume[i];
         if (!(s > 0))
@@ -242,53 +350,127 @@ namespace shard::coupling
         Eigen::Vector3d csum = Eigen::Vector3d::Zero();
         pd.for_each_gradient_weight(i, [&](const std::size_t j, const Eigen::Vector3d &c) {
           csum += c;
-          if (const auto kj = tied_pos[j]; kj >= 0)
-            for (std::size_t q = 0; q < nv; ++q)
-              r[node[kj * nv + q]] += s * N(kj, q) * c;
+          for (int d = 0; d < 3; ++d)
+            G[3 * j + d] += s * c[d];
         });
-        if (const auto ki = tied_pos[i]; ki >= 0)
-          for (std::size_t q = 0; q < nv; ++q)
-            r[node[ki * nv + q]] -= s * N(ki, q) * csum;
+        for (int d = 0; d < 3; ++d)
+          G[3 * i + d] -= s * csum[d];
         if (csum.norm() * delta > 1e-8)
-          pd.for_each_gradient_weight(i, [&](const std::size_t j, const Eigen::Vector3d &) {
-            if (const auto kj = tied_pos[j]; kj >= 0)
-              for (std::size_t q = 0; q < nv; ++q)
-                skip[node[kj * nv + q]] = 1;
-          });
+          pd.for_each_gradient_weight(i, [&](const std::size_t j, const Eigen::Vector3d &) { one_sided[j] = 1; });
       }
-    // - int over the PD cells of grad N_a (2-point Gauss is exact for the Q1 gradient).
+    if (pd.distributed())
+      {
+        pd.decomposition()->accumulate(G.data(), 3);
+        pd.decomposition()->accumulate(one_sided.data(), 1);
+      }
+
+    // This rank's share: the columns of its tied particles (global index, then per vertex the dof
+    // and grad N_a(x_k)), and partial right-hand sides per dof (skip flag, dim values).
+    std::vector<double> columns, partial;
+    columns.reserve(nt * (1 + nv * (1 + dim)));
+    std::map<types::global_dof_index, std::array<double, 1 + dim>> rows_here;
+    for (std::size_t k = 0; k < nt; ++k)
+      {
+        const auto i = tied_index[k];
+        columns.push_back(static_cast<double>(pd.global_index(i)));
+        for (std::size_t q = 0; q < nv; ++q)
+          {
+            const std::size_t m   = k * n_cell_dofs + vertex_dofs[q];
+            auto             &row = rows_here[dofs[m]];
+            columns.push_back(static_cast<double>(dofs[m]));
+            if (one_sided[i] > 0)
+              row[0] = 1;
+            for (unsigned int d = 0; d < dim; ++d)
+              {
+                columns.push_back(gradient[m * dim + d]);
+                row[1 + d] += shape[m] * G[3 * i + d] - weight[k] * gradient[m * dim + d];
+              }
+          }
+      }
+    // - int over the PD cells of grad N_a (2-point Gauss is exact for the Q1 gradient), at every
+    // vertex of this rank's PD cells (whether it is a row is known once all columns are in).
     {
       const auto   &dh = fe.get_dof_handler();
       FEValues<dim> values(fe.get_mapping(), dh.get_fe(), QGauss<dim>(2), update_gradients | update_JxW_values);
       std::vector<types::global_dof_index> cell_dofs(n_cell_dofs);
       for (const auto &cell : dh.active_cell_iterators())
         {
-          if (region.fe_cell.empty() || region.fe_cell[cell->active_cell_index()])
+          if (!cell->is_locally_owned() || region.fe_cell.empty() || region.fe_cell[cell->active_cell_index()])
             continue;
           cell->get_dof_indices(cell_dofs);
           values.reinit(cell);
           for (const auto q : vertex_dofs)
-            if (const auto it = row.find(cell_dofs[q]); it != row.end())
+            {
+              auto &row = rows_here[cell_dofs[q]];
               for (const auto p : values.quadrature_point_indices())
                 {
                   const auto g = values.shape_grad_component(q, p, 0);
                   for (unsigned int d = 0; d < dim; ++d)
-                    r[it->second][d] -= g[d] * values.JxW(p);
+                    row[1 + d] -= g[d] * values.JxW(p);
                 }
+            }
         }
     }
-    // - the present weights' share, and B.
-    std::vector<Eigen::Triplet<double>> entries;
-    entries.reserve(nt * nv * dim);
-    for (std::size_t k = 0; k < nt; ++k)
-      for (std::size_t q = 0; q < nv; ++q)
-        for (unsigned int d = 0; d < dim; ++d)
+    for (const auto &[dof, row] : rows_here)
+      {
+        partial.push_back(static_cast<double>(dof));
+        partial.insert(partial.end(), row.begin(), row.end());
+      }
+
+    // Every rank's share, in rank order.
+    std::vector<std::vector<double>> all_columns{columns}, all_partial{partial};
+    if (pd.distributed())
+      {
+        all_columns = Utilities::MPI::all_gather(comm, columns);
+        all_partial = Utilities::MPI::all_gather(comm, partial);
+      }
+    std::map<types::global_dof_index, int> row; // dof -> row, in dof order
+    std::size_t                            n_columns = 0, first_column = 0;
+    const unsigned int                     me = Utilities::MPI::this_mpi_process(comm);
+    for (unsigned int r = 0; r < all_columns.size(); ++r)
+      {
+        const auto       &c      = all_columns[r];
+        const std::size_t stride = 1 + nv * (1 + dim);
+        if (r == me)
+          first_column = n_columns;
+        n_columns += c.size() / stride;
+        for (std::size_t o = 0; o < c.size(); o += stride)
+          for (std::size_t q = 0; q < nv; ++q)
+            row.emplace(static_cast<types::global_dof_index>(c[o + 1 + q * (1 + dim)]), 0);
+      }
+    {
+      int next = 0;
+      for (auto &[dof, index] : row)
+        index = next++;
+    }
+    const std::size_t            n_rows = row.size();
+    std::vector<Eigen::Vector3d> r(n_rows, Eigen::Vector3d::Zero());
+    std::vector<std::uint8_t>    skip(n_rows, 0);
+    for (const auto &part : all_partial)
+      for (std::size_t o = 0; o + 2 + dim <= part.size(); o += 2 + dim)
+        if (const auto it = row.find(static_cast<types::global_dof_index>(part[o])); it != row.end())
           {
-            r[node[k * nv + q]][d] -= weight[k] * dN(k, q, d);
-            if (!skip[node[k * nv + q]])
-              entries.emplace_back(static_cast<int>(dim * node[k * nv + q] + d), static_cast<int>(k), dN(k, q, d));
+            if (part[o + 1] > 0)
+              skip[it->second] = 1;
+            for (unsigned int d = 0; d < dim; ++d)
+              r[it->second][d] += part[o + 2 + d];
           }
-    Eigen::SparseMatrix<double> B(static_cast<int>(dim * n_rows), static_cast<int>(nt));
+    std::vector<Eigen::Triplet<double>> entries;
+    entries.reserve(n_columns * nv * dim);
+    {
+      std::size_t column = 0;
+      for (const auto &c : all_columns)
+        for (std::size_t o = 0; o < c.size(); o += 1 + nv * (1 + dim), ++column)
+          for (std::size_t q = 0; q < nv; ++q)
+            {
+              const std::size_t e = o + 1 + q * (1 + dim);
+              const int         a = row.at(static_cast<types::global_dof_index>(c[e]));
+              if (!skip[a])
+                for (unsigned int d = 0; d < dim; ++d)
+                  entries.emplace_back(static_cast<int>(dim * a + d), static_cast<int>(column), c[e + 1 + d]);
+            }
+    }
+    Eigen::SparseMatrix<double> B(static_cast<int>(dim * n_rows), static_cast<int>(n_columns));
     B.setFromTriplets(entries.begin(), entries.end());
     Eigen::VectorXd rhs(dim * n_rows);
     for (std::size_t a = 0; a < n_rows; ++a)
@@ -306,12 +488,14 @@ namespace shard::coupling
     corr.iterations          = static_cast<unsigned int>(cgls.iterations());
     corr.rows     = n_rows;
     corr.residual = rhs.norm() > 0 ? (B * dw - rhs).norm() / rhs.norm() : 0.0;
+    double largest = 0;
     for (std::size_t k = 0; k < nt; ++k)
       {
-        weight[k] += dw[static_cast<Eigen::Index>(k)];
-        corr.max_change = std::max(corr.max_change, std::abs(dw[static_cast<Eigen::Index>(k)]) /
-                                                      pd.particles().volume[tied_index[k]]);
+        const double change = dw[static_cast<Eigen::Index>(first_column + k)];
+        weight[k] += change;
+        largest = std::max(largest, std::abs(change) / pd.particles().volume[tied_index[k]]);
       }
+    corr.max_change = Utilities::MPI::max(largest, comm);
   }
 
   template <int dim>
@@ -415,8 +599,16 @@ namespace shard::coupling
   void
   CoupledSystem<dim>::update_ghosts()
   {
+    // The FE ghosts first: the owned tied particles read them; the particle halo then carries the
+    // tied particles' new u and v to the ranks that hold them as ghosts.
     fe.update_ghosts();
+    if (pd.distributed())
+      fe.velocity().update_ghost_values();
+    const auto start = std::chrono::steady_clock::now();
+    interpolate_tied();
+    times.tie += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     pd.update_ghosts();
+    tied_current = true;
   }
 
   template <int dim>
@@ -427,8 +619,11 @@ namespace shard::coupling
     auto seconds = [](const clock::time_point a, const clock::time_point b) {
       return std::chrono::duration<double>(b - a).count();
     };
-    const auto t0 = clock::now();
-    interpolate_tied();
+    // The integrator calls update_ghosts after each drift; a direct call (the first evaluation,
+    // or a test that set the FE field) interpolates here.
+    if (!tied_current)
+      update_ghosts();
+    tied_current  = false;
     const auto t1 = clock::now();
     pd.compute_accelerations(t);
     const auto t2 = clock::now();
@@ -436,7 +631,7 @@ namespace shard::coupling
     const auto t3 = clock::now();
     fe.compute_accelerations(t);
     const auto t4 = clock::now();
-    times.tie += seconds(t0, t1) + seconds(t2, t3);
+    times.tie += seconds(t2, t3); // update_ghosts books the interpolation
     times.pd += seconds(t1, t2);
     times.fe += seconds(t3, t4);
   }
@@ -463,7 +658,7 @@ namespace shard::coupling
     const auto     a = fe.energies(), b = pd.energies();
     time::Energies e;
     e.kinetic        = a.kinetic + b.kinetic;
-    e.strain         = a.strain - fe_subtracted + b.strain;
+    e.strain         = a.strain - Utilities::MPI::sum(fe_subtracted, comm) + b.strain;
     e.external_work  = a.external_work + b.external_work;
     e.work_magnitude = a.work_magnitude + b.work_magnitude;
     e.dissipated     = a.dissipated + b.dissipated;

@@ -123,7 +123,7 @@ namespace shard::io
                         "What carries the solid: fe (deal.II finite elements on the mesh), pd "
                         "(peridynamic particles of the 'Body <name>' subsections only; the Mesh "
                         "section is not used) or coupled (the mesh, with the Coupling section's core "
-                        "peridynamic and blended into the elements over a layer; one rank, Q1 for now)");
+                        "peridynamic and blended into the elements over a layer; Q1, any number of ranks)");
       prm.leave_subsection();
     }
 

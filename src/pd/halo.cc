@@ -18,7 +18,8 @@ namespace shard::pd
     }
   } // namespace
 
-  Halo::Halo(const MPI_Comm comm_, const Particles &global, const double width)
+  Halo::Halo(const MPI_Comm comm_, const Particles &global, const double width,
+             const std::vector<std::size_t> &partition)
     : comm(comm_)
   {
     if (!(width > 0))
@@ -30,10 +31,21 @@ namespace shard::pd
     if (n > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
       throw std::invalid_argument("peridynamics halo: too many particles for int32 indices");
 
-    // Contiguous ranges of the global (Morton) order, balanced by count.
+    // Contiguous ranges of the global (Morton) order, balanced by count, or as given.
     starts.resize(size + 1);
-    for (int r = 0; r <= size; ++r)
-      starts[r] = static_cast<std::int64_t>(n) * r / size;
+    if (partition.empty())
+      for (int r = 0; r <= size; ++r)
+        starts[r] = static_cast<std::int64_t>(n) * r / size;
+    else
+      {
+        if (partition.size() != static_cast<std::size_t>(size))
+          throw std::invalid_argument("peridynamics halo: the partition needs one count per rank");
+        starts[0] = 0;
+        for (int r = 0; r < size; ++r)
+          starts[r + 1] = starts[r] + static_cast<std::int64_t>(partition[r]);
+        if (starts[size] != static_cast<std::int64_t>(n))
+          throw std::invalid_argument("peridynamics halo: the partition's counts do not add up to the particles");
+      }
     const std::int64_t first = starts[my_rank], last = starts[my_rank + 1];
 
     // Ghosts: non-owned particles within `width` of an owned one (cell list of cell size width
@@ -199,6 +211,44 @@ namespace shard::pd
     for (std::size_t k = 0; k < receive_from.size(); ++k)
       for (std::size_t m = 0; m < receive_from[k].size(); ++m)
         unpack(receive_from[k][m], rbuf.data() + rdispl[k] + m * stride);
+  }
+
+  void
+  Halo::accumulate(double *values, const unsigned int stride) const
+  {
+    // Ghosts travel back along the exchange's routes: to each source rank its ghosts' values,
+    // from each destination rank the values at the particles sent to it.
+    std::vector<std::vector<double>> out(sources.size()), in(destinations.size());
+    std::vector<MPI_Request>         requests;
+    requests.reserve(sources.size() + destinations.size());
+    constexpr int tag = 4711;
+    for (std::size_t k = 0; k < destinations.size(); ++k)
+      {
+        in[k].resize(send_to[k].size() * stride);
+        requests.emplace_back();
+        check(MPI_Irecv(in[k].data(), static_cast<int>(in[k].size()), MPI_DOUBLE, destinations[k], tag, comm,
+                        &requests.back()),
+              "MPI_Irecv");
+      }
+    for (std::size_t k = 0; k < sources.size(); ++k)
+      {
+        for (const auto i : receive_from[k])
+          for (unsigned int c = 0; c < stride; ++c)
+            out[k].push_back(values[std::size_t(i) * stride + c]);
+        requests.emplace_back();
+        check(MPI_Isend(out[k].data(), static_cast<int>(out[k].size()), MPI_DOUBLE, sources[k], tag, comm,
+                        &requests.back()),
+              "MPI_Isend");
+      }
+    check(MPI_Waitall(static_cast<int>(requests.size()), requests.data(), MPI_STATUSES_IGNORE), "MPI_Waitall");
+    for (std::size_t k = 0; k < destinations.size(); ++k)
+      for (std::size_t m = 0; m < send_to[k].size(); ++m)
+        for (unsigned int c = 0; c < stride; ++c)
+          values[std::size_t(send_to[k][m]) * stride + c] += in[k][m * stride + c];
+    for (std::size_t i = 0; i < global_of_local.size(); ++i)
+      if (i < own_lo || i >= own_hi)
+        for (unsigned int c = 0; c < stride; ++c)
+          values[i * stride + c] = 0;
   }
 
   void

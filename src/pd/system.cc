@@ -125,7 +125,7 @@ namespace shard::pd
 
   PeridynamicSystem::PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models_,
                                        std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds,
-                                       const MPI_Comm comm)
+                                       const MPI_Comm comm, const std::vector<std::size_t> &partition)
     : p(std::move(particles))
     , cfg(std::move(settings))
     , models(std::move(models_))
@@ -172,7 +172,7 @@ namespace shard::pd
             if (cfg.contact.enabled)
               width += (cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx) +
                        (cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx);
-            halo = std::make_unique<Halo>(comm, p, width);
+            halo = std::make_unique<Halo>(comm, p, width, partition);
             p    = halo->local_particles(p);
           }
       }

@@ -15,6 +15,8 @@
 #include <mpi.h>
 
 #include <cmath>
+#include <cstdio>
+#include <numeric>
 #include <functional>
 #include <memory>
 
@@ -291,6 +293,57 @@ TEST(PdMpi, HaloHoldsEveryFamily)
                   serial->families().neighbours[serial->families().offsets[g] + (b - parallel->families().offsets[i])]);
     }
   EXPECT_EQ(parallel->totals().bonds, serial->totals().bonds);
+}
+
+TEST(PdMpi, GivenPartitionAndAccumulateIsTheTransposeOfExchange)
+{
+  // A halo over an uneven partition given by counts (the coupled model's follows the mesh):
+  // each rank owns exactly its range, and accumulate (ghost entries added to their owners) is the
+  // transpose of exchange (owners' values copied to the ghosts): for any x on the owned particles
+  // and y on the local ones, sum_local (E x)_i y_i = sum_owned x_i (A y)_i over all ranks.
+  pd::Particles global;
+  pd::fill_box(global, Eigen::Vector3d::Zero(), Eigen::Vector3d(12e-3, 6e-3, 6e-3), 1e-3, 0, 1);
+  int rank = 0, size = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  std::vector<std::size_t> partition(size);
+  std::size_t              given = 0;
+  for (int r = 0; r < size; ++r)
+    given += partition[r] = r + 1 < size ? global.size() / (2 * size) : global.size() - given;
+  const pd::Halo halo(MPI_COMM_WORLD, global, 3.1e-3, partition);
+  EXPECT_EQ(halo.owned_end() - halo.owned_begin(), partition[rank]);
+  EXPECT_EQ(halo.range_begin(rank), static_cast<std::int64_t>(std::accumulate(partition.begin(), partition.begin() + rank, std::size_t(0))));
+  if (size > 1)
+    {
+      EXPECT_GT(halo.n_ghosts(), 0u);
+    }
+
+  const std::size_t   n = halo.n_local();
+  std::vector<double> ex(n, 0.0), y(n), ay(n);
+  for (std::size_t i = 0; i < n; ++i)
+    {
+      const double g = static_cast<double>(halo.global_index(i));
+      if (i >= halo.owned_begin() && i < halo.owned_end())
+        ex[i] = std::sin(0.37 * g) + 1.5;
+      y[i] = std::cos(0.11 * g + 0.7 * rank) - 0.2;
+    }
+  ay = y;
+  halo.exchange({{ex.data(), nullptr, 1}});
+  halo.accumulate(ay.data(), 1);
+  double lhs = 0, rhs = 0, ghosts_left = 0;
+  for (std::size_t i = 0; i < n; ++i)
+    {
+      lhs += ex[i] * y[i];
+      if (i >= halo.owned_begin() && i < halo.owned_end())
+        rhs += ex[i] * ay[i];
+      else
+        ghosts_left += std::abs(ay[i]);
+    }
+  const std::vector<double> sums = halo.sum(std::vector<double>{lhs, rhs});
+  std::printf("  <E x, y> = %.15g, <x, A y> = %.15g over %zu particles, %zu ghosts on rank %d\n", sums[0], sums[1],
+              global.size(), halo.n_ghosts(), rank);
+  EXPECT_NEAR(sums[1], sums[0], 1e-12 * std::abs(sums[0]));
+  EXPECT_EQ(ghosts_left, 0.0);
 }
 
 TEST(PdMpi, ContactAfterLargeMotionMatchesOneRank)

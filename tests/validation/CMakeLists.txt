@@ -10,7 +10,7 @@ add_executable(shard_compare_csv compare_csv.cc)
 target_link_libraries(shard_compare_csv shard_lib)
 deal_ii_setup_target(shard_compare_csv)
 # shard_compare_ranks(name input [model]): run the input on 1 and 2 ranks and compare the tables
-# (model: fe, the default, or pd).
+# (model: fe, the default, pd or coupled).
 function(shard_compare_ranks name input)
   set(model fe)
   if(ARGC GREATER 2)
@@ -25,6 +25,9 @@ function(shard_compare_ranks name input)
 endfunction()
 shard_compare_ranks(wave_bar ranks_wave_bar.prm)
 shard_compare_ranks(refined_plate ranks_refined_plate.prm)
+# The coupled model (issue 5): the partition cuts the core, its layer and the tie.
+shard_compare_ranks(coupled_block ranks_coupled_block.prm coupled)
+shard_compare_ranks(coupled_impact ranks_coupled_impact.prm coupled)
 
 # Peridynamic core (issue 4): V2, V6, bond breaking. Eigen only.
 add_executable(validation.pd test_pd_validation.cc)

@@ -18,6 +18,7 @@ namespace shard
 
     const std::string file;
     const std::string key;
+    const std::string reason; ///< `what` as given, without file and key
   };
 
   class NumericalError : public std::runtime_error

@@ -23,8 +23,14 @@
 // families of beta = 1. PD cells keep their (inert, massless) FE dofs for now; FE_Nothing for
 // them is the growth path.
 //
-// One rank only for now: the tie reads FE values of the host cell locally (RemotePointEvaluation
-// across ranks is the next step); the constructor throws on more than one rank.
+// MPI: the particle partition follows the mesh's (p4est) partition. Every rank fills its locally
+// owned cells (fill_blended_region); the global particle set is the ranks' regions in rank order
+// (gather_region), and the PeridynamicSystem is given that partition, so a particle is owned by
+// the rank that owns its host cell. The tie is then local: an owned tied particle reads the
+// ghosted FE vectors of its (owned) cell, its force goes into the cell's dofs (compress(add)
+// sums the shared ones), and the particle halo carries the tied particles' u and v to the ranks
+// that hold them as ghosts. No point search across ranks is needed, and the particles stay in
+// their cells (the tie is Lagrangian), so the partition holds for the run.
 #pragma once
 
 #include <shard/coupling/blending.h>
@@ -57,16 +63,39 @@ namespace shard::coupling
     std::vector<std::uint8_t> tied;        ///< per particle (after assign_roles)
 
     /// Decide FE and PD cells and the tied particles from the families (see the file comment).
+    /// Particles with host_cell == no_cell stay free.
     void assign_roles(const pd::Families &families);
+    /// The same for the particles of a (possibly distributed) system that holds this region in its
+    /// local numbering (see localise): the ghosts take their owners' tied flags (collective).
+    void assign_roles(const pd::PeridynamicSystem &pd);
+    /// Renumber this rank's region (its owned particles, in the order of gather_region) as `pd`
+    /// holds it: owned and ghost particles in pd's local order; beta from the gathered `beta`
+    /// (global index); ghosts get host_cell = no_cell until assign_roles gives them their owners'
+    /// tied flag. The identity on one rank.
+    void localise(const pd::PeridynamicSystem &pd, const std::vector<double> &global_beta);
     /// The FE weight of a cell: 1 for an FE cell, 0 for a PD cell.
     double fe_weight(unsigned int cell) const { return fe_cell.empty() ? 1.0 : fe_cell[cell]; }
   };
 
-  /// Fill the blended region of `tria` (cell material ids become the particles' materials), plus a
-  /// skirt of particles with beta = 0 within `skirt` (the horizon) of it.
+  /// Fill the blended region of the locally owned cells of `tria` (cell material ids become the
+  /// particles' materials), plus a skirt of particles with beta = 0 within `skirt` (the horizon)
+  /// of it. A lattice point on a face shared by two cells goes to the first cell in this rank's
+  /// order, or to the lower rank's cell if the two are owned by different ranks (collective on a
+  /// distributed mesh; each cell's volume is shared by the points it keeps either way).
   template <int dim>
   BlendedRegion fill_blended_region(const dealii::Triangulation<dim> &tria, const Blending &blending, double dx,
                                     double thickness, int body, double skirt);
+
+  /// Collective over `comm`: the particles and beta of every rank's region in rank order (the
+  /// global particle set of the distributed PeridynamicSystem) and the number each rank gave (its
+  /// partition). One rank: a copy.
+  struct GatheredRegion
+  {
+    pd::Particles            particles;
+    std::vector<double>      beta;
+    std::vector<std::size_t> counts;
+  };
+  GatheredRegion gather_region(const BlendedRegion &owned, MPI_Comm comm);
 
   template <int dim>
   class CoupledSystem : public time::ExplicitSystem
@@ -108,8 +137,9 @@ namespace shard::coupling
     bool           state_is_finite() const override;
     time::Energies energies() const override;
 
+    /// Tied particles owned by this rank.
     std::size_t n_tied() const { return tied_index.size(); }
-    /// sum beta_i V_i W_FE(eps_h(x_i)) over the tied particles at the last force evaluation [J].
+    /// sum beta_i V_i W_FE(eps_h(x_i)) over this rank's tied particles at the last force evaluation [J].
     double subtracted_energy() const { return fe_subtracted; }
     /// u_h at tied particle k's reference point, from the current FE field (for tests).
     Eigen::Vector3d interpolated_displacement(std::size_t k) const;
@@ -118,6 +148,8 @@ namespace shard::coupling
   private:
     fem::ElasticFarField<dim>                   &fe;
     pd::PeridynamicSystem                       &pd;
+    MPI_Comm                                     comm;
+    bool                                         tied_current = false; ///< update_ghosts interpolated the tie
     unsigned int                                 n_cell_dofs = 0;
     std::vector<std::int32_t>                    tied_index;
     std::vector<dealii::types::global_dof_index> dofs;      ///< n_tied x n_cell_dofs
@@ -131,6 +163,7 @@ namespace shard::coupling
     PhaseTimes                                   times;
 
     void correct_subtraction_weights(const BlendedRegion &region);
+    /// u, v of the owned tied particles from the ghosted FE vectors.
     void interpolate_tied();
     void gather_tied_forces();
   };

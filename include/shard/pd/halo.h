@@ -33,8 +33,10 @@ namespace shard::pd
   {
   public:
     /// Collective over `comm`. `global` is the full particle set (identical on every rank);
-    /// `width` the halo width [m] in the reference configuration.
-    Halo(MPI_Comm comm, const Particles &global, double width);
+    /// `width` the halo width [m] in the reference configuration. `partition` (optional, the
+    /// same on every rank): the number of particles each rank owns, in global order (the
+    /// coupled model's follows the mesh partition); empty: ranges balanced by count.
+    Halo(MPI_Comm comm, const Particles &global, double width, const std::vector<std::size_t> &partition = {});
     ~Halo();
     Halo(const Halo &) = delete;
     Halo &operator=(const Halo &) = delete;
@@ -63,6 +65,9 @@ namespace shard::pd
     };
     /// Overwrite the ghost entries of the fields with the owners' values (collective).
     void exchange(const std::vector<Field> &fields) const;
+    /// The transpose of exchange: add the ghost entries of `values` (`stride` per local particle)
+    /// to their owners' entries, in the order of the neighbour ranks, and zero them (collective).
+    void accumulate(double *values, unsigned int stride) const;
 
     /// Contact ghosts of the current configuration (collective; at every contact-list rebuild
     /// once particles have moved so far that the reference ghosts may miss a contact partner):

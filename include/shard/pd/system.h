@@ -184,10 +184,12 @@ namespace shard::pd
     /// Builds the families (same body only) and the particle-set lists. Throws
     /// std::invalid_argument on inconsistent input (missing material model, delta <= 0, ...).
     /// With a communicator of more than one rank (collective), `particles` is the global set,
-    /// identical on every rank, and the system keeps this rank's part of it (see above).
+    /// identical on every rank, and the system keeps this rank's part of it (see above);
+    /// `partition` (optional) gives the number of particles each rank owns in global order
+    /// (Halo), empty balances the ranges by count.
     PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models,
                       std::vector<RigidBody> rigid_bodies = {}, std::vector<ParticleCondition> conditions = {},
-                      MPI_Comm comm = MPI_COMM_NULL);
+                      MPI_Comm comm = MPI_COMM_NULL, const std::vector<std::size_t> &partition = {});
     ~PeridynamicSystem() override;
 
     // ExplicitSystem.
