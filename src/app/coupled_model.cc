@@ -159,6 +159,7 @@ namespace shard::app
         mass            = field->total_mass() + dealii::Utilities::MPI::sum(free_mass, comm);
         n_particles     = pd_system->global_size();
         n_tied          = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
+        n_hanging       = dealii::Utilities::MPI::sum(coupled->n_hanging(), comm);
         history = std::make_unique<PdHistory>(input, *pd_system);
         bonds   = history->last().bonds;
       }
@@ -173,7 +174,10 @@ namespace shard::app
             << input.peridynamics.lattice_spacing << " m, horizon " << pd_system->settings().delta << " m, " << bonds
             << " bonds\n"
             << "coupling    " << input.coupling.core.kind << " core, layer " << input.coupling.layer_width
-            << " horizons, " << input.coupling.profile << " profile, strong tie\n";
+            << " horizons, " << input.coupling.profile << " profile, strong tie";
+        if (n_hanging > 0)
+          log << ", " << n_hanging << " hanging dofs of tied cells passed to their masters";
+        log << "\n";
         if (input.coupling.consistent)
           {
             const auto &c = coupled->correction();
@@ -248,7 +252,7 @@ namespace shard::app
       std::unique_ptr<PdHistory>                       history;
       double                                           mass  = 0;
       unsigned long                                    bonds = 0;
-      std::size_t                                      n_particles = 0, n_tied = 0; ///< over the ranks
+      std::size_t                                      n_particles = 0, n_tied = 0, n_hanging = 0; ///< over the ranks
 
       /// The input with each material's elastic constants and density for the elements: an
       /// inelastic law (JH-2, Johnson-Cook) gives its reference moduli, the far field stays elastic.

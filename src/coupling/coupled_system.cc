@@ -250,7 +250,7 @@ namespace shard::coupling
       }
 
     std::vector<types::global_dof_index> cell_dofs(n_cell_dofs);
-    bool                                 hanging = false;
+    std::set<types::global_dof_index>    hanging_dofs;
     for (const auto &[index, particles] : per_cell)
       {
         const auto             &cell = by_index[index];
@@ -268,9 +268,11 @@ namespace shard::coupling
         FEValues<dim> values(fe.get_mapping(), fe_sys, Quadrature<dim>(unit), update_values | update_gradients);
         values.reinit(cell);
         cell->get_dof_indices(cell_dofs);
-        // A hanging node would take the tie's force without passing it on to its masters.
+        // Hanging nodes: u and v there are their masters' (the far field distributes them), and
+        // the tie's forces on them are passed on to the masters (gather_tied_forces).
         for (const auto g : cell_dofs)
-          hanging = hanging || fe.get_hanging_constraints().is_constrained(g);
+          if (fe.get_hanging_constraints().is_constrained(g))
+            hanging_dofs.insert(g);
         const auto &material = fe.elastic_material(cell->material_id());
         for (std::size_t m = 0; m < particles.size(); ++m)
           {
@@ -289,10 +291,8 @@ namespace shard::coupling
               }
           }
       }
-    if (Utilities::MPI::logical_or(hanging, comm))
-      throw std::invalid_argument("coupled model: a cell with tied particles has a hanging node; refine the "
-                                  "mesh so that the refinement boundary lies outside the blended region and "
-                                  "its skirt");
+    for (const auto g : hanging_dofs)
+      hanging.push_back({g, *fe.get_hanging_constraints().get_constraint_entries(g)});
     if (consistent && Utilities::MPI::sum(tied_index.size(), comm) > 0)
       {
         const auto start = std::chrono::steady_clock::now();
@@ -364,27 +364,41 @@ namespace shard::coupling
         pd.decomposition()->accumulate(one_sided.data(), 1);
       }
 
-    // This rank's share: the columns of its tied particles (global index, then per vertex the dof
-    // and grad N_a(x_k)), and partial right-hand sides per dof (skip flag, dim values).
+    // This rank's share: the columns of its tied particles (global index, the number of entries,
+    // then per entry the dof and grad N_a(x_k)), and partial right-hand sides per dof (skip flag,
+    // dim values). A hanging dof's equation is condensed into its masters' (u_h = sum_j c_hj u_j:
+    // only the masters are unknowns of the far field), as the forces are.
+    const auto &constraints = fe.get_hanging_constraints();
+    auto        condensed   = [&](const types::global_dof_index g, const auto &fn) {
+      if (const auto *entries = constraints.get_constraint_entries(g))
+        for (const auto &[j, c] : *entries)
+          fn(j, c);
+      else
+        fn(g, 1.0);
+    };
     std::vector<double> columns, partial;
-    columns.reserve(nt * (1 + nv * (1 + dim)));
     std::map<types::global_dof_index, std::array<double, 1 + dim>> rows_here;
     for (std::size_t k = 0; k < nt; ++k)
       {
         const auto i = tied_index[k];
         columns.push_back(static_cast<double>(pd.global_index(i)));
+        const std::size_t count = columns.size();
+        columns.push_back(0);
         for (std::size_t q = 0; q < nv; ++q)
           {
-            const std::size_t m   = k * n_cell_dofs + vertex_dofs[q];
-            auto             &row = rows_here[dofs[m]];
-            columns.push_back(static_cast<double>(dofs[m]));
-            if (one_sided[i] > 0)
-              row[0] = 1;
-            for (unsigned int d = 0; d < dim; ++d)
-              {
-                columns.push_back(gradient[m * dim + d]);
-                row[1 + d] += shape[m] * G[3 * i + d] - weight[k] * gradient[m * dim + d];
-              }
+            const std::size_t m = k * n_cell_dofs + vertex_dofs[q];
+            condensed(dofs[m], [&](const types::global_dof_index j, const double c) {
+              auto &row = rows_here[j];
+              columns.push_back(static_cast<double>(j));
+              if (one_sided[i] > 0)
+                row[0] = 1;
+              for (unsigned int d = 0; d < dim; ++d)
+                {
+                  columns.push_back(c * gradient[m * dim + d]);
+                  row[1 + d] += c * (shape[m] * G[3 * i + d] - weight[k] * gradient[m * dim + d]);
+                }
+              columns[count] += 1;
+            });
           }
       }
     // - int over the PD cells of grad N_a (2-point Gauss is exact for the Q1 gradient), at every
@@ -400,15 +414,15 @@ namespace shard::coupling
           cell->get_dof_indices(cell_dofs);
           values.reinit(cell);
           for (const auto q : vertex_dofs)
-            {
-              auto &row = rows_here[cell_dofs[q]];
+            condensed(cell_dofs[q], [&](const types::global_dof_index j, const double c) {
+              auto &row = rows_here[j];
               for (const auto p : values.quadrature_point_indices())
                 {
                   const auto g = values.shape_grad_component(q, p, 0);
                   for (unsigned int d = 0; d < dim; ++d)
-                    row[1 + d] -= g[d] * values.JxW(p);
+                    row[1 + d] -= c * g[d] * values.JxW(p);
                 }
-            }
+            });
         }
     }
     for (const auto &[dof, row] : rows_here)
@@ -424,19 +438,27 @@ namespace shard::coupling
         all_columns = Utilities::MPI::all_gather(comm, columns);
         all_partial = Utilities::MPI::all_gather(comm, partial);
       }
+    // Walk a rank's columns: fn(column offset of the entries, number of entries).
+    auto for_each_column = [](const std::vector<double> &c, const auto &fn) {
+      for (std::size_t o = 0; o + 1 < c.size();)
+        {
+          const auto n = static_cast<std::size_t>(c[o + 1]);
+          fn(o + 2, n);
+          o += 2 + n * (1 + dim);
+        }
+    };
     std::map<types::global_dof_index, int> row; // dof -> row, in dof order
     std::size_t                            n_columns = 0, first_column = 0;
     const unsigned int                     me = Utilities::MPI::this_mpi_process(comm);
     for (unsigned int r = 0; r < all_columns.size(); ++r)
       {
-        const auto       &c      = all_columns[r];
-        const std::size_t stride = 1 + nv * (1 + dim);
         if (r == me)
           first_column = n_columns;
-        n_columns += c.size() / stride;
-        for (std::size_t o = 0; o < c.size(); o += stride)
-          for (std::size_t q = 0; q < nv; ++q)
-            row.emplace(static_cast<types::global_dof_index>(c[o + 1 + q * (1 + dim)]), 0);
+        for_each_column(all_columns[r], [&](const std::size_t o, const std::size_t n) {
+          ++n_columns;
+          for (std::size_t e = 0; e < n; ++e)
+            row.emplace(static_cast<types::global_dof_index>(all_columns[r][o + e * (1 + dim)]), 0);
+        });
       }
     {
       int next = 0;
@@ -456,19 +478,20 @@ namespace shard::coupling
               r[it->second][d] += part[o + 2 + d];
           }
     std::vector<Eigen::Triplet<double>> entries;
-    entries.reserve(n_columns * nv * dim);
     {
-      std::size_t column = 0;
+      int column = 0;
       for (const auto &c : all_columns)
-        for (std::size_t o = 0; o < c.size(); o += 1 + nv * (1 + dim), ++column)
-          for (std::size_t q = 0; q < nv; ++q)
+        for_each_column(c, [&](const std::size_t o, const std::size_t n) {
+          for (std::size_t e = 0; e < n; ++e)
             {
-              const std::size_t e = o + 1 + q * (1 + dim);
-              const int         a = row.at(static_cast<types::global_dof_index>(c[e]));
+              const std::size_t at = o + e * (1 + dim);
+              const int         a  = row.at(static_cast<types::global_dof_index>(c[at]));
               if (!skip[a])
                 for (unsigned int d = 0; d < dim; ++d)
-                  entries.emplace_back(static_cast<int>(dim * a + d), static_cast<int>(column), c[e + 1 + d]);
+                  entries.emplace_back(static_cast<int>(dim * a + d), column, c[at + 1 + d]);
             }
+          ++column;
+        });
     }
     Eigen::SparseMatrix<double> B(static_cast<int>(dim * n_rows), static_cast<int>(n_columns));
     B.setFromTriplets(entries.begin(), entries.end());
@@ -560,6 +583,16 @@ namespace shard::coupling
               s += sigma[component[m]][d] * gradient[(o + m) * dim + d];
             f[dofs[o + m]] += shape[o + m] * pd.f[component[m]][i] + weight[k] * s;
           }
+      }
+    // A hanging dof's share goes to its masters, u_h = sum_j c_hj u_j: f_j += c_hj f_h (this
+    // rank's contributions, before they are summed over the ranks; the masters of a hanging dof
+    // of an owned cell are locally relevant).
+    for (const auto &[h, masters] : hanging)
+      {
+        const double share = f[h];
+        f[h]               = 0;
+        for (const auto &[j, c] : masters)
+          f[j] += c * share;
       }
     f.compress(VectorOperation::add);
   }

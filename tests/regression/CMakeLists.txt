@@ -187,8 +187,8 @@ shard_regression(coupled_material_missing INPUT ${IN}/coupled_material_missing.p
                  REGEX "Coupling/material ids'?: no cell of the mesh has one of these material ids")
 shard_regression(coupled_boundary_on_core INPUT ${IN}/coupled_boundary_on_core.prm EXIT 2
                  REGEX "Boundary 0'?: its faces touch the peridynamic core")
-shard_regression(coupled_hanging_nodes INPUT ${IN}/coupled_hanging_nodes.prm EXIT 2
-                 REGEX "Mesh'?: coupled model: a cell with tied particles has a hanging node")
+shard_regression(coupled_hanging_nodes INPUT ${IN}/coupled_hanging_nodes.prm EXIT 0
+                 REGEX "particles +1920 .*strong tie, [1-9][0-9]* hanging dofs.*mass +0\\.007536 kg")
 shard_regression(coupled_overlap INPUT ${IN}/coupled_overlap.prm EXIT 2
                  REGEX "Body ball'?: overlaps the target mesh at the start")
 # The coupled tutorial runs as its README says (examples/coupled_bar).

@@ -414,6 +414,71 @@ TEST(LongCoupling, EnergyOfAFreeVibrationV5)
   free_vibration(10000); // the V5 (label long: about 7 minutes)
 }
 
+TEST(Coupling, HangingNodesInTheLayer)
+{
+  // A cube of 16 mm on 1 mm elements refined once (to 0.5 mm = dx) over x < 8 mm, so that the
+  // refinement's hanging nodes lie in tied cells of the layer (core [5, 11]^3 mm, cubic layer of
+  // 2 horizons: the refinement plane cuts the core and the layer). The tie passes the hanging
+  // dofs' forces to their masters (u_h = sum_j c_hj u_j, so f_j += c_hj f_h): the mass split
+  // stays exact, the consistent weights still pass V4, and momentum and energy are conserved as
+  // on a conforming mesh.
+  const std::string deck =
+    shard::testing::box(3, "0.016, 0.016, 0.016", "16, 16, 16", 1e-3, 1, "assembled", 0.5,
+                        "  set local refinements = 1\n  set refine box lower = 0, 0, 0\n"
+                        "  set refine box upper = 0.008, 0.016, 0.016\n") +
+    shard::testing::steel();
+  auto make = [&] {
+    return std::make_unique<Coupled>(deck, Vector3d::Constant(5e-3), Vector3d::Constant(11e-3), 0.5e-3, 2.0,
+                                     coupling::Profile::cubic);
+  };
+  {
+    auto c = make();
+    EXPECT_GT(c->system->n_hanging(), 0u);
+    EXPECT_GT(c->fe->get_hanging_constraints().n_constraints(), 0u);
+    double m_free = 0;
+    for (std::size_t i = 0; i < c->pd->size(); ++i)
+      if (!c->pd->is_tied(i))
+        m_free += c->pd->mass(i);
+    const double exact = rho * std::pow(16e-3, 3), total = c->fe->total_mass() + m_free;
+    const auto g = patch_test(*c);
+    std::printf("  hanging nodes: %zu hanging dofs in tied cells, %zu tied particles; mass / exact - 1 = %.3g; V4 "
+                "corrected: layer %.3e (at %.4g %.4g %.4g), away %.3e, free particles %.3e\n",
+                c->system->n_hanging(), c->system->n_tied(), total / exact - 1, g.layer, g.where[0], g.where[1],
+                g.where[2], g.far, g.core);
+    EXPECT_NEAR(total / exact, 1.0, 1e-12);
+    EXPECT_LE(g.layer, 1e-2);
+    EXPECT_LE(g.far, 1e-10);
+    EXPECT_LE(g.core, 1e-10);
+  }
+  {
+    auto       c    = make();
+    const auto comp = c->dof_components();
+    auto velocity = [&](const Vector3d &x) {
+      const double s = std::sin(M_PI * x[0] / 16e-3) * std::sin(M_PI * x[1] / 16e-3) * std::sin(M_PI * x[2] / 16e-3);
+      return Vector3d(0.2 * s + 0.1, -0.1 * s, 0.3 * s);
+    };
+    const std::size_t    n_free = c->set_velocity(velocity);
+    time::VelocityVerlet integrator(*c->system);
+    integrator.initialise(0.0);
+    const double   dt = 0.5 * c->system->stable_time_step();
+    const double   E0 = c->system->energies().total();
+    const Vector3d P0 = c->momentum(comp);
+    double         worst = 0, p_worst = 0;
+    for (int k = 0; k < 300; ++k)
+      {
+        integrator.step(dt);
+        worst   = std::max(worst, std::abs(c->system->energies().total() - E0) / E0);
+        p_worst = std::max(p_worst, (c->momentum(comp) - P0).norm() / P0.norm());
+      }
+    std::printf("  hanging nodes, 300 steps of %.3g s, %zu free particles: max |E - E0| / E0 = %.3e, "
+                "max |P - P0| / |P0| = %.3e\n",
+                dt, n_free, worst, p_worst);
+    EXPECT_GT(n_free, 0u);
+    EXPECT_LE(worst, 1e-3);
+    EXPECT_LE(p_worst, 1e-10);
+  }
+}
+
 TEST(Coupling, WeightedOperatorsAgree)
 {
   // The FE weight reaches the stiffness through both operators (assembled Trilinos matrix and

@@ -20,7 +20,9 @@
 // carries the forces, so the tie does no work, conserves momentum (sum_a N_a = 1) and needs no
 // constraint solve. A cell is an FE cell if a vertex has beta < 1 or one of its particles has
 // beta < 1 or a bond to such a particle; free particles therefore have beta = 1 and whole
-// families of beta = 1. PD cells keep their (inert, massless) FE dofs for now; FE_Nothing for
+// families of beta = 1. A hanging node of a tied cell (local refinement through the layer)
+// follows its masters (u_h = sum_j c_hj u_j, as the far field distributes it), and the tie's
+// force on it goes to them, f_j += c_hj f_h: the map stays a linear tie with its transpose. PD cells keep their (inert, massless) FE dofs for now; FE_Nothing for
 // them is the growth path.
 //
 // MPI: the particle partition follows the mesh's (p4est) partition. Every rank fills its locally
@@ -139,6 +141,8 @@ namespace shard::coupling
 
     /// Tied particles owned by this rank.
     std::size_t n_tied() const { return tied_index.size(); }
+    /// Hanging dofs of this rank's tied cells (their tie forces go to the masters).
+    std::size_t n_hanging() const { return hanging.size(); }
     /// sum beta_i V_i W_FE(eps_h(x_i)) over this rank's tied particles at the last force evaluation [J].
     double subtracted_energy() const { return fe_subtracted; }
     /// u_h at tied particle k's reference point, from the current FE field (for tests).
@@ -158,6 +162,10 @@ namespace shard::coupling
     std::vector<double>                          gradient;  ///< n_tied x n_cell_dofs x dim: grad N_k(x_i)
     std::vector<double>                          weight;    ///< beta_i V_i per tied particle
     std::vector<double>                          lambda, mu; ///< the FE cell's Lame constants per tied particle
+    /// The hanging dofs of the tied cells and their constraints (masters, weights).
+    std::vector<std::pair<dealii::types::global_dof_index,
+                          std::vector<std::pair<dealii::types::global_dof_index, double>>>>
+      hanging;
     double                                       fe_subtracted = 0;
     Correction                                   corr;
     PhaseTimes                                   times;
