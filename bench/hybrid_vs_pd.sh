@@ -38,12 +38,8 @@ end
 PRM
 done
 
-now() { date +%s.%N; }
-calc() { awk "BEGIN { print $1 }"; }
-median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
-json() { sed -n "s/.*\"$2\": \([0-9.e+-]*\).*/\1/p" "$1" | head -1; }
-# The last history row's value of a column.
-last_col() { awk -F, -v c="$2" 'NR == 1 {for (i = 1; i <= NF; ++i) if ($i == c) k = i; next} {v = $k} END {print v}' "$1"; }
+# shellcheck source=bench/common.sh
+. "$root/bench/common.sh"
 for m in $models; do : > "$work/${m}_wall"; : > "$work/${m}_loop"; done
 : > "$work/loads"
 for r in $(seq "$repeats"); do

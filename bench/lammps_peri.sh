@@ -33,9 +33,8 @@ subsection Output
 end
 PRM
 
-now() { date +%s.%N; }
-calc() { awk "BEGIN { print $1 }"; }
-median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+# shellcheck source=bench/common.sh
+. "$root/bench/common.sh"
 : > "$work/lmp_wall"; : > "$work/lmp_loop"; : > "$work/shard_wall"; : > "$work/shard_loop"; : > "$work/loads"
 for r in $(seq "$repeats"); do
   echo "load $(cut -d' ' -f1 /proc/loadavg) before LAMMPS run $r" >> "$work/loads"

@@ -1,0 +1,7 @@
+# Shell helpers of the bench scripts (sourced): wall clock, arithmetic, medians, a number from
+# run.json, the last history row's value of a column.
+now() { date +%s.%N; }
+calc() { awk "BEGIN { print $1 }"; }
+median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
+json() { sed -n "s/.*\"$2\": \([0-9.e+-]*\).*/\1/p" "$1" | head -1; }
+last_col() { awk -F, -v c="$2" 'NR == 1 {for (i = 1; i <= NF; ++i) if ($i == c) k = i; next} {v = $k} END {print v}' "$1"; }
