@@ -679,8 +679,9 @@ namespace shard::pd
       return;
     auto &c = *contact;
     const std::size_t n = p.size();
-    // Displacement check and rebuild.
-    bool rebuild = c.y_at_build[0].size() != n;
+    // Displacement check and rebuild. The first build is decided by the build count, the same on
+    // every rank (a rank may hold no particle at all, so its arrays' sizes say nothing).
+    bool rebuild = c.builds == 0 || c.y_at_build[0].size() != n;
     if (!rebuild && (c.checks++ % std::max(1u, cfg.contact.search_interval)) == 0)
       {
         const double limit2 = 0.25 * c.skin * c.skin;
