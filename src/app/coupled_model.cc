@@ -95,19 +95,30 @@ namespace shard::app
         auto gathered = coupling::gather_region(region, comm);
         check_bodies_apart(gathered.particles, names, input.file, in.lattice_spacing);
         pd::Settings settings = pd_settings(input);
-        try
-          {
+        // The particle system's checks look at this rank's particles: a failure on one rank is
+        // raised on every rank (its halo, the only collective, is built before them).
+        auto as_input_error = [&](const std::function<void()> &f) {
+          try
+            {
+              f();
+            }
+          catch (const std::invalid_argument &e)
+            {
+              throw InputError(file, "Peridynamics", e.what());
+            }
+        };
+        collective_check(comm, [&] {
+          as_input_error([&] {
             pd_system = std::make_unique<pd::PeridynamicSystem>(
               std::move(gathered.particles), settings, models, rigid_bodies_of(input, stiffest),
               std::vector<pd::ParticleCondition>{}, ranks > 1 ? comm : MPI_COMM_NULL, gathered.counts);
-            region.localise(*pd_system, gathered.beta);
-            region.assign_roles(*pd_system);
-            pd_system->set_blending(region.beta, region.tied);
-          }
-        catch (const std::invalid_argument &e)
-          {
-            throw InputError(file, "Peridynamics", e.what());
-          }
+          });
+        });
+        as_input_error([&] {
+          region.localise(*pd_system, gathered.beta);
+          region.assign_roles(*pd_system);
+        });
+        collective_check(comm, [&] { as_input_error([&] { pd_system->set_blending(region.beta, region.tied); }); });
         collective_check(comm, [this] { check_boundaries_on_elements(); });
         field = std::make_unique<fem::ElasticFarField<dim>>(
           fe_input, tria, [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); });
@@ -334,7 +345,7 @@ namespace shard::app
               continue;
             const auto found =
               dealii::GridTools::find_active_cell_around_point(cache, point(x));
-            if (found.first.state() == dealii::IteratorState::valid && found.first->is_locally_owned())
+            if (found.first.state() == dealii::IteratorState::valid && !found.first->is_artificial())
               throw InputError(input.file, "Body " + names[bodies.body[i]],
                                "overlaps the target mesh at the start (a particle at " + std::to_string(x[0]) + ", " +
                                  std::to_string(x[1]) + ", " + std::to_string(x[2]) + " lies in a cell)");
@@ -401,6 +412,9 @@ namespace shard::app
         for (const auto &v : tria.get_vertices())
           for (unsigned int d = 0; d < dim; ++d)
             mlo[d] = std::min(mlo[d], v[d]), mhi[d] = std::max(mhi[d], v[d]);
+        // The ranks' vertices differ where refinement moved them (curved boundaries): one box.
+        for (unsigned int d = 0; d < dim; ++d)
+          mlo[d] = dealii::Utilities::MPI::min(mlo[d], comm), mhi[d] = dealii::Utilities::MPI::max(mhi[d], comm);
         const double tol = 1e-9 * (mhi - mlo).norm();
         for (unsigned int d = 0; d < dim; ++d)
           if (hi[d] < mlo[d] - tol || lo[d] > mhi[d] + tol)

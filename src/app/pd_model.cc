@@ -629,7 +629,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
       /// Lattice points in the cells of the mesh whose material id is listed (all if none): the
       /// lattice of the Peridynamics section (centred: at (i + 1/2) dx from the mesh's lower
       /// corner, each cell's particles sharing its volume exactly; origin: at multiples of dx,
-      /// dx^3 each). A point on a face shared by two cells goes to the first cell that finds it.
+      /// dx^3 each). A point on a face shared by cells goes to one of them (io::claim_lattice_points).
       /// Every rank fills its own cells; the points are gathered so that every rank holds the
       /// same set, in lattice-index order (the halo partition expects that).
       template <int dim>
@@ -648,22 +648,22 @@ Expressions::operator()(const Vector3d &x, const double t) const
         if (!centred)
           for (auto &l : lo)
             l = 0;
-        // Local: lattice index -> (material, cell volume share), first cell wins.
+        // Local: lattice index -> (material, cell volume share); a point shared by cells goes to
+        // one of them, whatever the partition (io::claim_lattice_points).
         std::map<std::array<long long, 3>, std::pair<int, double>> points;
-        for (const auto &cell : tria.active_cell_iterators())
+        const auto cells = io::claim_lattice_points<dim>(
+          tria, lo.data(), dx, shift,
+          [&](const typename dealii::Triangulation<dim>::active_cell_iterator &cell, const std::vector<std::array<long long, 3>> &) {
+            return wanted.empty() || wanted.count(cell->material_id()) > 0;
+          });
+        for (const auto &[cell, mine] : cells)
           {
-            if (!cell->is_locally_owned() || (!wanted.empty() && wanted.count(cell->material_id()) == 0))
-              continue;
-            std::vector<std::array<long long, 3>> mine;
-            for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo.data(), dx, shift))
-              if (points.count(index) == 0)
-                mine.push_back(index);
             const double share = centred ? cell->measure() * (dim == 2 ? in.thickness : 1.0) / std::max<std::size_t>(1, mine.size())
                                          : (dim == 3 ? dx * dx * dx : dx * dx * in.thickness);
             for (const auto &index : mine)
               points[index] = {static_cast<int>(cell->material_id()), share};
           }
-        // Gather (index, material, volume) from every rank; the first occurrence of an index wins.
+        // Gather (index, material, volume) from every rank (each index comes from one rank).
         std::vector<double> local;
         for (const auto &[index, value] : points)
           local.insert(local.end(), {static_cast<double>(index[0]), static_cast<double>(index[1]),

@@ -21,6 +21,7 @@
 #include <map>
 #include <set>
 #include <stdexcept>
+#include <string>
 
 namespace shard::coupling
 {
@@ -48,42 +49,6 @@ namespace shard::coupling
       return blending.beta(x) > 0 || blending.distance(x) < blending.width + skirt;
     }
 
-    /// The lattice points of this rank's cells at the partition boundary (a vertex shared with a
-    /// ghost cell) that a cell of a lower rank also holds: they belong to that rank (collective on
-    /// a distributed mesh; empty otherwise).
-    template <int dim>
-    std::set<std::array<long long, 3>>
-    claimed_by_lower_ranks(const Triangulation<dim> &tria, const std::array<double, 3> &lo, const double dx)
-    {
-      std::set<std::array<long long, 3>> out;
-      const MPI_Comm                     comm = tria.get_communicator();
-      if (dynamic_cast<const parallel::TriangulationBase<dim> *>(&tria) == nullptr ||
-          Utilities::MPI::n_mpi_processes(comm) == 1)
-        return out;
-      std::vector<bool> ghost_vertex(tria.n_vertices(), false);
-      for (const auto &cell : tria.active_cell_iterators())
-        if (cell->is_ghost())
-          for (const auto v : cell->vertex_indices())
-            ghost_vertex[cell->vertex_index(v)] = true;
-      std::vector<long long> mine;
-      for (const auto &cell : tria.active_cell_iterators())
-        {
-          if (!cell->is_locally_owned())
-            continue;
-          bool boundary = false;
-          for (const auto v : cell->vertex_indices())
-            boundary = boundary || ghost_vertex[cell->vertex_index(v)];
-          if (boundary)
-            for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo.data(), dx, 0.5))
-              mine.insert(mine.end(), index.begin(), index.end());
-        }
-      const auto         all = Utilities::MPI::all_gather(comm, mine);
-      const unsigned int me  = Utilities::MPI::this_mpi_process(comm);
-      for (unsigned int r = 0; r < me; ++r)
-        for (std::size_t q = 0; q + 2 < all[r].size(); q += 3)
-          out.insert(std::array<long long, 3>{{all[r][q], all[r][q + 1], all[r][q + 2]}});
-      return out;
-    }
   } // namespace
 
   void
@@ -180,37 +145,42 @@ namespace shard::coupling
     r.blending = blending;
     const std::array<double, 3> lo = io::lower_corner<dim>(tria);
     const double          t = dim == 2 ? thickness : 1.0;
-    std::set<std::array<long long, 3>> taken = claimed_by_lower_ranks<dim>(tria, lo, dx);
+    auto position = [&](const std::array<long long, 3> &index) {
+      Eigen::Vector3d x = Eigen::Vector3d::Zero();
+      for (unsigned int d = 0; d < dim; ++d)
+        x[d] = lo[d] + (index[d] + 0.5) * dx;
+      return x;
+    };
     r.cell_in_layer.assign(tria.n_active_cells(), 0);
     for (const auto &cell : tria.active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          bool in_layer = false;
+          for (const auto v : cell->vertex_indices())
+            in_layer = in_layer || blending.beta(to_eigen<dim>(cell->vertex(v))) < 1;
+          r.cell_in_layer[cell->active_cell_index()] = in_layer ? 1 : 0;
+        }
+    // The cells with a lattice point in the region (a geometric property, the same on every
+    // partition) share out their points (centred lattice from the mesh's lower corner).
+    const auto cells = io::claim_lattice_points<dim>(
+      tria, lo.data(), dx, 0.5,
+      [&](const typename Triangulation<dim>::active_cell_iterator &, const std::vector<std::array<long long, 3>> &points) {
+        return std::any_of(points.begin(), points.end(),
+                           [&](const auto &index) { return in_region(blending, position(index), skirt); });
+      });
+    for (const auto &[cell, mine] : cells)
       {
-        if (!cell->is_locally_owned())
-          continue;
-        bool in_layer = false;
-        for (const auto v : cell->vertex_indices())
-          in_layer = in_layer || blending.beta(to_eigen<dim>(cell->vertex(v))) < 1;
-        r.cell_in_layer[cell->active_cell_index()] = in_layer ? 1 : 0;
-        // Lattice points of the cell (centred lattice from the mesh's lower corner).
-        std::vector<std::array<long long, 3>> mine;
-        for (const auto &index : io::lattice_points_in_cell<dim>(cell, lo.data(), dx, 0.5))
-          if (taken.count(index) == 0)
-            mine.push_back(index);
-        for (const auto &index : mine)
-          taken.insert(index);
         const double volume = cell->measure() * t;
         const double share  = mine.empty() ? 0.0 : volume / static_cast<double>(mine.size());
         for (const auto &index : mine)
-            {
-              Eigen::Vector3d x = Eigen::Vector3d::Zero();
-              for (unsigned int d = 0; d < dim; ++d)
-                x[d] = lo[d] + (index[d] + 0.5) * dx;
-              if (!in_region(blending, x, skirt))
-                continue;
-              const double b = blending.beta(x);
-              r.particles.add(x, share, body, static_cast<int>(cell->material_id()));
-              r.host_cell.push_back(cell->active_cell_index());
-              r.beta.push_back(b);
-            }
+          {
+            const Eigen::Vector3d x = position(index);
+            if (!in_region(blending, x, skirt))
+              continue;
+            r.particles.add(x, share, body, static_cast<int>(cell->material_id()));
+            r.host_cell.push_back(cell->active_cell_index());
+            r.beta.push_back(blending.beta(x));
+          }
       }
     return r;
   }
@@ -230,8 +200,12 @@ namespace shard::coupling
     if (fe_sys.degree != 1)
       throw std::invalid_argument("coupled model: the tie lumps particle mass with Q1 shape functions; "
                                   "set 'Finite elements/degree = 1'");
-    if (region.host_cell.size() != pd.size())
-      throw std::invalid_argument("coupled model: the particle system does not hold the blended region");
+    // A check that fails on some ranks only must stop every rank before the next collective.
+    auto agree = [this](const std::string &problem) {
+      if (Utilities::MPI::logical_or(!problem.empty(), comm))
+        throw std::invalid_argument(problem.empty() ? "coupled model: the set-up failed on another rank" : problem);
+    };
+    agree(region.host_cell.size() != pd.size() ? "coupled model: the particle system does not hold the blended region" : "");
     n_cell_dofs = fe_sys.n_dofs_per_cell();
     component.resize(n_cell_dofs);
     for (unsigned int k = 0; k < n_cell_dofs; ++k)
@@ -241,11 +215,12 @@ namespace shard::coupling
     for (const auto &cell : dof_handler.active_cell_iterators())
       by_index[cell->active_cell_index()] = cell;
     std::map<unsigned int, std::vector<std::int32_t>> per_cell;
+    std::string                                       problem;
     for (std::size_t i = 0; i < pd.size(); ++i)
       {
         if (pd.is_tied(i) != (region.tied[i] != 0))
-          throw std::invalid_argument("coupled model: the particle system's tied flags differ from the region's");
-        if (pd.is_tied(i) && pd.is_owned(i))
+          problem = "coupled model: the particle system's tied flags differ from the region's";
+        else if (pd.is_tied(i) && pd.is_owned(i))
           per_cell[region.host_cell[i]].push_back(static_cast<std::int32_t>(i));
       }
 
@@ -254,16 +229,29 @@ namespace shard::coupling
     for (const auto &[index, particles] : per_cell)
       {
         const auto             &cell = by_index[index];
+        if (!problem.empty())
+          break;
         if (!cell->is_locally_owned())
-          throw std::invalid_argument("coupled model: a tied particle's cell is not owned by its rank");
-        std::vector<Point<dim>> unit(particles.size());
-        for (std::size_t m = 0; m < particles.size(); ++m)
           {
-            Point<dim>            x;
-            const Eigen::Vector3d y = pd.particles().position(particles[m]);
-            for (unsigned int d = 0; d < dim; ++d)
-              x[d] = y[d];
-            unit[m] = fe.get_mapping().transform_real_to_unit_cell(cell, x);
+            problem = "coupled model: a tied particle's cell is not owned by its rank";
+            break;
+          }
+        std::vector<Point<dim>> unit(particles.size());
+        try
+          {
+            for (std::size_t m = 0; m < particles.size(); ++m)
+              {
+                Point<dim>            x;
+                const Eigen::Vector3d y = pd.particles().position(particles[m]);
+                for (unsigned int d = 0; d < dim; ++d)
+                  x[d] = y[d];
+                unit[m] = fe.get_mapping().transform_real_to_unit_cell(cell, x);
+              }
+          }
+        catch (const std::exception &e)
+          {
+            problem = std::string("coupled model: a tied particle is not inside its cell: ") + e.what();
+            break;
           }
         FEValues<dim> values(fe.get_mapping(), fe_sys, Quadrature<dim>(unit), update_values | update_gradients);
         values.reinit(cell);
@@ -291,8 +279,13 @@ namespace shard::coupling
               }
           }
       }
+    agree(problem);
     for (const auto g : hanging_dofs)
-      hanging.push_back({g, *fe.get_hanging_constraints().get_constraint_entries(g)});
+      {
+        hanging.push_back({g, *fe.get_hanging_constraints().get_constraint_entries(g)});
+        owned_hanging += dof_handler.locally_owned_dofs().is_element(g) ? 1 : 0;
+      }
+    any_hanging = Utilities::MPI::logical_or(!hanging.empty(), comm);
     if (consistent && Utilities::MPI::sum(tied_index.size(), comm) > 0)
       {
         const auto start = std::chrono::steady_clock::now();
@@ -635,6 +628,9 @@ namespace shard::coupling
     // The FE ghosts first: the owned tied particles read them; the particle halo then carries the
     // tied particles' new u and v to the ranks that hold them as ghosts.
     fe.update_ghosts();
+    // v at hanging dofs: the kick leaves it (no mass there) until the far field's finish_step.
+    if (any_hanging) // collective: distribute imports the masters' ghost values
+      fe.get_hanging_constraints().distribute(fe.velocity());
     if (pd.distributed())
       fe.velocity().update_ghost_values();
     const auto start = std::chrono::steady_clock::now();

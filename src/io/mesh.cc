@@ -1,12 +1,17 @@
 #include <shard/base/errors.h>
 #include <shard/io/mesh.h>
 
+#include <deal.II/base/mpi.h>
+#include <deal.II/distributed/tria_base.h>
+#include <deal.II/fe/mapping_q1.h>
 #include <deal.II/grid/grid_generator.h>
 #include <deal.II/grid/grid_in.h>
 #include <deal.II/grid/grid_tools.h>
 #include <deal.II/grid/tria.h>
 
+#include <algorithm>
 #include <cmath>
+#include <map>
 #include <fstream>
 #include <limits>
 #include <set>
@@ -206,12 +211,100 @@ namespace shard::io
             Point<dim>                     x;
             for (unsigned int d = 0; d < dim; ++d)
               x[d] = lo[d] + (index[d] + shift) * dx;
-            if (cell->point_inside(x))
-              out.push_back(index);
+            // Inside or on the cell (unit-cell tolerance 1e-10): a point on a face shared by two
+            // cells is found by both, and the caller gives it to one. CellAccessor::point_inside
+            // has no tolerance, and such a point fell outside both cells by round-off.
+            try
+              {
+                const Point<dim> unit = StaticMappingQ1<dim>::mapping.transform_real_to_unit_cell(cell, x);
+                if (GeometryInfo<dim>::is_inside_unit_cell(unit, 1e-10))
+                  out.push_back(index);
+              }
+            catch (const typename Mapping<dim>::ExcTransformationFailed &)
+              {
+                // far outside a distorted cell: not in it
+              }
           }
     return out;
   }
 
+  template <int dim>
+  std::vector<std::pair<TriaActiveIterator<CellAccessor<dim, dim>>, std::vector<std::array<long long, 3>>>>
+  claim_lattice_points(const Triangulation<dim> &tria, const double lo[3], const double dx, const double shift,
+                       const std::function<bool(const TriaActiveIterator<CellAccessor<dim, dim>> &,
+                                                const std::vector<std::array<long long, 3>> &)> &take)
+  {
+    using Index = std::array<long long, 3>;
+    using Key   = std::array<unsigned int, 4>; // CellId::to_binary: the same on every partition
+    const MPI_Comm comm        = tria.get_communicator();
+    const bool     distributed = dynamic_cast<const parallel::TriangulationBase<dim> *>(&tria) != nullptr &&
+                             Utilities::MPI::n_mpi_processes(comm) > 1;
+    std::vector<bool> ghost_vertex(tria.n_vertices(), false);
+    for (const auto &cell : tria.active_cell_iterators())
+      if (cell->is_ghost())
+        for (const auto v : cell->vertex_indices())
+          ghost_vertex[cell->vertex_index(v)] = true;
+    std::vector<std::pair<TriaActiveIterator<CellAccessor<dim, dim>>, std::vector<Index>>> cells;
+    std::vector<Key>            keys;
+    std::vector<long long>      boundary_claims; // per point: index (3), key (4)
+    std::map<Index, Key>        owner;
+    for (const auto &cell : tria.active_cell_iterators())
+      {
+        if (!cell->is_locally_owned())
+          continue;
+        auto points = lattice_points_in_cell<dim>(cell, lo, dx, shift);
+        if (!take(cell, points))
+          continue;
+        const Key key = cell->id().template to_binary<dim>();
+        bool      at_boundary = false;
+        for (const auto v : cell->vertex_indices())
+          at_boundary = at_boundary || ghost_vertex[cell->vertex_index(v)];
+        for (const auto &index : points)
+          {
+            if (const auto [it, added] = owner.emplace(index, key); !added)
+              it->second = std::min(it->second, key);
+            if (at_boundary)
+              {
+                boundary_claims.insert(boundary_claims.end(), index.begin(), index.end());
+                boundary_claims.insert(boundary_claims.end(), key.begin(), key.end());
+              }
+          }
+        cells.emplace_back(cell, std::move(points));
+        keys.push_back(key);
+      }
+    if (distributed)
+      {
+        const auto         all = Utilities::MPI::all_gather(comm, boundary_claims);
+        const unsigned int me  = Utilities::MPI::this_mpi_process(comm);
+        for (unsigned int r = 0; r < all.size(); ++r)
+          if (r != me)
+            for (std::size_t q = 0; q + 6 < all[r].size(); q += 7)
+              if (const auto it = owner.find({{all[r][q], all[r][q + 1], all[r][q + 2]}}); it != owner.end())
+                {
+                  Key key;
+                  for (int k = 0; k < 4; ++k)
+                    key[k] = static_cast<unsigned int>(all[r][q + 3 + k]);
+                  it->second = std::min(it->second, key);
+                }
+      }
+    for (std::size_t c = 0; c < cells.size(); ++c)
+      {
+        auto &points = cells[c].second;
+        points.erase(std::remove_if(points.begin(), points.end(),
+                                    [&](const Index &index) { return owner.at(index) != keys[c]; }),
+                     points.end());
+      }
+    return cells;
+  }
+
+  template std::vector<std::pair<TriaActiveIterator<CellAccessor<2, 2>>, std::vector<std::array<long long, 3>>>>
+  claim_lattice_points<2>(const Triangulation<2> &, const double[3], double, double,
+                          const std::function<bool(const TriaActiveIterator<CellAccessor<2, 2>> &,
+                                                   const std::vector<std::array<long long, 3>> &)> &);
+  template std::vector<std::pair<TriaActiveIterator<CellAccessor<3, 3>>, std::vector<std::array<long long, 3>>>>
+  claim_lattice_points<3>(const Triangulation<3> &, const double[3], double, double,
+                          const std::function<bool(const TriaActiveIterator<CellAccessor<3, 3>> &,
+                                                   const std::vector<std::array<long long, 3>> &)> &);
   template std::vector<std::array<long long, 3>>
   lattice_points_in_cell<2>(const TriaActiveIterator<CellAccessor<2, 2>> &, const double[3], double, double);
   template std::vector<std::array<long long, 3>>

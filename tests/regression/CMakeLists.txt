@@ -191,6 +191,11 @@ shard_regression(coupled_hanging_nodes INPUT ${IN}/coupled_hanging_nodes.prm EXI
                  REGEX "particles +1920 .*strong tie, [1-9][0-9]* hanging dofs.*mass +0\\.007536 kg")
 shard_regression(coupled_overlap INPUT ${IN}/coupled_overlap.prm EXIT 2
                  REGEX "Body ball'?: overlaps the target mesh at the start")
+# Lattice points on cell faces are kept once (counts from the geometry in the decks' comments).
+shard_regression(pd_mesh_face_points INPUT ${IN}/pd_mesh_face_points.prm EXIT 0
+                 REGEX "particles +4320 in 1 bodies.*mass +0\\.004239 kg")
+shard_regression(coupled_face_points INPUT ${CMAKE_SOURCE_DIR}/tests/validation/inputs/ranks_coupled_face_points.prm
+                 EXIT 0 REGEX "particles +1080 \\(864 tied.*mass +0\\.004239 kg")
 # The coupled tutorial runs as its README says (examples/coupled_bar).
 shard_regression(example_coupled_bar INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_bar/coupled_bar.prm EXIT 0
                  REGEX "particles +1920 \\(1664 tied.*probes\\.csv")

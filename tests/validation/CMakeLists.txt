@@ -29,6 +29,7 @@ shard_compare_ranks(refined_plate ranks_refined_plate.prm)
 shard_compare_ranks(coupled_block ranks_coupled_block.prm coupled)
 shard_compare_ranks(coupled_impact ranks_coupled_impact.prm coupled)
 shard_compare_ranks(coupled_empty_rank ranks_coupled_empty_rank.prm coupled)
+shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
 
 # Peridynamic core (issue 4): V2, V6, bond breaking. Eigen only.
 add_executable(validation.pd test_pd_validation.cc)

@@ -9,13 +9,13 @@
 file(REMOVE_RECURSE ${WORKDIR})
 file(MAKE_DIRECTORY ${WORKDIR}/one ${WORKDIR}/two)
 set(flags ${MPIEXEC_FLAGS})
-execute_process(COMMAND ${SHARD} run ${INPUT} WORKING_DIRECTORY ${WORKDIR}/one RESULT_VARIABLE r1
+execute_process(COMMAND ${SHARD} run ${INPUT} WORKING_DIRECTORY ${WORKDIR}/one RESULT_VARIABLE r1 TIMEOUT 900
                 OUTPUT_VARIABLE o1 ERROR_VARIABLE o1)
 if(NOT r1 EQUAL 0)
   message(FATAL_ERROR "1-rank run failed (${r1}):\n${o1}")
 endif()
 execute_process(COMMAND ${MPIEXEC} ${flags} -np 2 ${SHARD} run ${INPUT} WORKING_DIRECTORY ${WORKDIR}/two
-                RESULT_VARIABLE r2 OUTPUT_VARIABLE o2 ERROR_VARIABLE o2)
+                RESULT_VARIABLE r2 TIMEOUT 900 OUTPUT_VARIABLE o2 ERROR_VARIABLE o2)
 if(NOT r2 EQUAL 0)
   message(FATAL_ERROR "2-rank run failed (${r2}):\n${o2}")
 endif()

@@ -81,9 +81,10 @@ namespace shard::coupling
 
   /// Fill the blended region of the locally owned cells of `tria` (cell material ids become the
   /// particles' materials), plus a skirt of particles with beta = 0 within `skirt` (the horizon)
-  /// of it. A lattice point on a face shared by two cells goes to the first cell in this rank's
-  /// order, or to the lower rank's cell if the two are owned by different ranks (collective on a
-  /// distributed mesh; each cell's volume is shared by the points it keeps either way).
+  /// of it. A lattice point on a face shared by two cells goes to the cell with the smaller CellId
+  /// (its binary form), so the set does not depend on the partition (collective on a distributed
+  /// mesh: the claims of the cells at the partition boundary are gathered); each cell's volume is
+  /// shared by the points it keeps. Only cells with a lattice point in the region take part.
   template <int dim>
   BlendedRegion fill_blended_region(const dealii::Triangulation<dim> &tria, const Blending &blending, double dx,
                                     double thickness, int body, double skirt);
@@ -141,8 +142,8 @@ namespace shard::coupling
 
     /// Tied particles owned by this rank.
     std::size_t n_tied() const { return tied_index.size(); }
-    /// Hanging dofs of this rank's tied cells (their tie forces go to the masters).
-    std::size_t n_hanging() const { return hanging.size(); }
+    /// Hanging dofs of the tied cells owned by this rank (their tie forces go to the masters).
+    std::size_t n_hanging() const { return owned_hanging; }
     /// sum beta_i V_i W_FE(eps_h(x_i)) over this rank's tied particles at the last force evaluation [J].
     double subtracted_energy() const { return fe_subtracted; }
     /// u_h at tied particle k's reference point, from the current FE field (for tests).
@@ -166,6 +167,8 @@ namespace shard::coupling
     std::vector<std::pair<dealii::types::global_dof_index,
                           std::vector<std::pair<dealii::types::global_dof_index, double>>>>
       hanging;
+    std::size_t owned_hanging = 0;
+    bool        any_hanging   = false; ///< on any rank
     double                                       fe_subtracted = 0;
     Correction                                   corr;
     PhaseTimes                                   times;
