@@ -96,29 +96,28 @@ namespace shard::app
         check_bodies_apart(gathered.particles, names, input.file, in.lattice_spacing);
         pd::Settings settings = pd_settings(input);
         // The particle system's checks look at this rank's particles: a failure on one rank is
-        // raised on every rank (its halo, the only collective, is built before them).
-        auto as_input_error = [&](const std::function<void()> &f) {
-          try
-            {
-              f();
-            }
-          catch (const std::invalid_argument &e)
-            {
-              throw InputError(file, "Peridynamics", e.what());
-            }
-        };
-        collective_check(comm, [&] {
-          as_input_error([&] {
-            pd_system = std::make_unique<pd::PeridynamicSystem>(
-              std::move(gathered.particles), settings, models, rigid_bodies_of(input, stiffest),
-              std::vector<pd::ParticleCondition>{}, ranks > 1 ? comm : MPI_COMM_NULL, gathered.counts);
+        // raised on every rank (its halo, the only collective, is built before them), as an
+        // InputError of the Peridynamics section.
+        auto peridynamics_check = [&](const std::function<void()> &f) {
+          collective_check(comm, [&] {
+            try
+              {
+                f();
+              }
+            catch (const std::invalid_argument &e)
+              {
+                throw InputError(file, "Peridynamics", e.what());
+              }
           });
+        };
+        peridynamics_check([&] {
+          pd_system = std::make_unique<pd::PeridynamicSystem>(
+            std::move(gathered.particles), settings, models, rigid_bodies_of(input, stiffest),
+            std::vector<pd::ParticleCondition>{}, ranks > 1 ? comm : MPI_COMM_NULL, gathered.counts);
         });
-        as_input_error([&] {
-          region.localise(*pd_system, gathered.beta);
-          region.assign_roles(*pd_system);
-        });
-        collective_check(comm, [&] { as_input_error([&] { pd_system->set_blending(region.beta, region.tied); }); });
+        region.localise(*pd_system, gathered.beta); // internal invariants only: no input can fail here
+        region.assign_roles(*pd_system);
+        peridynamics_check([&] { pd_system->set_blending(region.beta, region.tied); });
         collective_check(comm, [this] { check_boundaries_on_elements(); });
         field = std::make_unique<fem::ElasticFarField<dim>>(
           fe_input, tria, [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); });
@@ -332,12 +331,8 @@ namespace shard::app
       check_projectiles_outside(const pd::Particles &bodies, const std::vector<std::string> &names) const
       {
         dealii::GridTools::Cache<dim> cache(tria);
-        Vector3d                      lo = Vector3d::Zero(), hi = Vector3d::Zero();
-        for (unsigned int d = 0; d < dim; ++d)
-          lo[d] = std::numeric_limits<double>::max(), hi[d] = -lo[d];
-        for (const auto &v : tria.get_vertices())
-          for (unsigned int d = 0; d < dim; ++d)
-            lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
+        Vector3d                      lo, hi;
+        mesh_box(lo, hi);
         for (std::size_t i = 0; i < bodies.size(); ++i)
           {
             const Vector3d x = bodies.position(i);
@@ -402,19 +397,27 @@ namespace shard::app
         return p;
       }
 
+      /// The bounding box of the mesh's vertices over all ranks (they differ where refinement moved
+      /// vertices onto a curved boundary); the third components 0 in 2D. Collective.
+      void
+      mesh_box(Vector3d &lo, Vector3d &hi) const
+      {
+        lo = hi = Vector3d::Zero();
+        for (unsigned int d = 0; d < dim; ++d)
+          lo[d] = std::numeric_limits<double>::max(), hi[d] = -lo[d];
+        for (const auto &v : tria.get_vertices())
+          for (unsigned int d = 0; d < dim; ++d)
+            lo[d] = std::min(lo[d], v[d]), hi[d] = std::max(hi[d], v[d]);
+        for (unsigned int d = 0; d < dim; ++d)
+          lo[d] = dealii::Utilities::MPI::min(lo[d], comm), hi[d] = dealii::Utilities::MPI::max(hi[d], comm);
+      }
+
       void
       check_core_in_mesh(const coupling::Blending &b) const
       {
-        Vector3d lo, hi, mlo = Vector3d::Zero(), mhi = Vector3d::Zero();
+        Vector3d lo, hi, mlo, mhi;
         b.core.bounding_box(lo, hi);
-        for (unsigned int d = 0; d < dim; ++d)
-          mlo[d] = std::numeric_limits<double>::max(), mhi[d] = -mlo[d];
-        for (const auto &v : tria.get_vertices())
-          for (unsigned int d = 0; d < dim; ++d)
-            mlo[d] = std::min(mlo[d], v[d]), mhi[d] = std::max(mhi[d], v[d]);
-        // The ranks' vertices differ where refinement moved them (curved boundaries): one box.
-        for (unsigned int d = 0; d < dim; ++d)
-          mlo[d] = dealii::Utilities::MPI::min(mlo[d], comm), mhi[d] = dealii::Utilities::MPI::max(mhi[d], comm);
+        mesh_box(mlo, mhi);
         const double tol = 1e-9 * (mhi - mlo).norm();
         for (unsigned int d = 0; d < dim; ++d)
           if (hi[d] < mlo[d] - tol || lo[d] > mhi[d] + tol)
