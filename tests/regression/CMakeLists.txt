@@ -206,3 +206,8 @@ shard_regression(example_coupled_plate_impact
                  INPUT ${CMAKE_SOURCE_DIR}/examples/coupled_plate_impact/coupled_plate_impact.prm EXIT 0
                  REGEX "particles +32720 \\(20784 tied.*history\\.csv")
 set_tests_properties(regression.example_coupled_plate_impact PROPERTIES LABELS "regression;long")
+
+# Hardening (issue 12): each group in its own file.
+include(${CMAKE_CURRENT_SOURCE_DIR}/hardening_run.cmake)    # time plan, signals, blow-up, sizes, messages
+include(${CMAKE_CURRENT_SOURCE_DIR}/hardening_input.cmake)  # the input parser
+include(${CMAKE_CURRENT_SOURCE_DIR}/hardening_mesh.cmake)   # gmsh files

@@ -1,0 +1,1 @@
+# The fuzz and stress suite (issue 12), label 'fuzz'.
