@@ -9,6 +9,7 @@
 #include <deal.II/base/mpi.h>
 
 #include <iostream>
+#include <new>
 #include <string>
 #include <vector>
 
@@ -31,8 +32,52 @@ commands:
   --version               version and git revision
   --help                  this text
 
-exit codes: 0 success, 1 internal failure, 2 bad input, 3 numerical blow-up
+`shard <command> --help` prints the usage of one command.
+
+exit codes: 0 success, 1 internal failure, 2 bad input (also a problem too large for the
+machine's memory), 3 numerical blow-up, 4 output could not be written (disk full, quota),
+130 / 143 interrupted by SIGINT / SIGTERM (history.csv and run.json say how far it got)
 )";
+
+  /// `shard <command> --help`: the usage of one command.
+  const char *
+  command_usage(const std::string &command)
+  {
+    if (command == "run")
+      return R"(usage: shard run [INPUT]
+
+Run the simulation of INPUT (.prm or .json; every key: shard print-parameters). Without INPUT,
+the embedded default example (examples/wave_bar/wave_bar.prm). Output goes to Output/folder
+(default output/<input name>): solution.pvd (ParaView), history.csv, parameters.prm, run.json.
+In parallel: mpirun -np N shard run INPUT. SIGINT / SIGTERM stop the run cleanly after the
+current step (exit 130 / 143, run.json status "interrupted").
+)";
+    if (command == "check")
+      return R"(usage: shard check INPUT
+
+Parse and validate INPUT, load the mesh, fill the particles, report the problem size, the
+memory estimate and the stable time step; computes no step and writes no file.
+)";
+    if (command == "material")
+      return R"(usage: shard material INPUT
+
+Drive one material point of a constitutive law along a path (uniaxial strain or stress,
+hydrostatic, simple or pure shear, rotated, or an F(t) table) and write CSV (every key:
+shard print-parameters --material).
+)";
+    if (command == "particles")
+      return R"(usage: shard particles FILE.vtm|FILE.vtp
+
+Write the peridynamic particles of a snapshot as CSV on stdout: positions, then every field.
+)";
+    if (command == "print-parameters")
+      return R"(usage: shard print-parameters [--format prm|json|markdown] [--material]
+
+Every input key with its default, allowed values, unit and help; --material: the keys of a
+shard material input.
+)";
+    return nullptr;
+  }
 
   bool
   is_root(const MPI_Comm comm)
@@ -51,6 +96,13 @@ exit codes: 0 success, 1 internal failure, 2 bad input, 3 numerical blow-up
         return args.empty() ? shard::exit_code::bad_input : shard::exit_code::success;
       }
     const std::string &command = args[0];
+    if (args.size() >= 2 && (args[1] == "--help" || args[1] == "-h"))
+      if (const char *text = command_usage(command))
+        {
+          if (root)
+            std::cout << text;
+          return shard::exit_code::success;
+        }
     if (command == "--version")
       {
         if (root)
@@ -144,6 +196,30 @@ main(int argc, char **argv)
       if (root)
         std::cerr << "shard: " << e.what() << std::endl;
       return shard::exit_code::blow_up;
+    }
+  catch (const shard::Interrupted &e)
+    {
+      if (root)
+        std::cerr << "shard: " << e.what() << std::endl;
+      return shard::exit_code::interrupted_base + e.signal;
+    }
+  catch (const shard::OutputError &e)
+    {
+      std::cerr << "shard: output error on rank " << dealii::Utilities::MPI::this_mpi_process(comm) << ": "
+                << e.what() << std::endl;
+      if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
+        MPI_Abort(comm, shard::exit_code::output_failure);
+      return shard::exit_code::output_failure;
+    }
+  catch (const std::bad_alloc &)
+    {
+      std::cerr << "shard: out of memory on rank " << dealii::Utilities::MPI::this_mpi_process(comm)
+                << ": the problem does not fit in this machine's memory; `shard check INPUT` prints the "
+                   "estimate (coarser lattice spacing or mesh, smaller horizon, fewer steps or output rows)"
+                << std::endl;
+      if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
+        MPI_Abort(comm, shard::exit_code::bad_input);
+      return shard::exit_code::bad_input;
     }
   catch (const std::exception &e)
     {

@@ -1,6 +1,7 @@
 #include <shard/app/material_command.h>
 #include <shard/base/atomic_file.h>
 #include <shard/base/errors.h>
+#include <shard/base/format.h>
 #include <shard/io/input.h>
 #include <shard/materials/jh2.h>
 #include <shard/materials/material_library.h>
@@ -8,11 +9,14 @@
 
 #include <deal.II/base/parameter_handler.h>
 
+#include <Eigen/LU>
+
 #include <cctype>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <new>
 #include <sstream>
 
 namespace shard::app
@@ -77,6 +81,36 @@ namespace shard::app
     {
       return InputError(file, key, e.what());
     }
+
+    /// A number the pattern let through, converted with a check: std::stod throws
+    /// std::out_of_range on subnormals (1e-320) and overflow (1e400), and would take "nan".
+    double
+    checked_number(const std::string &file, const std::string &key, const std::string &text)
+    {
+      double value = 0;
+      try
+        {
+          std::size_t used = 0;
+          value            = std::stod(text, &used);
+          if (text.find_first_not_of(" \t", used) != std::string::npos)
+            throw std::invalid_argument(text);
+        }
+      catch (const std::out_of_range &)
+        {
+          throw InputError(file, key, "'" + text + "' is outside the range of a normal double (about 2.2e-308 to 1.8e308 in magnitude, or 0)");
+        }
+      catch (const std::invalid_argument &)
+        {
+          throw InputError(file, key, "expected a number, got '" + text + "'");
+        }
+      if (!std::isfinite(value))
+        throw InputError(file, key, "expected a finite number, got '" + text + "'");
+      return value;
+    }
+
+    /// Increments above this are refused: each stores a row of ~40 doubles, and no path of a
+    /// single point needs more.
+    constexpr long max_increments = 10000000;
   } // namespace
 
   std::string
@@ -122,7 +156,9 @@ namespace shard::app
     for (const auto &entry : dealii::Utilities::split_string_list(prm.get("parameters"), ','))
       {
         const auto pieces = dealii::Utilities::split_string_list(entry, ':');
-        overrides[pieces.at(0)] = std::stod(pieces.at(1));
+        if (pieces.size() != 2)
+          throw InputError(file, "Material point/parameters", "expected 'key: value', got '" + entry + "'");
+        overrides[pieces[0]] = checked_number(file, "Material point/parameters/" + pieces[0], pieces[1]);
       }
     prm.leave_subsection();
 
@@ -151,10 +187,21 @@ namespace shard::app
     path.kind           = materials::path_kind_from_name(prm.get("type"));
     path.final_strain   = prm.get_double("final strain");
     path.strain_rate    = prm.get_double("strain rate");
-    path.increments     = prm.get_integer("increments");
+    const long increments = prm.get_integer("increments");
+    if (increments > max_increments)
+      throw InputError(file, "Path/increments",
+                       "expected at most " + std::to_string(max_increments) + " increments, got " +
+                         std::to_string(increments));
+    path.increments     = increments;
     path.rotation_angle = prm.get_double("rotation angle") * M_PI / 180.0;
     const auto axis     = dealii::Utilities::split_string_list(prm.get("rotation axis"), ',');
-    path.rotation_axis  = Eigen::Vector3d(std::stod(axis[0]), std::stod(axis[1]), std::stod(axis[2]));
+    if (axis.size() != 3)
+      throw InputError(file, "Path/rotation axis", "expected 3 numbers");
+    path.rotation_axis = Eigen::Vector3d(checked_number(file, "Path/rotation axis", axis[0]),
+                                         checked_number(file, "Path/rotation axis", axis[1]),
+                                         checked_number(file, "Path/rotation axis", axis[2]));
+    if (!std::isfinite(path.final_strain) || !std::isfinite(path.strain_rate) || !std::isfinite(path.rotation_angle))
+      throw InputError(file, "Path", "final strain, strain rate and rotation angle must be finite numbers");
     const std::string table = prm.get("table file");
     prm.leave_subsection();
     if (path.rotation_angle != 0 && path.rotation_axis.norm() == 0)
@@ -173,6 +220,17 @@ namespace shard::app
         catch (const std::exception &e)
           {
             throw input_error(file, "Path/table file", e);
+          }
+        if (path.table_F.empty())
+          throw InputError(table, "Path/table file", "the F(t) table has no data row");
+        for (std::size_t k = 0; k < path.table_F.size(); ++k)
+          {
+            const double J = path.table_F[k].determinant();
+            if (!std::isfinite(path.table_time[k]) || !path.table_F[k].allFinite() || !(J > 0))
+              throw InputError(table, "Path/table file",
+                               "data row " + std::to_string(k + 1) + " (time " + number_text(path.table_time[k]) +
+                                 " s): expected finite values and det F > 0 (an orientation-preserving "
+                                 "deformation), got det F = " + number_text(J));
           }
       }
 
@@ -193,6 +251,10 @@ namespace shard::app
       {
         records = materials::drive(*law, path);
       }
+    catch (const std::bad_alloc &)
+      {
+        throw; // out of memory is not a blow-up (main reports it)
+      }
     catch (const std::exception &e)
       {
         throw NumericalError("material point: " + std::string(e.what()));
@@ -200,7 +262,7 @@ namespace shard::app
     for (const auto &r : records)
       for (const double v : r.state)
         if (!std::isfinite(v))
-          throw NumericalError("material point: non-finite state at t = " + std::to_string(r.time) + " s");
+          throw NumericalError("material point: non-finite state at t = " + number_text(r.time) + " s");
 
     AtomicFile csv(output);
     csv.stream() << materials::point_csv_header() << '\n';

@@ -1,8 +1,11 @@
 #include "run_model.h"
+#include "size_estimate.h"
 
 #include <shard/app/simulation.h>
 #include <shard/base/atomic_file.h>
 #include <shard/base/errors.h>
+#include <shard/base/format.h>
+#include <shard/base/interrupt.h>
 #include <shard/base/progress.h>
 #include <shard/base/version.h>
 #include <shard/fem/elastic_far_field.h>
@@ -14,10 +17,14 @@
 
 #include <chrono>
 #include <cmath>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
+#include <sys/resource.h>
 
 namespace shard::app
 {
@@ -26,6 +33,15 @@ namespace shard::app
   namespace
   {
     using Clock = std::chrono::steady_clock;
+
+    /// Peak resident memory of this process so far [bytes] (getrusage: kilobytes on Linux).
+    double
+    peak_resident_bytes()
+    {
+      struct rusage usage = {};
+      ::getrusage(RUSAGE_SELF, &usage);
+      return 1024.0 * static_cast<double>(usage.ru_maxrss);
+    }
     double
     seconds_since(const Clock::time_point start)
     {
@@ -36,14 +52,57 @@ namespace shard::app
     {
       double        dt    = 0;
       unsigned long steps = 0;
+      std::string   warning; ///< printed with the start-up report
     };
+
+    void
+    check_end_time(const io::Input &input)
+    {
+      if (!std::isnormal(input.end_time) || input.end_time < 0)
+        throw InputError(input.file, "Time/end time",
+                         "expected a positive, finite end time, got " + number_text(input.end_time) + " s");
+    }
+
+    /// Elastic constants whose longitudinal wave speed c = sqrt((K + 4G/3) / rho) lies outside
+    /// [1, 1e5] m/s (rubber about 50 m/s in shear, diamond 18 km/s) are a unit slip or an overflow
+    /// (density 1e308: one step of dt = end time; E 1e308: a step of 1e-150 s): refused.
+    void
+    check_wave_speeds(const io::Input &input)
+    {
+      for (const auto &m : input.materials)
+        {
+          if (m.model != "elastic")
+            continue; // a law's own constants are checked when it is created
+          const double c = std::sqrt((m.bulk_modulus + 4.0 * m.shear_modulus / 3.0) / m.density);
+          if (!(c >= 1.0 && c <= 1e5))
+            throw InputError(input.file, "Material " + std::to_string(m.id),
+                             "the longitudinal wave speed sqrt((K + 4G/3) / density) is " + number_text(c, 3) +
+                               " m/s, outside [1, 1e5] m/s for a solid: check the density [kg/m^3] and the "
+                               "elastic constants [Pa] (SI units)");
+        }
+    }
+
+    /// Plans above this many steps are refused (hours of stepping even for a tiny problem, and
+    /// the mark of a unit slip: a step of 1e-300 s, an end time of 1e308 s).
+    constexpr double max_planned_steps = 1e9;
+    /// Plans above this many steps get a warning.
+    constexpr double warn_planned_steps = 1e7;
 
     /// dt = end_time / n with the smallest n that keeps dt <= safety x stable step, so the
     /// run ends exactly at the end time; a fixed step above the stable step is an input error.
+    /// The count is formed in floating point and bounded before it is converted, so no step
+    /// size or end time can overflow it.
     Plan
     plan_steps(const io::Input &input, const double stable_dt)
     {
-      Plan plan;
+      check_end_time(input);
+      if (!std::isfinite(stable_dt) || !(stable_dt > 0) || !std::isnormal(stable_dt))
+        throw InputError(input.file, "",
+                         "the stable time step of the discretisation is " + number_text(stable_dt) +
+                           " s, not a positive finite number: check the densities and elastic constants "
+                           "of the materials and the peridynamic horizon");
+      Plan   plan;
+      double n = 0;
       if (input.time_step > 0)
         {
           if (input.time_step > stable_dt)
@@ -53,18 +112,36 @@ namespace shard::app
                   << stable_dt << " s of the mesh";
               throw InputError(input.file, "Time/time step", msg.str());
             }
-          plan.steps = static_cast<unsigned long>(std::ceil(input.end_time / input.time_step - 1e-9));
-          plan.dt    = input.time_step;
+          n       = std::ceil(input.end_time / input.time_step - 1e-9);
+          plan.dt = input.time_step;
         }
       else
         {
           const double safe = input.safety_factor * stable_dt;
-          plan.steps        = static_cast<unsigned long>(std::ceil(input.end_time / safe - 1e-9));
-          plan.steps        = std::max(plan.steps, 1ul);
-          plan.dt           = input.end_time / plan.steps;
+          n                 = std::max(std::ceil(input.end_time / safe - 1e-9), 1.0);
+          plan.dt           = input.end_time / n;
         }
       if (input.max_steps > 0)
-        plan.steps = std::min(plan.steps, input.max_steps);
+        n = std::min(n, static_cast<double>(input.max_steps));
+      if (!(n <= max_planned_steps))
+        {
+          std::ostringstream msg;
+          msg << "the run needs " << number_text(n, 3) << " steps (end time " << input.end_time << " s / "
+              << (input.time_step > 0 ? "fixed step " : "stable step x safety ")
+              << (input.time_step > 0 ? input.time_step : input.safety_factor * stable_dt)
+              << " s), more than " << number_text(max_planned_steps, 3)
+              << ": check the units of 'Time/end time' and 'Time/time step' (seconds), or bound the "
+                 "run with 'Time/max steps'";
+          throw InputError(input.file, "Time/end time", msg.str());
+        }
+      plan.steps = static_cast<unsigned long>(n);
+      if (n > warn_planned_steps)
+        {
+          std::ostringstream msg;
+          msg << "warning     the run needs " << number_text(n, 3) << " steps ('Time/end time' "
+              << input.end_time << " s, step " << plan.dt << " s)\n";
+          plan.warning = msg.str();
+        }
       return plan;
     }
 
@@ -93,15 +170,24 @@ namespace shard::app
         throw InputError(input.file, "Output/folder", error);
     }
 
+    /// A JSON string body (RFC 8259 Sec. 7): quote, backslash and every control character escaped.
     std::string
     json_escape(const std::string &s)
     {
       std::string out;
       for (const char c : s)
         {
+          const auto u = static_cast<unsigned char>(c);
           if (c == '"' || c == '\\')
-            out += '\\';
-          out += c;
+            (out += '\\') += c;
+          else if (u < 0x20 || u == 0x7f)
+            {
+              char code[8];
+              std::snprintf(code, sizeof code, "\\u%04x", u);
+              out += code;
+            }
+          else
+            out += c;
         }
       return out;
     }
@@ -230,7 +316,11 @@ namespace shard::app
         , log(log_)
       {
         const auto start = Clock::now();
-        model            = make_model(input, comm);
+        check_end_time(input);
+        check_wave_speeds(input);
+        size = estimate_size(input, comm);
+        check_size(input, size); // before anything large is allocated
+        model = make_model(input, comm);
         const double stable = model->system().stable_time_step();
         plan                = plan_steps(input, stable);
         summary.dimension     = input.dimension;
@@ -250,6 +340,8 @@ namespace shard::app
           return;
         log << "input       " << input.file << "\n";
         model->report(log);
+        report_size(log, size);
+        log << plan.warning;
         log << "time step   stable " << summary.stable_dt << " s, used " << summary.dt << " s (safety "
             << summary.dt / summary.stable_dt << "), " << summary.steps << " steps to t = "
             << summary.steps * summary.dt << " s\n";
@@ -262,12 +354,28 @@ namespace shard::app
       RunSummary
       run()
       {
+        auto                &system = model->system();
+        time::VelocityVerlet integrator(system);
+        const auto           start_stepping = Clock::now();
+        try
+          {
+            // Before any file is written: a non-finite initial state is the input's doing.
+            integrator.initialise(0.0);
+          }
+        catch (const NumericalError &e)
+          {
+            throw InputError(input.file, "", e.what());
+          }
+        summary.initial = system.energies();
+
         prepare_output_folder(input, comm);
         const std::string folder = input.output_folder;
         if (rank == 0)
           write_file_atomically(folder + "/parameters.prm", input.parameters_prm);
+        // Replaces the run.json of an earlier run in this folder at once; a run killed by
+        // SIGKILL leaves "running", the last snapshot and the rows flushed with it.
+        write_run_json(0, "running");
 
-        auto &system = model->system();
         io::PvdSeries            series(folder + "/solution.pvd");
         std::vector<std::string> columns{"step",          "time",          "dt", "kinetic_energy", "strain_energy",
                                          "external_work", "total_energy"};
@@ -275,18 +383,15 @@ namespace shard::app
           columns.push_back(c);
         io::CsvTable history(folder + "/history.csv", columns);
 
-        time::VelocityVerlet integrator(system);
-        const auto           start_stepping = Clock::now();
-        integrator.initialise(0.0);
-        summary.initial = system.energies();
-
         unsigned int counter      = 0;
         double       next_output  = 0;
         double       next_history = 0;
         const double tolerance    = 1e-6 * plan.dt;
         Progress     progress(log, plan.steps * plan.dt, rank == 0);
 
-        auto record_history = [&]() {
+        unsigned long recorded_step = 0;
+        auto          record_history = [&]() {
+          recorded_step  = integrator.n_steps();
           const auto          e = system.energies();
           std::vector<double> row{static_cast<double>(integrator.n_steps()), integrator.time(), plan.dt, e.kinetic,
                                   e.strain, e.external_work, e.total()};
@@ -305,20 +410,36 @@ namespace shard::app
           const auto start = Clock::now();
           if (input.write_vtu)
             {
-              const std::string name = model->write_snapshot(folder, counter++, integrator.time());
+              std::string name;
+              try
+                {
+                  name = model->write_snapshot(folder, counter++, integrator.time());
+                }
+              catch (const dealii::ExceptionBase &)
+                {
+                  // deal.II's writers check the stream and throw ExcIO without the cause.
+                  throw OutputError("cannot write snapshot " + std::to_string(counter - 1) + " into '" + folder +
+                                    "': " + std::strerror(errno) + " (disk full, quota or file size limit?)");
+                }
               if (rank == 0)
                 series.add(integrator.time(), name);
             }
           flush_tables();
           wall_output += seconds_since(start);
         };
+        // Both cursors advance by at least one step (plan.dt > 0 is checked by plan_steps).
+        auto advance = [&](double &cursor, const double interval) {
+          while (cursor <= integrator.time() + tolerance)
+            cursor += std::max(interval, plan.dt);
+        };
 
-        record_history();
-        next_history += input.history_interval;
-        write_output();
-        next_output += input.output_interval;
+        InterruptGuard interrupts;
         try
           {
+            record_history();
+            next_history += input.history_interval;
+            write_output();
+            next_output += input.output_interval;
             while (integrator.n_steps() < plan.steps)
               {
                 integrator.step(plan.dt);
@@ -326,16 +447,29 @@ namespace shard::app
                 if (integrator.time() >= next_history - tolerance || last)
                   {
                     record_history();
-                    while (next_history <= integrator.time() + tolerance)
-                      next_history += std::max(input.history_interval, plan.dt);
+                    advance(next_history, input.history_interval);
                   }
                 if ((input.output_interval > 0 && integrator.time() >= next_output - tolerance) || last)
                   {
                     write_output();
-                    while (next_output <= integrator.time() + tolerance)
-                      next_output += std::max(input.output_interval, plan.dt);
+                    advance(next_output, input.output_interval);
                   }
                 progress.update(integrator.n_steps(), integrator.time());
+                if (const int signal = InterruptGuard::pending(comm); signal != 0 && !last)
+                  {
+                    // The state is finite and complete: keep this step's row, say how far it got.
+                    if (recorded_step != integrator.n_steps())
+                      record_history();
+                    flush_tables();
+                    wall_stepping = seconds_since(start_stepping) - wall_output;
+                    write_run_json(integrator.n_steps(), "interrupted");
+                    MPI_Barrier(comm);
+                    std::ostringstream msg;
+                    msg << "interrupted by " << InterruptGuard::name(signal) << " at step " << integrator.n_steps()
+                        << " of " << plan.steps << ", t = " << integrator.time() << " s; " << folder
+                        << "/history.csv and run.json (status \"interrupted\") record how far the run got";
+                    throw Interrupted(msg.str(), signal);
+                  }
               }
           }
         catch (const NumericalError &)
@@ -345,6 +479,17 @@ namespace shard::app
             wall_stepping = seconds_since(start_stepping) - wall_output;
             write_run_json(integrator.n_steps(), "blow-up");
             MPI_Barrier(comm);
+            throw;
+          }
+        catch (const OutputError &)
+          {
+            // Best effort: the disk may refuse these too; the first error is the one reported.
+            try
+              {
+                write_run_json(integrator.n_steps(), "output-error");
+              }
+            catch (const OutputError &)
+              {}
             throw;
           }
         progress.finish(integrator.n_steps(), integrator.time());
@@ -383,6 +528,7 @@ namespace shard::app
       unsigned int              rank;
       std::ostream             &log;
       std::unique_ptr<RunModel> model;
+      SizeEstimate              size;
       Plan                      plan;
       double wall_setup = 0, wall_stepping = 0, wall_output = 0;
 
@@ -406,7 +552,9 @@ namespace shard::app
           << "  \"steps\": " << steps << ",\n"
           << "  \"wall_time\": {\"setup\": " << wall_setup << ", \"time_stepping\": " << wall_stepping
           << ", \"output\": " << wall_output << ", \"total\": " << wall_setup + wall_stepping + wall_output
-          << "}\n}\n";
+          << "},\n"
+          << "  \"memory\": {\"estimate_bytes_per_rank\": " << size.bytes << ", \"peak_resident_bytes_rank0\": "
+          << peak_resident_bytes() << "}\n}\n";
         write_file_atomically(input.output_folder + "/run.json", j.str());
       }
     };
@@ -416,6 +564,7 @@ namespace shard::app
     {
       Driver driver(input, comm, log);
       driver.report();
+      log << std::flush; // a run that hangs or is killed later still leaves its start-up report
       if (check_only)
         return driver.summary;
       return driver.run();

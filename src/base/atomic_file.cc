@@ -1,4 +1,5 @@
 #include <shard/base/atomic_file.h>
+#include <shard/base/errors.h>
 
 #include <cerrno>
 #include <cstdio>
@@ -14,7 +15,7 @@ namespace shard
     , out(tmp_path)
   {
     if (!out)
-      throw std::runtime_error("cannot open '" + tmp_path + "' for writing: " + std::strerror(errno));
+      throw OutputError("cannot open '" + tmp_path + "' for writing: " + std::strerror(errno));
     out.precision(17);
   }
 
@@ -30,11 +31,19 @@ namespace shard
   void
   AtomicFile::commit()
   {
+    errno = 0;
     out.flush();
-    const bool good = static_cast<bool>(out);
-    out.close();
-    if (!good)
-      throw std::runtime_error("error while writing '" + tmp_path + "'");
+    const int  flush_errno = errno;
+    const bool flushed     = static_cast<bool>(out);
+    out.close(); // the last buffer reaches the file here; a full disk shows here too
+    const int close_errno = errno;
+    if (!flushed || out.fail())
+      {
+        const int cause = flush_errno != 0 ? flush_errno : close_errno;
+        throw OutputError("cannot write '" + path + "': " +
+                          (cause != 0 ? std::string(std::strerror(cause)) : std::string("write error")) +
+                          " (disk full, quota or file size limit?)");
+      }
     commit_file(tmp_path, path);
     committed = true;
   }
@@ -43,8 +52,7 @@ namespace shard
   commit_file(const std::string &tmp, const std::string &final_path)
   {
     if (std::rename(tmp.c_str(), final_path.c_str()) != 0)
-      throw std::runtime_error("cannot rename '" + tmp + "' to '" + final_path +
-                               "': " + std::strerror(errno));
+      throw OutputError("cannot rename '" + tmp + "' to '" + final_path + "': " + std::strerror(errno));
   }
 
   void

@@ -3,6 +3,7 @@
 // under a temporary name, then renamed), and the .vtm index that groups particle and FE mesh
 // files into the blocks of one multiblock dataset (plain XML text through AtomicFile).
 #include <shard/base/atomic_file.h>
+#include <shard/base/errors.h>
 #include <shard/io/particle_output.h>
 
 #include <vtkCallbackCommand.h>
@@ -19,6 +20,7 @@
 #include <vtkXMLPolyDataReader.h>
 #include <vtkXMLPolyDataWriter.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <ostream>
@@ -192,15 +194,14 @@ namespace shard::io
     if (ok != 1 || writer->GetErrorCode() != vtkErrorCode::NoError || !errors.empty())
       {
         std::filesystem::remove(tmp, ec);
-        throw std::runtime_error("cannot write particle file '" + path + "'" +
-                                 (errors.empty() ? "" : ": " + errors));
+        throw OutputError("cannot write particle file '" + path + "'" + (errors.empty() ? "" : ": " + errors));
       }
     std::filesystem::rename(tmp, path, ec);
     if (ec)
       {
         std::error_code ignored;
         std::filesystem::remove(tmp, ignored);
-        throw std::runtime_error("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
+        throw OutputError("cannot rename '" + tmp + "' to '" + path + "': " + ec.message());
       }
   }
 
@@ -225,18 +226,50 @@ namespace shard::io
   }
   namespace
   {
+    /// True if the last non-blank text of the file is </VTKFile>.
+    bool
+    ends_with_closing_tag(const std::string &path)
+    {
+      std::ifstream in(path, std::ios::binary);
+      if (!in)
+        return false;
+      in.seekg(0, std::ios::end);
+      const std::streamoff size = in.tellg();
+      const std::streamoff tail = std::min<std::streamoff>(size, 256);
+      std::string          text(static_cast<std::size_t>(tail), '\0');
+      in.seekg(size - tail);
+      in.read(text.data(), tail);
+      const auto last = text.find_last_not_of(" \t\r\n");
+      const std::string tag = "</VTKFile>";
+      return last != std::string::npos && last + 1 >= tag.size() && text.compare(last + 1 - tag.size(), tag.size(), tag) == 0;
+    }
+
     void
     append_piece(const std::string &path, ParticleData &data)
     {
       if (!std::filesystem::is_regular_file(path))
         throw std::runtime_error("cannot read particle file '" + path + "': no such file");
+      // A file cut short lacks the closing tag; VTK's reader reports some truncations only
+      // through its error events (and returns what it could read): both are refused.
+      if (!ends_with_closing_tag(path))
+        throw std::runtime_error("particle file '" + path + "' is incomplete (no closing </VTKFile>): truncated?");
+      std::string                errors;
+      vtkNew<vtkCallbackCommand> on_error;
+      on_error->SetCallback(collect_error);
+      on_error->SetClientData(&errors);
+      vtkNew<vtkCallbackCommand> silence;
+      silence->SetCallback(collect_error);
       vtkNew<vtkXMLPolyDataReader> reader;
+      reader->AddObserver(vtkCommand::ErrorEvent, on_error);
+      reader->AddObserver(vtkCommand::WarningEvent, on_error);
+      reader->GetExecutive()->AddObserver(vtkCommand::ErrorEvent, silence);
       reader->SetFileName(path.c_str());
       reader->Update();
       vtkPolyData *poly = reader->GetOutput();
-      if (reader->GetErrorCode() != 0 || poly == nullptr)
-        throw std::runtime_error("cannot read particle file '" + path + "' as VTK PolyData");
-      const vtkIdType n = poly->GetNumberOfPoints();
+      if (reader->GetErrorCode() != 0 || poly == nullptr || !errors.empty())
+        throw std::runtime_error("cannot read particle file '" + path + "' as VTK PolyData" +
+                                 (errors.empty() ? "" : ": " + errors));
+      const vtkIdType n = poly->GetNumberOfPoints(); // 0 for a rank that owned no particle
       for (vtkIdType i = 0; i < n; ++i)
         {
           double x[3];
@@ -263,6 +296,12 @@ namespace shard::io
                 field = &f;
           if (field == nullptr)
             throw std::runtime_error("particle file '" + path + "' has an array '" + name + "' the first piece lacks");
+          if (array->GetNumberOfTuples() != n ||
+              array->GetNumberOfComponents() != static_cast<int>(field->components))
+            throw std::runtime_error("particle file '" + path + "': array '" + name + "' has " +
+                                     std::to_string(array->GetNumberOfTuples()) + " tuples of " +
+                                     std::to_string(array->GetNumberOfComponents()) + " components, expected " +
+                                     std::to_string(n) + " of " + std::to_string(field->components));
           for (vtkIdType i = 0; i < n; ++i)
             for (unsigned int c = 0; c < field->components; ++c)
               field->values.push_back(array->GetComponent(i, static_cast<int>(c)));
@@ -285,8 +324,18 @@ namespace shard::io
         const std::string folder = std::filesystem::path(path).parent_path().string();
         const std::regex  dataset(R"re(<DataSet[^>]*file="([^"]+\.vtp)")re");
         const std::string body = text.str();
+        if (body.find("<vtkMultiBlockDataSet") == std::string::npos || !ends_with_closing_tag(path))
+          throw std::runtime_error("multiblock index '" + path +
+                                   "' is not a complete VTK multiblock file (no <vtkMultiBlockDataSet> or no "
+                                   "closing </VTKFile>)");
+        std::size_t pieces = 0;
         for (auto it = std::sregex_iterator(body.begin(), body.end(), dataset); it != std::sregex_iterator(); ++it)
-          append_piece((folder.empty() ? "" : folder + "/") + (*it)[1].str(), data);
+          {
+            append_piece((folder.empty() ? "" : folder + "/") + (*it)[1].str(), data);
+            ++pieces;
+          }
+        if (pieces == 0)
+          throw std::runtime_error("multiblock index '" + path + "' names no particle file (.vtp)");
         return data;
       }
     append_piece(path, data);

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <sstream>
 #include <stdexcept>
 #include <unordered_map>
 
@@ -132,8 +133,32 @@ namespace shard::pd
     , rigid(std::move(rigid_bodies))
     , conditions(std::move(conds))
   {
-    if (!(cfg.dx > 0 && cfg.delta > 0))
-      throw std::invalid_argument("peridynamics: the lattice spacing and the horizon must be positive");
+    if (!(cfg.dx > 0 && cfg.delta > 0) || !std::isfinite(cfg.dx) || !std::isfinite(cfg.delta))
+      throw std::invalid_argument("peridynamics: the lattice spacing and the horizon must be positive and finite");
+    if (!(cfg.delta > cfg.dx))
+      {
+        std::ostringstream msg;
+        msg << "peridynamics: the horizon " << cfg.delta << " m does not exceed the lattice spacing " << cfg.dx
+            << " m, so no particle has a bond: use a horizon factor m = delta / dx above 1 (3 is usual)";
+        throw std::invalid_argument(msg.str());
+      }
+    if (p.size() > 0)
+      {
+        // A horizon beyond the extent of all particles bonds every particle to every other:
+        // no longer a local model, and its stable step degenerates (1.8e308 s for 1e308 m).
+        Vector3d lo = p.position(0), hi = p.position(0);
+        for (std::size_t i = 1; i < p.size(); ++i)
+          lo = lo.cwiseMin(p.position(i)), hi = hi.cwiseMax(p.position(i));
+        const double extent = (hi - lo).norm() + cfg.dx;
+        if (cfg.delta > extent)
+          {
+            std::ostringstream msg;
+            msg << "peridynamics: the horizon " << cfg.delta << " m exceeds the size of the bodies (" << extent
+                << " m across all particles): every particle would be bonded to every other; use a horizon "
+                   "of a few lattice spacings (m = delta / dx = 3 is usual)";
+            throw std::invalid_argument(msg.str());
+          }
+      }
     if (cfg.dimension != 2 && cfg.dimension != 3)
       throw std::invalid_argument("peridynamics: the dimension must be 2 or 3");
     if (models.empty() || models.size() > 65535)
@@ -159,6 +184,21 @@ namespace shard::pd
           throw std::invalid_argument("rigid body '" + r.name + "': a free body needs a positive mass");
         if (!(r.stiffness > 0))
           throw std::invalid_argument("rigid body '" + r.name + "': the penalty stiffness must be positive");
+        // A body that starts inside the particles would push them out with the penalty energy
+        // of its overlap, energy from nothing (the particles are the global set here).
+        for (std::size_t i = 0; i < p.size(); ++i)
+          {
+            Vector3d     normal;
+            const double depth = r.penetration(p.position(i), normal);
+            if (depth > 0)
+              {
+                std::ostringstream msg;
+                msg << "rigid body '" << r.name << "' starts inside the particles: the particle at (" << p.x[i] << ", "
+                    << p.y[i] << ", " << p.z[i] << ") lies " << depth
+                    << " m inside it; place the body outside the bodies (in contact at most)";
+                throw std::invalid_argument(msg.str());
+              }
+          }
       }
     // More than one rank: keep this rank's owned particles and their ghosts (halo.h). No MPI
     // call at all without a communicator.
@@ -878,6 +918,50 @@ namespace shard::pd
       }
   }
 
+  double
+  RigidBody::penetration(const Vector3d &y, Vector3d &normal) const
+  {
+    normal = Vector3d::Zero();
+    switch (kind)
+      {
+        case Kind::sphere:
+          {
+            const Vector3d d = y - position;
+            const double   r = d.norm();
+            if (r >= radius || r == 0)
+              return 0;
+            normal = d / r;
+            return radius - r;
+          }
+        case Kind::plane:
+          {
+            const double pen = -(y - position).dot(axis);
+            if (pen <= 0)
+              return 0;
+            normal = axis;
+            return pen;
+          }
+        case Kind::cylinder:
+          {
+            const Vector3d d      = y - position;
+            const double   along  = d.dot(axis);
+            const Vector3d radial = d - along * axis;
+            const double   rho_r  = radial.norm();
+            if (along <= 0 || along >= length || rho_r >= radius)
+              return 0;
+            // The nearest face: the side, the base or the top.
+            double pen = radius - rho_r;
+            normal     = rho_r > 0 ? Vector3d(radial / rho_r) : Vector3d(axis.unitOrthogonal());
+            if (along < pen)
+              pen = along, normal = -axis;
+            if (length - along < pen)
+              pen = length - along, normal = axis;
+            return pen;
+          }
+      }
+    return 0;
+  }
+
   // Penalty contact of rigid bodies with particles: force density k p (or k p^2) along the
   // outward surface normal of the body at the particle, p the penetration depth.
   void
@@ -895,46 +979,10 @@ namespace shard::pd
         for (std::size_t i = own_lo; i < own_hi; ++i)
           {
             const Vector3d y = p.position(i) + displacement(i);
-            double         pen = 0;
-            Vector3d       normal = Vector3d::Zero();
-            switch (body.kind)
-              {
-                case RigidBody::Kind::sphere:
-                  {
-                    const Vector3d d = y - body.position;
-                    const double   r = d.norm();
-                    if (r >= body.radius || r == 0)
-                      continue;
-                    pen    = body.radius - r;
-                    normal = d / r;
-                    break;
-                  }
-                case RigidBody::Kind::plane:
-                  {
-                    pen = -(y - body.position).dot(body.axis);
-                    if (pen <= 0)
-                      continue;
-                    normal = body.axis;
-                    break;
-                  }
-                case RigidBody::Kind::cylinder:
-                  {
-                    const Vector3d d      = y - body.position;
-                    const double   along  = d.dot(body.axis);
-                    const Vector3d radial = d - along * body.axis;
-                    const double   rho_r  = radial.norm();
-                    if (along <= 0 || along >= body.length || rho_r >= body.radius)
-                      continue;
-                    // The nearest face: the side, the base or the top.
-                    pen    = body.radius - rho_r;
-                    normal = rho_r > 0 ? Vector3d(radial / rho_r) : Vector3d(body.axis.unitOrthogonal());
-                    if (along < pen)
-                      pen = along, normal = -body.axis;
-                    if (body.length - along < pen)
-                      pen = body.length - along, normal = body.axis;
-                    break;
-                  }
-              }
+            Vector3d     normal;
+            const double pen = body.penetration(y, normal);
+            if (!(pen > 0))
+              continue;
             const double density = body.law == RigidBody::Law::linear ? body.stiffness * pen
                                                                       : body.stiffness * pen * pen;
             const double mag = density * p.volume[i];

@@ -1,6 +1,7 @@
 #include <shard/base/errors.h>
 #include <shard/time/velocity_verlet.h>
 
+#include <cmath>
 #include <sstream>
 
 namespace shard::time
@@ -18,6 +19,24 @@ namespace shard::time
     system.finish_step(t0, 0.0);
     const Energies e = system.energies();
     initial_stored   = e.kinetic + e.strain;
+    // Before anything is written: a state that is not finite at t0 comes from the input
+    // (initial velocities, loads at t = 0, material constants), not from the time stepping.
+    if (!system.state_is_finite() || !energies_are_finite(e))
+      {
+        std::ostringstream msg;
+        msg << "non-finite initial state at t = " << t0 << " s (kinetic energy " << e.kinetic
+            << " J, strain energy " << e.strain << " J, external work " << e.external_work
+            << " J, or a NaN or infinite displacement, velocity or acceleration): check the initial "
+               "velocities, the loads at t = 0 and the material constants";
+        throw NumericalError(msg.str());
+      }
+  }
+
+  bool
+  energies_are_finite(const Energies &e)
+  {
+    return std::isfinite(e.kinetic) && std::isfinite(e.strain) && std::isfinite(e.external_work) &&
+           std::isfinite(e.work_magnitude) && std::isfinite(e.dissipated);
   }
 
   void
@@ -46,6 +65,17 @@ namespace shard::time
     // The work of a step is booked once its displacement is known, so the stored energy leads
     // the supply by up to one step's kick; after a few steps that is far inside the factor.
     const Energies e      = system.energies();
+    if (!energies_are_finite(e))
+      {
+        // u and v may be finite while an energy overflows (|v| near 1e154 and above): inf is not
+        // caught by the ratio below (inf > 10 inf is false).
+        std::ostringstream msg;
+        msg << "numerical blow-up: non-finite energy at step " << steps << ", t = " << current_time
+            << " s (kinetic " << e.kinetic << " J, strain " << e.strain << " J, external work "
+            << e.external_work << " J, dissipated " << e.dissipated
+            << " J); reduce 'Time/safety factor' or check the loads";
+        throw NumericalError(msg.str());
+      }
     const double   stored = e.kinetic + e.strain;
     const double   supply = initial_stored + e.work_magnitude;
     if (steps > energy_guard_delay && stored > energy_guard_factor * supply)

@@ -4,7 +4,8 @@
 #         [-DCOMMAND="run"] [-DINPUT=<file>]
 #         [-DMAKE_FILE=<name>] [-DMAKE_DIR=<name>]
 #         [-DEXPECT_STDOUT_FILE=<file> -DSTALE_MESSAGE=<text>]
-#         [-DCHECK_OUTPUT_FOLDER=<dir>]
+#         [-DCHECK_OUTPUT_FOLDER=<dir>] [-DEXPECT_ABSENT=<path>]
+#         [-DEXPECT_JSON=<file> -DEXPECT_STATUS=<status>]
 #         -P run_shard.cmake
 #
 # WORKDIR is emptied first and the command runs there, as `SHARD COMMAND [INPUT]`; COMMAND is a
@@ -14,6 +15,8 @@
 #   EXPECT_STDOUT_FILE   stdout equals this file byte for byte (else fail with STALE_MESSAGE)
 #   CHECK_OUTPUT_FOLDER  (relative to WORKDIR) holds no '*.tmp.*' file, holds history.csv, and
 #                        history.csv has no nan or inf value
+#   EXPECT_ABSENT        (relative to WORKDIR) does not exist afterwards (nothing was written)
+#   EXPECT_JSON          (relative to WORKDIR) parses as JSON and its "status" is EXPECT_STATUS
 cmake_minimum_required(VERSION 3.16)
 
 foreach(var SHARD WORKDIR EXPECT_EXIT)
@@ -83,5 +86,23 @@ if(DEFINED CHECK_OUTPUT_FOLDER)
   string(TOLOWER "${history}" history)
   if(history MATCHES "(^|[,\n])[-+]?(nan|inf|infinity)($|[,\r\n])")
     fail("${folder}/history.csv contains nan or inf:\n${history}")
+  endif()
+endif()
+
+if(DEFINED EXPECT_ABSENT AND EXISTS "${WORKDIR}/${EXPECT_ABSENT}")
+  fail("${EXPECT_ABSENT} exists but nothing should have been written")
+endif()
+
+if(DEFINED EXPECT_JSON)
+  if(NOT EXISTS "${WORKDIR}/${EXPECT_JSON}")
+    fail("${EXPECT_JSON} does not exist")
+  endif()
+  file(READ "${WORKDIR}/${EXPECT_JSON}" json)
+  string(JSON status ERROR_VARIABLE json_error GET "${json}" status)
+  if(json_error)
+    fail("${EXPECT_JSON} is not valid JSON with a status: ${json_error}\n${json}")
+  endif()
+  if(DEFINED EXPECT_STATUS AND NOT status STREQUAL "${EXPECT_STATUS}")
+    fail("${EXPECT_JSON}: status '${status}', expected '${EXPECT_STATUS}'")
   endif()
 endif()

@@ -132,3 +132,47 @@ TEST(VelocityVerlet, FiniteEnergyGrowthWithoutWorkIsABlowUp)
     }
   EXPECT_TRUE(thrown);
 }
+
+TEST(VelocityVerlet, InfiniteEnergyWithFiniteStateIsABlowUp)
+{
+  // |v| = 1e155 is finite, v^2 is not: the kinetic energy overflows while u and v pass the
+  // finiteness check, and the ratio guard cannot see it (inf > 10 inf is false). Issue 12.
+  Oscillator                  osc;
+  shard::time::VelocityVerlet vv(osc);
+  vv.initialise(0.0);
+  vv.step(0.01);
+  osc.v = 1e155;
+  ASSERT_TRUE(osc.state_is_finite());
+  ASSERT_FALSE(std::isfinite(osc.energies().kinetic));
+  try
+    {
+      vv.step(1e-160); // keeps v near 1e155
+      FAIL() << "no NumericalError for an infinite kinetic energy";
+    }
+  catch (const shard::NumericalError &e)
+    {
+      EXPECT_NE(std::string(e.what()).find("non-finite energy"), std::string::npos) << e.what();
+    }
+}
+
+TEST(VelocityVerlet, NonFiniteInitialStateIsRefusedBeforeTheFirstStep)
+{
+  // An initial velocity whose energy overflows (issue 12: -1e308 m/s ended "completed"), and a
+  // NaN acceleration at t = 0: initialise() refuses both.
+  {
+    Oscillator osc;
+    osc.v = -1e308;
+    shard::time::VelocityVerlet vv(osc);
+    EXPECT_THROW(vv.initialise(0.0), shard::NumericalError);
+  }
+  {
+    Oscillator osc;
+    osc.poison = true;
+    osc.u      = std::nan("");
+    shard::time::VelocityVerlet vv(osc);
+    EXPECT_THROW(vv.initialise(0.0), shard::NumericalError);
+  }
+  Oscillator                  osc;
+  shard::time::VelocityVerlet vv(osc);
+  EXPECT_NO_THROW(vv.initialise(0.0));
+}

@@ -135,6 +135,10 @@ namespace shard::pd
     Law             law        = Law::linear;
     double          stiffness  = 0;      ///< k [N/m^4] (linear) or [N/m^5] (quadratic)
 
+    /// Depth by which the point y lies inside the body (0 outside or on its surface), and the
+    /// outward surface normal of the nearest face there.
+    double penetration(const Eigen::Vector3d &y, Eigen::Vector3d &normal) const;
+
     // Run-time values.
     Eigen::Vector3d force          = Eigen::Vector3d::Zero(); ///< contact force on the body [N]
     double          contact_energy = 0;                       ///< penalty energy [J]

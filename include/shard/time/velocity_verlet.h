@@ -8,18 +8,22 @@
 
 namespace shard::time
 {
+  /// True if every energy of @p e is finite.
+  bool energies_are_finite(const Energies &e);
+
   class VelocityVerlet
   {
   public:
     explicit VelocityVerlet(ExplicitSystem &system);
 
-    /// Compute the initial accelerations at time t0 (call once before the first step).
+    /// Compute the initial accelerations at time t0 (call once before the first step). Throws
+    /// NumericalError if the initial state or its energies are not finite.
     void initialise(double t0);
 
     /// Advance by dt from the current time. Throws NumericalError on a non-finite state, or
     /// when the stored energy (kinetic + strain) exceeds energy_guard_factor times what the
     /// initial state and all loads together could have supplied (an instability that has not
-    /// reached Inf yet).
+    /// reached Inf yet), or when an energy is not finite.
     void step(double dt);
 
     static constexpr double        energy_guard_factor = 10.0;
