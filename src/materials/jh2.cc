@@ -252,7 +252,8 @@ namespace shard::materials
       throw std::domain_error("jh2: the volume ratio J = rho_0 / rho must be positive and finite, got " + number(inc.J));
     const double mu = 1.0 / inc.J - 1.0;
 
-    // Pressure with the old bulking pressure and the old cut-off (explicit, as EPIC / LS-DYNA).
+    // Trial pressure with the old bulking pressure and the old cut-off: the pressure of the yield
+    // check (the end-of-step pressure, with this step's bulking, follows the return below).
     // choice: dP is added in tension as well (P = K1 mu + dP), JH 1994 Fig. 2 and LS-DYNA *MAT_110.
     const double p_min_old = -p.tensile_strength * (1.0 - D_old);
     const double P_trial   = std::max(eos_pressure(mu) + dP_old, p_min_old);
@@ -269,21 +270,47 @@ namespace shard::materials
     const double  vm_trial = std::sqrt(1.5 * ddot(s_trial, s_trial));
 
     // Radial return d eps_p = (vm_trial - sigma_y) / (3 G) (Wilkins 1964; Simo & Hughes 1998
-    // Box 3.1 without hardening) with damage dD = d eps_p / eps_p^f(P), D <= 1 (JH 1994 eqs. 4-5).
-    // choice (implicit_damage, default): sigma_y at the end-of-step damage D_{n+1} (backward Euler
-    // in D; sigma_y is linear in D, sigma_y = a - b D, so d eps_p has the closed form
-    // (vm_trial - sigma_y(D_n)) / (3 G - b / eps_p^f)). When b / eps_p^f >= 3 G (the strength
-    // falls faster than the elastic unloading: a snap-back, e.g. boron carbide with D1 = 0.001)
-    // or D would pass 1, the step fails the point: D = 1, d eps_p = (vm_trial - sigma_f) / (3 G).
-    // With implicit_damage = false, sigma_y = sigma_y(P, D_n) (explicit, as LS-DYNA *MAT_110).
-    // sigma_i*, sigma_f* depend on P and the rate only: evaluated once per step.
-    const double si     = intact_strength(P_trial, R);
-    const double sf     = fractured_strength(P_trial, R);
-    auto         sy_of  = [&](double d) { return sigma_hel_ * (si - d * (si - sf)); };
-    const double sy_n   = sy_of(D_old);
-    double       deps_p = 0.0;
-    double       D      = D_old;
-    Matrix3      s_new  = s_trial;
+    // Box 3.1 without hardening) with damage dD = d eps_p / eps_p^f(P), D <= 1 (JH 1994 eqs. 4-5)
+    // and bulking (JH 1994 eqs. 8-9, below). sigma_i*, sigma_f* (JH 1994 eqs. 2-3) and eps_p^f
+    // at the trial pressure are evaluated once per step: they give the yield check, the damage
+    // rate and the strength energy that bulking converts.
+    const double si    = intact_strength(P_trial, R);
+    const double sf    = fractured_strength(P_trial, R);
+    auto         sy_of = [&](double d) { return sigma_hel_ * (si - d * (si - sf)); };
+    const double sy_n  = sy_of(D_old);
+    const double eos   = eos_pressure(mu);
+    const double lin   = p.K1 * mu + dP_old; // K1 mu + dP_n of the bulking formula
+
+    // Bulking (JH 1994 eqs. 8-9; physics.md sec. 2): dU = U_D(n) - U_D(n+1), U_D = sigma_y^2 / (6 G),
+    // and dP_{n+1} = -K1 mu + sqrt((K1 mu + dP_n)^2 + 2 beta K1 dU), for end-of-step damage d.
+    // choice: dU is the loss of strength energy caused by the damage of this step, both
+    // strengths taken at the step's trial pressure and rate: sigma_y(P_trial, D_n) against
+    // sigma_y(P_trial, D_{n+1}), so only new damage bulks (a strength that falls with the
+    // pressure, e.g. on unloading a damaged point, is not bulking: counting it would ratchet dP
+    // up over load cycles and create energy), and dP_{n+1} is explicit in D_{n+1}. Not applied
+    // while K1 mu + dP_n < 0 (the square root would flip a tensile pressure into a compressive
+    // one). ddP_dD returns d dP_{n+1} / d D_{n+1} = beta K1 (d dU / dD) / sqrt(...), with
+    // d dU / dD = sigma_y(P_trial, d) sigma_HEL (sigma_i* - sigma_f*) / (3 G).
+    auto bulking = [&](double d, double &ddP_dD) {
+      ddP_dD = 0.0;
+      if (!(d > D_old && p.bulking_fraction > 0 && lin >= 0))
+        return dP_old;
+      const double sy_before = std::max(sy_n, 0.0);
+      const double sy_after  = sy_of(d);
+      const double dU        = (sy_before * sy_before - sy_after * sy_after) / (6.0 * G);
+      if (!(dU > 0))
+        return dP_old;
+      const double root = std::sqrt(lin * lin + 2.0 * p.bulking_fraction * p.K1 * dU);
+      ddP_dD            = p.bulking_fraction * p.K1 * sy_after * sigma_hel_ * (si - sf) / (3.0 * G * root);
+      return -p.K1 * mu + root;
+    };
+
+    double  deps_p = 0.0;
+    double  D      = D_old;
+    double  dP     = dP_old;
+    double  P      = P_trial;
+    double  sy_new = sy_n; // the state's yield_strength
+    Matrix3 s_new  = s_trial;
     // choice: an overshoot below 1e-12 sigma_HEL is round-off (a hydrostatic increment leaves a
     // ~1e-16 deviator), not flow: at P = -T the strength is 0 and noise would fail the point.
     if (vm_trial - sy_n > 1e-12 * sigma_hel_)
@@ -291,49 +318,134 @@ namespace shard::materials
         const double ef = failure_strain(P_trial);
         if (!p.implicit_damage)
           {
+            // Explicit in damage and bulking (as LS-DYNA *MAT_110 and EPIC): sigma_y(P_trial, D_n),
+            // then dD = d eps_p / eps_p^f and the bulking of that dD, applied from the next step on.
             deps_p = (vm_trial - std::max(sy_n, 0.0)) / (3.0 * G);
             D      = ef > 0 ? std::min(1.0, D_old + deps_p / ef) : 1.0;
+            double unused;
+            dP     = D > D_old ? bulking(D, unused) : dP_old;
+            P      = std::max(eos + dP, -p.tensile_strength * (1.0 - D));
+            sy_new = sy_of(D);
           }
         else
           {
-            const double b     = sigma_hel_ * (si - sf);
-            const double denom = ef > 0 ? 3.0 * G - b / ef : -1.0;
-            double       x     = denom > 0 ? (vm_trial - sy_n) / denom : -1.0;
-            if (x >= 0 && D_old + x / ef <= 1.0)
-              D = D_old + x / ef;
-            else
+            // choice (implicit_damage, default): backward Euler in D and in the bulking pressure.
+            // The strength of the return is that of the step's own end state,
+            //   sigma_y(P_{n+1}, D_{n+1}),  D_{n+1} = D_n + x / eps_p^f,
+            //   P_{n+1} = max(K1 mu + K2 mu^2 + K3 mu^3 + dP_{n+1}(D_{n+1}), -T (1 - D_{n+1})),
+            // so the end state lies on its own yield surface (vm_{n+1} = sigma_y(P_{n+1}, D_{n+1})).
+            // With dP lagged by a step (dP_n in the strength, as in the explicit scheme) the
+            // bulking of a flowing step raises the next step's strength by more than the elastic
+            // increment, and monotonic loading alternated flowing and elastic steps (issue 12:
+            // float glass, the 1994 set), amplifying round-off by ~2.5 per flowing step.
+            // Neither JH 1994 nor the seed paper (Lai et al.) fixes how bulking is discretised in
+            // time; physics.md sec. 2 gives dP_{n+1} from dP_n and dU, which is used here at the
+            // end of the same step.
+            // The plastic increment x solves the scalar equation (JH 1994 eqs. 1, 4-9 at n+1)
+            //   r(x) = vm_trial - 3 G x - sigma_y(P_{n+1}(x), D_{n+1}(x)) = 0,
+            // dr/dx = -3 G - (d sigma_y / d D) / eps_p^f, with d sigma_y / d D =
+            //   sigma_HEL [((1 - D) d sigma_i*/dP + D d sigma_f*/dP) dP_{n+1}/dD - (sigma_i* - sigma_f*)].
+            // Bulking only adds hardening (dP_{n+1}/dD >= 0); without it (beta = 0, compression)
+            // r is linear and the root is the closed form (vm_trial - sigma_y(D_n)) /
+            // (3 G - sigma_HEL (sigma_i* - sigma_f*) / eps_p^f) of the damage-only backward Euler.
+            // If r >= 0 still at the plastic strain that takes D to 1 (a snap-back: the strength
+            // falls faster than the elastic unloading, e.g. boron carbide with D1 = 0.001; or
+            // D would pass 1), the step fails the point: D = 1, return onto sigma_y(P_{n+1}, 1).
+            struct EndState
+            {
+              double D, dP, P, sy, dsy_dD;
+            };
+            // d sigma_y / d D at damage d and pressure P (strengths si1, sf1 there), with
+            // d sigma_i*/dP = N sigma_i* / (P + T) and d sigma_f*/dP = M sigma_f* / P below SFMAX.
+            auto dsy_dD_at = [&](double P1, double si1, double sf1, double d, double dP1_dD) {
+              const double dsi = P1 + p.tensile_strength > 0 ? p.N * si1 / (P1 + p.tensile_strength) : 0.0;
+              const double dsf = P1 > 0 && sf1 < p.max_fractured_strength ? p.M * sf1 / P1 : 0.0;
+              return sigma_hel_ * (((1.0 - d) * dsi + d * dsf) * dP1_dD - (si1 - sf1));
+            };
+            auto end_state = [&](double d) {
+              EndState e;
+              e.D = d;
+              double ddP_dD;
+              e.dP                = bulking(d, ddP_dD);
+              const double p_eos  = eos + e.dP;
+              const double p_cut  = -p.tensile_strength * (1.0 - d);
+              const double dPe_dD = p_eos >= p_cut ? ddP_dD : p.tensile_strength; // d P_{n+1} / d D
+              e.P                 = std::max(p_eos, p_cut);
+              const double si1    = intact_strength(e.P, R);
+              const double sf1    = fractured_strength(e.P, R);
+              e.sy                = sigma_hel_ * (si1 - d * (si1 - sf1));
+              e.dsy_dD            = dsy_dD_at(e.P, si1, sf1, d, dPe_dD);
+              return e;
+            };
+            const double x_fail = ef > 0 ? (1.0 - D_old) * ef : 0.0; // the plastic strain to D = 1
+            EndState     e{};
+            double       x    = 0.0;
+            bool         fail = !(x_fail > 0);
+            if (!fail)
               {
-                D = 1.0;
-                x = (vm_trial - std::max(sy_of(1.0), 0.0)) / (3.0 * G);
+                // Newton from x = 0 (where the end state is the trial state and r(0) = vm_trial -
+                // sigma_y(P_trial, D_n) > 0, the yield check), safeguarded by bisection once a root
+                // is bracketed (Press et al., Numerical Recipes, rtsafe). The slope at x = 0+
+                // includes the bulking slope dP/dD = beta K1 sigma_y (d dU/dD) / (K1 mu + dP_n).
+                // The failure test r(x_fail) >= 0 is made only when an iterate reaches x_fail
+                // (or would bisect an unbracketed interval).
+                const bool   cut0  = eos + dP_old < p_min_old;
+                const double bulk0 = p.bulking_fraction > 0 && lin > 0 && sy_n > 0 && si > sf
+                                       ? p.bulking_fraction * p.K1 * sy_n * sigma_hel_ * (si - sf) / (3.0 * G * lin)
+                                       : 0.0;
+                double r  = vm_trial - sy_n;
+                const double dP0_dD = cut0 ? p.tensile_strength : bulk0; // d P_{n+1} / d D at x = 0+
+                double dr = -3.0 * G - (sy_n > 0 ? dsy_dD_at(P_trial, si, sf, D_old, dP0_dD) / ef : 0.0);
+                double lo = 0.0, hi = x_fail;
+                bool   bracketed = false; // an evaluated r(x) < 0: a root below x
+                for (int it = 0; it < 100; ++it)
+                  {
+                    double xn = dr < 0 ? x - r / dr : x_fail;
+                    if (!bracketed && (xn >= x_fail || !(xn > lo)))
+                      {
+                        e = end_state(1.0);
+                        if (vm_trial - 3.0 * G * x_fail - std::max(e.sy, 0.0) >= 0)
+                          {
+                            fail = true;
+                            break;
+                          }
+                        bracketed = true; // r(x_fail) < 0
+                      }
+                    if (!(xn > lo && xn < hi))
+                      xn = 0.5 * (lo + hi);
+                    const bool converged = std::abs(xn - x) <= 1e-14 * xn;
+                    x                    = xn;
+                    e                    = end_state(D_old + x / ef);
+                    r                    = vm_trial - 3.0 * G * x - std::max(e.sy, 0.0);
+                    dr                   = -3.0 * G - (e.sy > 0 ? e.dsy_dD / ef : 0.0);
+                    if (r > 0)
+                      lo = x;
+                    else
+                      hi = x, bracketed = true;
+                    // choice: converged when the residual is 1e-14 of vm_trial (some 50 ulp, above
+                    // the round-off of r, so Newton does not stall into bisection) or the step or
+                    // the bracket is at round-off.
+                    if (converged || std::abs(r) <= 1e-14 * vm_trial || !(hi - lo > 1e-15 * hi))
+                      break;
+                  }
               }
-            deps_p = std::max(x, 0.0);
+            if (fail)
+              {
+                // D = 1 within the step: the return onto sigma_y(P_{n+1}, 1), r linear in x beyond
+                // x_fail (the end state no longer depends on x).
+                e = end_state(1.0);
+                x = std::max((vm_trial - std::max(e.sy, 0.0)) / (3.0 * G), x_fail);
+              }
+            deps_p = x;
+            D      = e.D;
+            dP     = e.dP;
+            P      = e.P;
+            sy_new = e.sy;
           }
         const double sy = std::max(vm_trial - 3.0 * G * deps_p, 0.0);
         s_new           = (vm_trial > 0 ? sy / vm_trial : 0.0) * s_trial;
       }
-
-    // Bulking (JH 1994 eq. 8-9): dU = U_D(n) - U_D(n+1), U_D = sigma_y^2 / (6 G), and
-    // dP_{n+1} = -K1 mu + sqrt((K1 mu + dP_n)^2 + 2 beta K1 dU).
-    // choice: dU is the loss of strength energy caused by the damage of this step, both
-    // strengths taken at the step's pressure and rate: sigma_y(P, D_n) against sigma_y(P, D_{n+1}),
-    // so only new damage bulks (a strength that falls with the pressure, e.g. on unloading a
-    // damaged point, is not bulking: counting it would ratchet dP up over load cycles and
-    // create energy). Not applied while K1 mu + dP_n < 0 (the square root would flip a tensile
-    // pressure into a compressive one).
-    const double sy_new = sy_of(D);
-    double       dP     = dP_old;
     (void)sy_old;
-    if (D > D_old && p.bulking_fraction > 0)
-      {
-        const double sy_before = std::max(sy_n, 0.0);
-        const double dU        = (sy_before * sy_before - sy_new * sy_new) / (6.0 * G);
-        const double lin = p.K1 * mu + dP_old;
-        if (dU > 0 && lin >= 0)
-          dP = -p.K1 * mu + std::sqrt(lin * lin + 2.0 * p.bulking_fraction * p.K1 * dU);
-      }
-
-    // Final pressure with the new bulking pressure and the new cut-off -T (1 - D_{n+1}).
-    const double P = std::max(eos_pressure(mu) + dP, -p.tensile_strength * (1.0 - D));
 
     // Cauchy stress sigma = s - P I (tension positive).
     set_stress(s_new - P * Matrix3::Identity(), out);

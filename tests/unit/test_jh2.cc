@@ -269,9 +269,31 @@ TEST(Jh2UniaxialStrain, OnsetAtHelAndFlowOnStrengthSurface)
       // axial_onset: |sigma_xx| of the last elastic step, the peak (a snap-back set such as
       // boron_carbide collapses to the fractured strength in the first plastic step).
       double e_onset = -1, axial_onset = 0, axial_prev = 0, max_err = 0, max_err_D = 0, max_err_e = 0;
+      // Flowing -> elastic switches after the first yield (issue 12). Along this monotonic path
+      // the elastic trial von Mises grows by 2 G de per step and the strength at fixed D by
+      // (d sigma_y / dP) (dP/dmu) dmu, less than that for these sets past the onset (printed
+      // below as the smallest margin), and damage only lowers the strength: the exact solution
+      // flows on every step, so a consistent return has no switch. With bulking lagged by one
+      // step the strength of step n+1 jumped by (d sigma_y / dP) dP_bulk(step n) and steps alternated.
+      int    switches = 0;
+      bool   flowed   = false;
+      double margin   = 1e300; // min over flowing steps of 1 - (d sigma_y/dP)(dP/dmu) dmu / (2 G de)
       for (int k = 1; k <= 3 * n_onset; ++k)
         {
+          const double eps_p_before = pt.eps_p();
           pt.uniaxial(-de, dt);
+          const bool flows = pt.eps_p() > eps_p_before;
+          if (flowed && !flows)
+            ++switches;
+          if (flows)
+            {
+              const double P = pt.P(), h = 1e-6 * p.pressure_hel, mu = 1 / pt.J - 1;
+              const double slope   = (cf_strength(p, P + h, pt.D()) - cf_strength(p, P - h, pt.D())) / (2 * h);
+              const double tangent = mu > 0 ? p.K1 + 2 * p.K2 * mu + 3 * p.K3 * mu * mu : p.K1;
+              // dmu = de / J^2 ~ de (1 + mu)^2 per axial strain step
+              margin = std::min(margin, 1 - slope * tangent * (1 + mu) * (1 + mu) / (2 * p.shear_modulus));
+            }
+          flowed = flowed || flows;
           if (pt.eps_p() == 0)
             axial_prev = -stress_of(pt.state.data())(0, 0);
           if (pt.eps_p() > 0)
@@ -299,9 +321,16 @@ TEST(Jh2UniaxialStrain, OnsetAtHelAndFlowOnStrengthSurface)
                   s.name, e_onset, e_cf, onset_err, axial_onset, axial_cf, relerr(axial_onset, axial_cf), p.hel,
                   relerr(axial_onset, p.hel), p.A * std::pow(1 + p.tensile_strength / p.pressure_hel, p.N), max_err,
                   max_err_e, max_err_D, pt.D(), pt.dP());
+      std::printf("%-22s flowing -> elastic switches after first yield: %d (smallest loading margin of the "
+                  "strength %.3f)\n",
+                  s.name, switches, margin);
       EXPECT_LT(onset_err, 0.005) << s.name;
       EXPECT_LT(relerr(axial_onset, axial_cf), 0.005) << s.name;
-      EXPECT_LT(max_err, 0.005) << s.name;
+      // Every flowing step ends on the yield surface of its own end state (P with this step's
+      // bulking): round-off, not the 1e-3 of a bulking pressure lagged by one step.
+      EXPECT_LT(max_err, 1e-12) << s.name;
+      EXPECT_GT(margin, 0.0) << s.name;
+      EXPECT_EQ(switches, 0) << s.name;
     }
 }
 
@@ -469,7 +498,17 @@ TEST(Jh2Bulking, PressureAfterDamageStepEqualsFormula)
       double       dPcf = old[jh2_slot::bulking_pressure];
       if (dU > 0 && lin >= 0)
         dPcf = -p.K1 * mu + std::sqrt(lin * lin + 2 * p.bulking_fraction * p.K1 * dU);
-      EXPECT_NEAR(sy1, pt.state[jh2_slot::yield_strength], 1e-9 * sy1);
+      // The state's yield strength is that of its own end state, sigma_y(P_{n+1}, D_{n+1}) with
+      // P_{n+1} including this step's bulking, and a flowing step ends on it (issue 12).
+      const double sy_end = cf_strength(p, pt.P(), Dn1);
+      EXPECT_NEAR(sy_end, pt.state[jh2_slot::yield_strength], 1e-9 * sy_end);
+      if (pt.eps_p() > old[jh2_slot::eq_plastic_strain])
+        {
+          EXPECT_NEAR(pt.vm(), sy_end, 1e-9 * sy_end);
+          // dD = d eps_p / eps_p^f, eps_p^f at the step's trial pressure (jh2.cc)
+          EXPECT_NEAR(Dn1 - old[jh2_slot::damage],
+                      (pt.eps_p() - old[jh2_slot::eq_plastic_strain]) / cf_failure_strain(p, Pn), 1e-9 * Dn1);
+        }
       EXPECT_NEAR(pt.P(), cf_eos(p, mu) + pt.dP(), 1e-9 * pt.P());
       if (Dn1 > old[jh2_slot::damage] && dU > 0)
         {

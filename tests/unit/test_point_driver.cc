@@ -140,3 +140,121 @@ TEST(PointDriver, DeformationTableReproducesTheBuiltInPath)
   std::ofstream(file) << "time,F11\n0,1\n"; // too few columns
   EXPECT_THROW(read_deformation_table(file, table), std::invalid_argument);
 }
+
+// ---------------------------------------------------------------------------------------------
+// JH-2 along monotonic uniaxial-strain compression (issue 12), the path of
+// examples/material_point/aln_uniaxial_strain.prm (1e4 /s, 4000 increments) taken further.
+#include <shard/materials/jh2.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <string>
+
+namespace
+{
+  struct Jh2Case
+  {
+    const char *set;
+    double      strain;
+    bool        implicit_damage;
+  };
+
+  PathSpec
+  jh2_path(const double strain)
+  {
+    PathSpec p;
+    p.kind         = PathKind::uniaxial_strain;
+    p.final_strain = strain;
+    p.strain_rate  = 1e4;
+    p.increments   = 4000;
+    return p;
+  }
+
+  std::unique_ptr<Material>
+  jh2_law(const Jh2Case &c)
+  {
+    std::map<std::string, double> values;
+    if (!c.implicit_damage)
+      values["implicit_damage"] = 0;
+    return create_material("jh2", values, c.set);
+  }
+} // namespace
+
+TEST(PointDriverJh2, MonotonicUniaxialStrainFlowsOnEveryStepAfterYield)
+{
+  // Past the first flowing step, uniaxial-strain loading raises the elastic trial von Mises by
+  // 2 G de per step, faster than the strength rises with the pressure for these sets (the
+  // margin is asserted in test_jh2.cc, Jh2UniaxialStrain.OnsetAtHelAndFlowOnStrengthSurface),
+  // and damage only lowers the strength: every step after the first yield flows. A return whose
+  // strength lagged this step's bulking alternated flowing and elastic steps: float glass to 10 %
+  // had 531 elastic steps after the first yield (435 flowing -> elastic switches), to 20 %: 252;
+  // the 1994 set to 4 %: 92 (71 switches), to 20 %: 20; aluminium nitride, boron carbide and
+  // explicit damage: none.
+  const Jh2Case cases[] = {{"float_glass", -0.1, true},           {"float_glass", -0.2, true},
+                           {"jh2_1994_illustrative", -0.04, true}, {"jh2_1994_illustrative", -0.2, true},
+                           {"aluminium_nitride", -0.04, true},     {"aluminium_nitride", -0.2, true},
+                           {"boron_carbide", -0.2, true},          {"float_glass", -0.1, false},
+                           {"jh2_1994_illustrative", -0.04, false}};
+  for (const auto &c : cases)
+    {
+      const auto law     = jh2_law(c);
+      const auto records = drive(*law, jh2_path(c.strain));
+      int        first = -1, flowing = 0, switches = 0;
+      for (std::size_t k = 1; k < records.size(); ++k)
+        {
+          const bool flows = law->equivalent_plastic_strain(records[k].state.data()) >
+                             law->equivalent_plastic_strain(records[k - 1].state.data());
+          if (first >= 0 && !flows)
+            ++switches;
+          if (flows && first < 0)
+            first = static_cast<int>(k);
+          flowing += flows;
+        }
+      std::printf("%-22s e = %5.2f %s damage: first flow at step %d, %d flowing steps, %d elastic steps after "
+                  "the first yield, final D = %.4f\n",
+                  c.set, c.strain, c.implicit_damage ? "implicit" : "explicit", first, flowing, switches,
+                  law->damage(records.back().state.data()));
+      ASSERT_GT(first, 0) << c.set;
+      EXPECT_EQ(switches, 0) << c.set << " " << c.strain;
+      EXPECT_EQ(flowing, static_cast<int>(records.size()) - first) << c.set << " " << c.strain;
+    }
+}
+
+TEST(PointDriverJh2, RowsAreReproducibleUnderARoundOffChangeOfThePath)
+{
+  // The same runs with the final strain scaled by 1 + 1e-12 (every F, hence every increment,
+  // changes by about 1e-12 relative): a well-posed update changes each row by about the
+  // perturbation times the conditioning of the path (measured 2e-12 to 7e-12 here). The return
+  // with a lagged bulking amplified round-off ~2.5x per flowing step; it gave, for these four
+  // runs, |d sigma| / |sigma| 5.0e-4, 9.7e-4, 1.9e-3, 3.1e-3, |d vm| / sigma_HEL 6.6e-4, 1.3e-3,
+  // 2.5e-3, 4.5e-3 and |d D| 5.1e-4, 1.0e-3, 2.9e-3, 5.2e-3.
+  const Jh2Case cases[] = {{"float_glass", -0.1, true},
+                           {"float_glass", -0.2, true},
+                           {"jh2_1994_illustrative", -0.04, true},
+                           {"jh2_1994_illustrative", -0.1, true}};
+  for (const auto &c : cases)
+    {
+      const auto   law       = jh2_law(c);
+      const double sigma_hel = dynamic_cast<const Jh2 &>(*law).parameters().sigma_hel();
+      const auto   a         = drive(*law, jh2_path(c.strain));
+      const auto   b         = drive(*law, jh2_path(c.strain * (1 + 1e-12)));
+      ASSERT_EQ(a.size(), b.size());
+      double d_stress = 0, d_vm = 0, d_D = 0, d_dP = 0;
+      for (std::size_t k = 1; k < a.size(); ++k)
+        {
+          const double *x = a[k].state.data(), *y = b[k].state.data();
+          const Matrix3 sx = stress_of(x), sy = stress_of(y);
+          d_stress = std::max(d_stress, (sx - sy).norm() / sx.norm());
+          d_vm     = std::max(d_vm, std::abs(von_mises(sx) - von_mises(sy)) / sigma_hel);
+          d_D      = std::max(d_D, std::abs(law->damage(x) - law->damage(y)));
+          d_dP     = std::max(d_dP, std::abs(law->bulking_pressure(x) - law->bulking_pressure(y)) / sigma_hel);
+        }
+      std::printf("%-22s e = %5.2f, path x (1 + 1e-12): max over rows |d sigma| / |sigma| %.2e, |d vm| / sigma_HEL "
+                  "%.2e, |d D| %.2e, |d dP| / sigma_HEL %.2e\n",
+                  c.set, c.strain, d_stress, d_vm, d_D, d_dP);
+      EXPECT_LT(d_stress, 1e-9) << c.set;
+      EXPECT_LT(d_vm, 1e-9) << c.set;
+      EXPECT_LT(d_D, 1e-9) << c.set;
+      EXPECT_LT(d_dP, 1e-9) << c.set;
+    }
+}

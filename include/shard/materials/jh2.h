@@ -4,9 +4,12 @@
 // The standard model, no modification: intact and fractured strength with the rate term (only
 // above the reference rate), SFMAX cap, damage D = sum d eps_p / eps_p^f with an optional
 // failure-strain floor, polynomial EOS in compression and K1 mu in tension cut off at
-// -T (1 - D), bulking with beta, radial return on the deviator. Explicit in bulking:
-// the strength of a step uses dP_n (as EPIC and LS-DYNA do) and, by default, the end-of-step
-// damage D_{n+1} (backward Euler in D, option implicit_damage); see src/materials/jh2.cc.
+// -T (1 - D), bulking with beta, radial return on the deviator. By default (option
+// implicit_damage) the return is backward Euler in D and dP: the strength of a step is that of
+// its own end state, sigma_y(P_{n+1}, D_{n+1}) with P_{n+1} including the step's bulking (a
+// scalar equation in d eps_p, safeguarded Newton; issue 12). implicit_damage = false is
+// explicit in both (sigma_y(P_trial, D_n) with dP_n, as EPIC and LS-DYNA *MAT_110); see
+// src/materials/jh2.cc.
 #pragma once
 
 #include <shard/materials/material.h>
@@ -43,9 +46,10 @@ namespace shard::materials
     double failure_strain_floor = 0;
 
     /// Option, not a material constant: true (default) evaluates the strength of the radial
-    /// return at the end-of-step damage D_{n+1} (backward Euler in D, closed form because
-    /// sigma_y is linear in D; a snap-back step fails the point, D = 1); false uses D_n
-    /// (explicit, as LS-DYNA *MAT_110). See src/materials/jh2.cc.
+    /// return at the step's end state, damage D_{n+1} and pressure P_{n+1} with the bulking
+    /// dP_{n+1}(D_{n+1}) of the same step (backward Euler in D and dP, a scalar equation in
+    /// d eps_p solved by safeguarded Newton; a snap-back step fails the point, D = 1); false
+    /// uses D_n and dP_n (explicit, as LS-DYNA *MAT_110). See src/materials/jh2.cc.
     bool implicit_damage = true;
 
     /// sigma_HEL = 1.5 (HEL - P_HEL) (Johnson & Holmquist 1994; physics.md section 2).
@@ -83,7 +87,8 @@ namespace shard::materials
     inline constexpr unsigned int damage            = slot::n_common + 1; ///< D [-]
     inline constexpr unsigned int bulking_pressure  = slot::n_common + 2; ///< dP [Pa]
     inline constexpr unsigned int mu                = slot::n_common + 3; ///< rho/rho_0 - 1 [-]
-    inline constexpr unsigned int yield_strength    = slot::n_common + 4; ///< sigma_y at (P, D_{n+1}, rate) [Pa]
+    /// sigma_y at (P_{n+1}, D_{n+1}, rate); with implicit_damage = false at (P_trial, D_{n+1}) [Pa]
+    inline constexpr unsigned int yield_strength    = slot::n_common + 4;
     inline constexpr unsigned int plastic_work      = slot::n_common + 5; ///< sum of deviatoric plastic work [J/m^3]
     inline constexpr unsigned int bulking_energy    = slot::n_common + 6; ///< energy moved into pressure by bulking [J/m^3]
     inline constexpr unsigned int cutoff_energy     = slot::n_common + 7; ///< stored energy released when D lowers the tension cut-off [J/m^3]
