@@ -15,12 +15,15 @@ namespace shard::app
 {
   namespace
   {
-    // Bytes per item, measured as peak resident memory over runs of growing size
-    // (bench/memory.sh, docs/performance.md "Memory"), rounded up.
-    constexpr double bytes_per_particle = 2000; ///< state, halo, families' offsets, output buffers
-    constexpr double bytes_per_bond     = 24;   ///< neighbour index, state byte, reference data
-    constexpr double bytes_per_cell     = 6000; ///< triangulation, DoFHandler, operator, output
-    constexpr double bytes_base         = 120e6; ///< the executable, MPI and deal.II start-up
+    // Bytes per item from peak resident memory over runs of growing size on one rank
+    // (bench/memory.sh; docs/performance.md "Memory"): correspondence + JH-2 particles cost
+    // ~1500 B and ~12 B per bond, Q1 cells with the assembled operator ~7000-8300 B, the
+    // process ~170-190 MB before any of them. Rounded up: an estimate to refuse the impossible,
+    // not a bound to the byte.
+    constexpr double bytes_per_particle = 2000;
+    constexpr double bytes_per_bond     = 16;
+    constexpr double bytes_per_cell     = 10000;
+    constexpr double bytes_base         = 180e6;
 
     double
     shape_volume(const io::ShapeInput &s, const unsigned int dim, double &known)
