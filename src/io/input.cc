@@ -1,4 +1,5 @@
 #include <shard/base/errors.h>
+#include <shard/base/format.h>
 #include <shard/io/input.h>
 
 #include <deal.II/base/exceptions.h>
@@ -9,11 +10,14 @@
 #include <boost/property_tree/ptree.hpp>
 
 #include <algorithm>
+#include <cctype>
+#include <charconv>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <map>
-#include <regex>
 #include <set>
 #include <sstream>
 
@@ -26,6 +30,187 @@ namespace shard::io
   {
     constexpr double max_double = std::numeric_limits<double>::max();
 
+    // What the parser accepts at most (issue 12). An input deck is a few kB: these bounds only
+    // stop hostile or broken files before they reach code that is quadratic in a line's length
+    // (deal.II's list splitting), recursive in the nesting (boost's JSON reader) or unbounded
+    // (include chains).
+    constexpr std::size_t  max_input_bytes      = std::size_t(16) << 20; // a file, or all files included
+    constexpr std::size_t  max_line_chars       = std::size_t(1) << 16;  // a line, continuations joined
+    constexpr unsigned int max_include_depth    = 8;                     // files including files
+    constexpr unsigned int max_subsection_depth = 8;                     // the deepest declared is 3
+    constexpr unsigned int max_json_depth       = 64;                    // nested objects / arrays
+    constexpr std::size_t  max_repeated         = 1000; // of one kind; deal.II's echo is quadratic in them
+
+    bool
+    starts_with(const std::string &s, const char *prefix)
+    {
+      return s.rfind(prefix, 0) == 0;
+    }
+
+    /// @p s without leading and trailing white space (what deal.II's Utilities::trim removes).
+    std::string
+    trim(const std::string &s)
+    {
+      const auto begin = std::find_if_not(s.begin(), s.end(), [](unsigned char c) { return std::isspace(c); });
+      const auto end   = std::find_if_not(s.rbegin(), s.rend(), [](unsigned char c) { return std::isspace(c); }).base();
+      return begin < end ? std::string(begin, end) : std::string();
+    }
+
+    /// @p s for a message: at most 40 characters, control characters as '?'.
+    std::string
+    excerpt(const std::string &s)
+    {
+      std::string out = s.size() <= 40 ? s : s.substr(0, 40) + "...";
+      for (char &c : out)
+        if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f)
+          c = '?';
+      return out;
+    }
+
+    std::string
+    byte_text(const char c)
+    {
+      char buffer[8];
+      std::snprintf(buffer, sizeof buffer, "0x%02x", static_cast<unsigned int>(static_cast<unsigned char>(c)));
+      return buffer;
+    }
+
+    // --- Numbers: every number the parser converts itself goes through these two ----------------
+
+    /// Is @p t a decimal number ([+-]digits[.digits][e[+-]digits]; no hex, nan or inf)?
+    /// @p nonzero tells whether a mantissa digit is not 0, @p negative_exponent whether the
+    /// exponent is negative.
+    bool
+    is_decimal(const std::string &t, bool &nonzero, bool &negative_exponent)
+    {
+      std::size_t i = 0, digits = 0;
+      nonzero = negative_exponent = false;
+      const auto digit            = [&](const std::size_t k) { return k < t.size() && t[k] >= '0' && t[k] <= '9'; };
+      if (i < t.size() && (t[i] == '+' || t[i] == '-'))
+        ++i;
+      for (; digit(i); ++i, ++digits)
+        nonzero = nonzero || t[i] != '0';
+      if (i < t.size() && t[i] == '.')
+        for (++i; digit(i); ++i, ++digits)
+          nonzero = nonzero || t[i] != '0';
+      if (digits == 0)
+        return false;
+      if (i < t.size() && (t[i] == 'e' || t[i] == 'E'))
+        {
+          ++i;
+          if (i < t.size() && (t[i] == '+' || t[i] == '-'))
+            negative_exponent = t[i++] == '-';
+          if (!digit(i))
+            return false;
+          while (digit(i))
+            ++i;
+        }
+      return i == t.size();
+    }
+
+    /// @p text as a finite, normal (or zero) double; otherwise an InputError naming @p key.
+    /// Subnormal values (below 2.2e-308 in magnitude) are refused, not flushed: no parameter of a
+    /// run is meaningful there, and std::stod would throw on them.
+    double
+    to_double(const std::string &text, const std::string &file, const std::string &key)
+    {
+      const std::string t = trim(text);
+      bool              nonzero = false, negative_exponent = false;
+      if (!is_decimal(t, nonzero, negative_exponent))
+        {
+          std::string lower = t;
+          std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char c) { return std::tolower(c); });
+          if (lower.find("nan") != std::string::npos || lower.find("inf") != std::string::npos)
+            throw InputError(file, key, "expected a finite number, got '" + excerpt(t) + "'");
+          throw InputError(file, key, "expected a number, got '" + excerpt(t) + "'");
+        }
+      const char *first = t.data() + (t[0] == '+' ? 1 : 0); // from_chars takes no '+'
+      double      value = 0;
+      const auto  result = std::from_chars(first, t.data() + t.size(), value);
+      const bool  too_small =
+        (result.ec == std::errc::result_out_of_range && negative_exponent) ||
+        (result.ec == std::errc() && nonzero && std::abs(value) < std::numeric_limits<double>::min());
+      if (too_small)
+        throw InputError(file, key, "'" + excerpt(t) + "' is below the smallest normal double (" +
+                                      number_text(std::numeric_limits<double>::min()) +
+                                      "); give 0 or a value of larger magnitude");
+      if (result.ec != std::errc() || !std::isfinite(value))
+        throw InputError(file, key, "'" + excerpt(t) + "' is beyond the largest double (" + number_text(max_double) + ")");
+      if (result.ptr != t.data() + t.size())
+        throw InputError(file, key, "expected a number, got '" + excerpt(t) + "'");
+      return value;
+    }
+
+    /// @p text as an integer in [@p lo, @p hi]; otherwise an InputError naming @p key.
+    long long
+    to_integer(const std::string &text, const std::string &file, const std::string &key, const long long lo,
+               const long long hi)
+    {
+      const std::string t     = trim(text);
+      const std::string range = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+      const char       *first = t.data() + (!t.empty() && t[0] == '+' ? 1 : 0);
+      long long         value = 0;
+      const auto        result = std::from_chars(first, t.data() + t.size(), value);
+      if (result.ptr != t.data() + t.size() || t.empty() || (result.ec != std::errc() && result.ec != std::errc::result_out_of_range))
+        throw InputError(file, key, "expected an integer in " + range + ", got '" + excerpt(t) + "'");
+      if (result.ec == std::errc::result_out_of_range || value < lo || value > hi)
+        throw InputError(file, key, "expected an integer in " + range + ", got " + excerpt(t));
+      return value;
+    }
+
+    /// The keys of one subsection, entered in @p prm, read with the checks above; @p section
+    /// ("Material 1", "Peridynamics/Contact") names the keys in messages.
+    struct Keys
+    {
+      ParameterHandler  &prm;
+      const std::string &file;
+      std::string        section;
+
+      std::string
+      key(const std::string &name) const
+      {
+        return section.empty() ? name : section + "/" + name;
+      }
+      std::string
+      text(const std::string &name) const
+      {
+        return prm.get(name);
+      }
+      bool
+      flag(const std::string &name) const
+      {
+        return prm.get_bool(name); // the Bool pattern has checked the value
+      }
+      double
+      real(const std::string &name) const
+      {
+        return to_double(prm.get(name), file, key(name));
+      }
+      long long
+      integer(const std::string &name, const long long lo, const long long hi) const
+      {
+        return to_integer(prm.get(name), file, key(name), lo, hi);
+      }
+      std::vector<double>
+      reals(const std::string &name) const
+      {
+        std::vector<double> values;
+        for (const auto &piece : dealii::Utilities::split_string_list(prm.get(name), ','))
+          values.push_back(to_double(piece, file, key(name)));
+        return values;
+      }
+      std::vector<unsigned int>
+      ids(const std::string &name, const long long hi) const
+      {
+        std::vector<unsigned int> values;
+        for (const auto &piece : dealii::Utilities::split_string_list(prm.get(name), ','))
+          values.push_back(static_cast<unsigned int>(to_integer(piece, file, key(name), 0, hi)));
+        return values;
+      }
+    };
+
+    // --- The .prm text: a first pass before deal.II sees it ----------------------------------
+
     /// Names of the repeated subsections found in an input file.
     struct SectionNames
     {
@@ -37,37 +222,459 @@ namespace shard::io
       std::vector<std::string> particle_sets;
     };
 
-    void
-    add_section_name(SectionNames &names, const std::string &kind, const std::string &name)
+    /// Where a line of the text handed to deal.II comes from.
+    struct Origin
     {
-      auto &list = kind == "Material"     ? names.materials :
-                   kind == "Boundary"     ? names.boundaries :
-                   kind == "Probe"        ? names.probes :
-                   kind == "Body"         ? names.bodies :
-                   kind == "Rigid body"   ? names.rigid_bodies :
-                                            names.particle_sets;
-      if (std::find(list.begin(), list.end(), name) == list.end())
-        list.push_back(name);
+      std::string  file;
+      unsigned int line = 0;
+    };
+
+    /// The statements for deal.II: include statements replaced by the files they name, tabs as
+    /// spaces, one line per line of the files (origins[i] is where line i + 1 comes from).
+    struct PrmText
+    {
+      std::string         text;
+      std::vector<Origin> origins;
+      SectionNames        names;
+    };
+
+    /// Reads .prm text statement by statement as deal.II's ParameterHandler::parse_input does
+    /// (trimmed lines, '\' continuations, '#' comments, tabs as spaces; subsection/end/set/include
+    /// in lower or upper case) and refuses what deal.II would crash on, hang on or silently
+    /// accept: include cycles and deep include chains, a key set twice, a subsection opened twice,
+    /// unbalanced subsections, control characters, very long lines, '{' in values (deal.II's
+    /// multiple-run syntax, which skips the value's check). Includes are resolved against the
+    /// folder of the including file.
+    class PrmScanner
+    {
+    public:
+      PrmScanner(const std::string &top_file, const bool from_json)
+        : top(top_file)
+        , json(from_json)
+      {}
+
+      PrmText
+      run(const std::string &text, const std::string &folder)
+      {
+        std::error_code ec;
+        const auto      canonical = std::filesystem::weakly_canonical(top, ec);
+        chain.push_back({ec ? top : canonical.string(), top, 0});
+        scan(text, top, folder, 0);
+        if (statements == 0)
+          throw InputError(top, "", "the input holds no statement (it is empty or only comments); "
+                                    "see docs/input.md for the keys");
+        return std::move(out);
+      }
+
+    private:
+      struct Open
+      {
+        std::string name;
+        Origin      at;
+      };
+      struct Link
+      {
+        std::string  identity; ///< canonical path
+        std::string  shown;    ///< as resolved from the include statement
+        unsigned int line;     ///< of the include statement in the file before it in the chain
+      };
+
+      const std::string             top;
+      const bool                    json;
+      PrmText                       out;
+      std::vector<Open>             path;
+      std::map<std::string, Origin> sections, keys;
+      std::vector<Link>             chain;
+      std::size_t                   statements = 0, bytes = 0;
+
+      std::string
+      where(const Origin &at) const
+      {
+        if (json)
+          return "line " + std::to_string(at.line) + " of the .prm form of the JSON input";
+        return "line " + std::to_string(at.line) + (at.file == top ? "" : " of " + at.file);
+      }
+
+      std::string
+      joined(const std::string &last) const
+      {
+        std::string s;
+        for (const auto &p : path)
+          s += p.name + "/";
+        return s + last;
+      }
+
+      [[noreturn]] void
+      fail(const Origin &at, const std::string &what) const
+      {
+        throw InputError(top, "", where(at) + ": " + what);
+      }
+
+      void
+      scan(const std::string &text, const std::string &file, const std::string &folder, const unsigned int depth)
+      {
+        bytes += text.size();
+        if (bytes > max_input_bytes)
+          throw InputError(top, "", "more than " + std::to_string(max_input_bytes >> 20) +
+                                      " MiB of input (with the files included): not an input deck");
+        const std::size_t        base      = path.size();
+        std::size_t              start     = text.compare(0, 3, "\xEF\xBB\xBF") == 0 ? 3 : 0; // UTF-8 mark
+        unsigned int             line      = 0;
+        bool                     continued = false;
+        std::string              logical;
+        Origin                   logical_at;
+        std::vector<std::string> physical;
+        while (start < text.size())
+          {
+            std::size_t end = text.find('\n', start);
+            if (end == std::string::npos)
+              end = text.size();
+            std::string raw = text.substr(start, end - start);
+            start           = end + 1;
+            const Origin at{file, ++line};
+            if (raw.size() > max_line_chars)
+              fail(at, "a line of " + std::to_string(raw.size()) + " characters; at most " +
+                         std::to_string(max_line_chars));
+            for (std::size_t i = 0; i < raw.size(); ++i)
+              {
+                const auto c = static_cast<unsigned char>(raw[i]);
+                if (c == '\t')
+                  raw[i] = ' ';
+                else if ((c < 0x20 && !(c == '\r' && i + 1 == raw.size())) || c == 0x7f)
+                  fail(at, "control character " + byte_text(raw[i]) + " at column " + std::to_string(i + 1) +
+                             ": an input deck is plain text");
+              }
+            if (!continued)
+              logical_at = at;
+            physical.push_back(raw);
+            std::string trimmed = trim(raw);
+            continued           = !trimmed.empty() && trimmed.back() == '\\';
+            if (continued)
+              trimmed.pop_back();
+            logical += trimmed;
+            if (logical.size() > max_line_chars)
+              fail(logical_at, "a line continued to more than " + std::to_string(max_line_chars) + " characters");
+            if (!continued)
+              {
+                statement(logical, logical_at, physical, folder, depth, base);
+                logical.clear();
+                physical.clear();
+              }
+          }
+        if (continued)
+          statement(logical, logical_at, physical, folder, depth, base);
+        if (path.size() > base)
+          fail(path.back().at, "subsection '" + excerpt(path.back().name) + "' has no 'end'" +
+                                 (depth > 0 ? " in this file" : ""));
+      }
+
+      void
+      emit(const std::vector<std::string> &physical, const Origin &at)
+      {
+        for (std::size_t i = 0; i < physical.size(); ++i)
+          {
+            out.text += physical[i];
+            out.text += '\n';
+            out.origins.push_back({at.file, at.line + static_cast<unsigned int>(i)});
+          }
+      }
+
+      void
+      statement(std::string s, const Origin &at, const std::vector<std::string> &physical, const std::string &folder,
+                const unsigned int depth, const std::size_t base)
+      {
+        if (const auto hash = s.find('#'); hash != std::string::npos)
+          s.erase(hash);
+        s = trim(s);
+        if (s.empty())
+          return emit(physical, at);
+        ++statements;
+        if (starts_with(s, "subsection ") || starts_with(s, "SUBSECTION "))
+          {
+            const std::string name = trim(s.substr(11));
+            if (path.size() >= max_subsection_depth)
+              fail(at, "subsections nested deeper than " + std::to_string(max_subsection_depth) + " levels");
+            const std::string section = joined(name);
+            if (const auto first = sections.find(section); first != sections.end())
+              throw InputError(top, section,
+                               "subsection opened twice, at " + where(first->second) + " and at " + where(at) +
+                                 "; give each subsection once, with all its keys");
+            sections.emplace(section, at);
+            path.push_back({name, at});
+            if (path.size() == 1)
+              for (const char *kind : {"Material ", "Boundary ", "Probe ", "Body ", "Rigid body ", "Particle set "})
+                if (starts_with(name, kind))
+                  {
+                    const std::string k(kind);
+                    auto &list = k == "Material "   ? out.names.materials :
+                                 k == "Boundary "   ? out.names.boundaries :
+                                 k == "Probe "      ? out.names.probes :
+                                 k == "Body "       ? out.names.bodies :
+                                 k == "Rigid body " ? out.names.rigid_bodies :
+                                                      out.names.particle_sets;
+                    if (list.size() >= max_repeated)
+                      fail(at, "more than " + std::to_string(max_repeated) + " '" + k + "<...>' subsections");
+                    list.push_back(name.substr(k.size()));
+                  }
+          }
+        else if (starts_with(s, "end") || starts_with(s, "END"))
+          {
+            if (!trim(s.substr(3)).empty())
+              fail(at, "unexpected text after 'end': '" + excerpt(s) + "'");
+            if (path.size() <= base)
+              fail(at, std::string("'end' without an open subsection") + (depth > 0 ? " in this file" : ""));
+            path.pop_back();
+          }
+        else if (starts_with(s, "set ") || starts_with(s, "SET "))
+          {
+            const auto equals = s.find('=');
+            if (equals == std::string::npos)
+              fail(at, "expected 'set <key> = <value>', got '" + excerpt(s) + "'");
+            const std::string key = joined(trim(s.substr(4, equals - 4)));
+            if (const auto first = keys.find(key); first != keys.end())
+              throw InputError(top, key, "set twice, at " + where(first->second) + " and at " + where(at) +
+                                           "; give each key once (the last value would silently win)");
+            keys.emplace(key, at);
+            if (s.find('{', equals) != std::string::npos)
+              throw InputError(top, key, where(at) + ": '{' is not allowed in a value (deal.II would read it "
+                                                     "as its multiple-run syntax and skip the value's check)");
+          }
+        else if (starts_with(s, "include ") || starts_with(s, "INCLUDE "))
+          return include(trim(s.substr(8)), at, folder, depth);
+        else
+          fail(at, "'" + excerpt(s) + "' is not a 'subsection', 'end', 'set' or 'include' statement");
+        emit(physical, at);
+      }
+
+      void
+      include(const std::string &name, const Origin &at, const std::string &folder, const unsigned int depth)
+      {
+        namespace fs = std::filesystem;
+        if (json)
+          fail(at, "include statement in JSON input");
+        if (name.empty())
+          fail(at, "'include' names no file");
+        fs::path target(name);
+        if (target.is_relative())
+          target = fs::path(folder) / target;
+        const std::string shown = target.lexically_normal().string();
+        std::error_code   ec;
+        const auto        canonical = fs::weakly_canonical(target, ec);
+        const std::string identity  = ec ? shown : canonical.string();
+        const auto        described = [&](const std::string &last) {
+          std::string s = chain.front().shown;
+          for (std::size_t i = 1; i < chain.size(); ++i)
+            s += " includes " + chain[i].shown + " (line " + std::to_string(chain[i].line) + "), which";
+          return s + " includes " + last + " (line " + std::to_string(at.line) + ")";
+        };
+        for (const auto &link : chain)
+          if (link.identity == identity)
+            fail(at, "'include " + excerpt(name) + "' makes a cycle: " + described(shown));
+        if (depth + 1 > max_include_depth)
+          fail(at, "'include " + excerpt(name) + "': includes nested deeper than " +
+                     std::to_string(max_include_depth) + " files: " + described(shown));
+        if (!fs::is_regular_file(target, ec))
+          fail(at, "cannot include '" + shown + "': " +
+                     (fs::exists(target, ec) ? "not a regular file" : "no such file") +
+                     " (a relative name is resolved against the including file's folder)");
+        if (fs::file_size(target, ec) > max_input_bytes)
+          fail(at, "cannot include '" + shown + "': larger than " + std::to_string(max_input_bytes >> 20) + " MiB");
+        std::ifstream     in(target);
+        std::stringstream text;
+        text << in.rdbuf();
+        if (!in || in.bad())
+          fail(at, "cannot include '" + shown + "': unreadable");
+        chain.push_back({identity, shown, at.line});
+        scan(text.str(), shown, target.parent_path().empty() ? "." : target.parent_path().string(), depth + 1);
+        chain.pop_back();
+      }
+    };
+
+    /// deal.II's message "Line <n> of file <name>" (name = @p top, the name parse_input was given;
+    /// some of deal.II's messages omit the closing '>') with n and name of the line's origin; for
+    /// JSON input (line numbers of the converted text) the location is removed.
+    std::string
+    relocate(std::string message, const std::string &top, const std::vector<Origin> &origins, const bool json)
+    {
+      const std::string head = "Line <", middle = "> of file <" + top;
+      for (std::size_t pos = message.find(head); pos != std::string::npos; pos = message.find(head, pos + 1))
+        {
+          std::size_t digits = pos + head.size(), n = 0;
+          while (digits < message.size() && std::isdigit(static_cast<unsigned char>(message[digits])))
+            n = std::min<std::size_t>(n * 10 + (message[digits++] - '0'), origins.size() + 1);
+          if (message.compare(digits, middle.size(), middle) != 0)
+            continue;
+          std::size_t after = digits + middle.size();
+          if (json)
+            {
+              while (after < message.size() && (message[after] == '>' || message[after] == ':' || message[after] == ' '))
+                ++after;
+              message.erase(pos, after - pos);
+            }
+          else if (n >= 1 && n <= origins.size())
+            message.replace(pos, after - pos,
+                            head + std::to_string(origins[n - 1].line) + "> of file <" + origins[n - 1].file);
+        }
+      return message;
     }
 
-    /// First pass over a .prm text: which "Material <id>", "Boundary <id>", "Probe <name>"
-    /// subsections does it open?
-    SectionNames
-    scan_prm(const std::string &text)
+    // --- JSON input: checked, then converted to .prm text ------------------------------------
+
+    /// A JSON string starting at text[i] == '"': its decoded value; i is left after the closing
+    /// quote (text.size() if unterminated: boost reports that).
+    std::string
+    json_string(const std::string &text, std::size_t &i, unsigned int &line)
     {
-      SectionNames       names;
-      const std::regex   opening(
-        R"(^\s*subsection\s+(Material|Boundary|Probe|Body|Rigid body|Particle set)\s+(.*?)\s*$)");
-      std::istringstream in(text);
-      std::string        line;
-      while (std::getline(in, line))
+      std::string out;
+      for (++i; i < text.size() && text[i] != '"'; ++i)
         {
-          line = line.substr(0, line.find('#'));
-          std::smatch match;
-          if (std::regex_match(line, match, opening))
-            add_section_name(names, match[1], match[2]);
+          if (text[i] == '\n')
+            ++line;
+          if (text[i] != '\\' || i + 1 >= text.size())
+            {
+              out += text[i];
+              continue;
+            }
+          const char e = text[++i];
+          if (e == 'u' && i + 4 < text.size())
+            {
+              unsigned int code = 0;
+              std::from_chars(text.data() + i + 1, text.data() + i + 5, code, 16);
+              i += 4;
+              if (code < 0x80)
+                out += static_cast<char>(code);
+              else if (code < 0x800)
+                out += {static_cast<char>(0xc0 | (code >> 6)), static_cast<char>(0x80 | (code & 0x3f))};
+              else
+                out += {static_cast<char>(0xe0 | (code >> 12)), static_cast<char>(0x80 | ((code >> 6) & 0x3f)),
+                        static_cast<char>(0x80 | (code & 0x3f))};
+            }
+          else
+            out += e == 'n' ? '\n' : e == 't' ? '\t' : e == 'r' ? '\r' : e == 'b' ? '\b' : e == 'f' ? '\f' : e;
         }
-      return names;
+      if (i < text.size())
+        ++i;
+      return out;
+    }
+
+    /// Before boost parses the JSON (recursively): refuse nesting deeper than max_json_depth
+    /// (boost would overflow the stack), arrays (no key takes one) and a member name given twice
+    /// in one object (boost keeps both, the .prm form would take the last).
+    void
+    check_json_structure(const std::string &text, const std::string &file)
+    {
+      unsigned int depth = 0, line = 1;
+      for (std::size_t i = 0; i < text.size();)
+        {
+          const char c = text[i];
+          if (c == '"')
+            json_string(text, i, line);
+          else
+            {
+              if (c == '\n')
+                ++line;
+              else if (c == '{' || c == '[')
+                {
+                  if (++depth > max_json_depth)
+                    throw InputError(file, "", "line " + std::to_string(line) + ": JSON nested deeper than " +
+                                                 std::to_string(max_json_depth) + " levels");
+                }
+              else if ((c == '}' || c == ']') && depth > 0)
+                --depth;
+              ++i;
+            }
+        }
+
+      struct Frame
+      {
+        bool                                object;
+        std::string                         key;
+        std::map<std::string, unsigned int> members;
+      };
+      std::vector<Frame> stack;
+      std::string        pending; // the last string read, a member name if ':' follows
+      unsigned int       pending_line = 0;
+      bool               expect_name  = false;
+      line                            = 1;
+      const auto path                 = [&](const std::string &last) {
+        std::string s;
+        for (std::size_t k = 1; k < stack.size(); ++k)
+          s += stack[k].key + "/";
+        return s + last;
+      };
+      for (std::size_t i = 0; i < text.size();)
+        {
+          const char c = text[i];
+          if (c == '"')
+            {
+              const unsigned int at = line;
+              std::string        s  = json_string(text, i, line);
+              if (!stack.empty() && stack.back().object && expect_name)
+                pending = trim(s), pending_line = at;
+              continue;
+            }
+          if (c == '\n')
+            ++line;
+          else if (c == '{' || c == '[')
+            {
+              if (c == '[')
+                throw InputError(file, path(pending), "line " + std::to_string(line) +
+                                                        ": JSON arrays are not supported; write a list as one "
+                                                        "string, e.g. \"1, 0.1, 0.1\"");
+              stack.push_back({true, pending, {}});
+              expect_name = true;
+            }
+          else if (c == '}' || c == ']')
+            {
+              if (!stack.empty())
+                stack.pop_back();
+              expect_name = false;
+            }
+          else if (c == ':' && !stack.empty() && expect_name)
+            {
+              auto &members = stack.back().members;
+              if (const auto first = members.find(pending); first != members.end())
+                throw InputError(file, path(pending), "member given twice in one object, at line " +
+                                                        std::to_string(first->second) + " and at line " +
+                                                        std::to_string(pending_line) +
+                                                        "; give each key once (the last value would silently win)");
+              members.emplace(pending, pending_line);
+              expect_name = false;
+            }
+          else if (c == ',' && !stack.empty())
+            expect_name = true;
+          ++i;
+        }
+    }
+
+    /// A JSON member name or value must not change the statements of the .prm form: no line
+    /// break, '#' (a comment: deal.II's format has no escape for it), control character, '{'
+    /// in a value (multiple-run syntax), '=' in a key name, trailing '\' (a continuation).
+    void
+    check_json_text(const std::string &s, const std::string &file, const std::string &key, const bool value,
+                    const bool entry)
+    {
+      const std::string what = value ? "value" : "member name";
+      for (const char c : s)
+        if (c == '\n' || c == '\r')
+          throw InputError(file, key, "a line break in a JSON " + what + " is not allowed (it would end the statement)");
+        else if (c == '#')
+          throw InputError(file, key, "'#' in a JSON " + what + " is not allowed (it starts a comment in the .prm "
+                                      "form, which has no escape for it)");
+        else if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
+          throw InputError(file, key, "control character " + byte_text(c) + " in a JSON " + what);
+        else if (c == '{' && value)
+          throw InputError(file, key, "'{' is not allowed in a value (deal.II would read it as its multiple-run "
+                                      "syntax and skip the value's check)");
+        else if (c == '=' && !value && entry)
+          throw InputError(file, key, "'=' in a JSON member name is not allowed (it separates key and value)");
+      const std::string t = trim(s);
+      if (!t.empty() && t.back() == '\\')
+        throw InputError(file, key, "a JSON " + what + " may not end in '\\' (a line continuation in the .prm form)");
+      if (!value && t.empty())
+        throw InputError(file, key, "empty JSON member name");
+      if (s.size() > (value ? max_line_chars - 2048 : 1024))
+        throw InputError(file, key, "a JSON " + what + " of " + std::to_string(s.size()) + " characters is too long");
     }
 
     /// JSON input as .prm text: objects become subsections, other values entries. An object
@@ -75,26 +682,40 @@ namespace shard::io
     /// entry whose "value" member is used. Parsing the .prm form gives messages that name
     /// the key (deal.II's JSON reader does not).
     void
-    json_to_prm(const boost::property_tree::ptree &tree, std::ostream &out, const std::string &indent)
+    json_to_prm(const boost::property_tree::ptree &tree, std::ostream &out, const std::string &indent,
+                const std::string &file, const std::string &path, const unsigned int depth)
     {
-      for (const auto &[key, node] : tree)
+      std::set<std::string> names;
+      for (const auto &[name, node] : tree)
         {
-          if (node.empty())
-            out << indent << "set " << key << " = " << node.data() << "\n";
-          else if (node.count("default_value") > 0)
-            out << indent << "set " << key << " = " << node.get<std::string>("value", "") << "\n";
+          const std::string key   = path.empty() ? trim(name) : path + "/" + trim(name);
+          const bool        entry = node.empty() || node.count("default_value") > 0;
+          check_json_text(name, file, key, false, entry);
+          if (!names.insert(trim(name)).second)
+            throw InputError(file, key, "member given twice in one object; give each key once");
+          if (entry)
+            {
+              const std::string value = node.empty() ? node.data() : node.get<std::string>("value", "");
+              check_json_text(value, file, key, true, true);
+              out << indent << "set " << name << " = " << value << "\n";
+            }
           else
             {
-              out << indent << "subsection " << key << "\n";
-              json_to_prm(node, out, indent + "  ");
+              if (depth >= max_subsection_depth)
+                throw InputError(file, key, "objects nested deeper than " + std::to_string(max_subsection_depth) +
+                                              " levels");
+              out << indent << "subsection " << name << "\n";
+              json_to_prm(node, out, indent + "  ", file, key, depth + 1);
               out << indent << "end\n";
             }
         }
     }
 
     std::string
-    json_as_prm(const std::string &text, const std::string &file)
+    json_as_prm(const std::string &input, const std::string &file)
     {
+      const std::string text = input.compare(0, 3, "\xEF\xBB\xBF") == 0 ? input.substr(3) : input; // UTF-8 mark
+      check_json_structure(text, file);
       boost::property_tree::ptree tree;
       std::istringstream          in(text);
       try
@@ -106,7 +727,7 @@ namespace shard::io
           throw InputError(file, "", std::string("not valid JSON: ") + e.what());
         }
       std::ostringstream prm;
-      json_to_prm(tree, prm, "");
+      json_to_prm(tree, prm, "", file, "", 0);
       return prm.str();
     }
 
@@ -485,31 +1106,14 @@ namespace shard::io
       return out;
     }
 
-    std::vector<double>
-    doubles(const std::string &text)
-    {
-      std::vector<double> values;
-      for (const auto &piece : dealii::Utilities::split_string_list(text, ','))
-        values.push_back(dealii::Utilities::string_to_double(piece));
-      return values;
-    }
-
-    std::vector<unsigned int>
-    integers(const std::string &text)
-    {
-      std::vector<unsigned int> values;
-      for (const auto &piece : dealii::Utilities::split_string_list(text, ','))
-        values.push_back(static_cast<unsigned int>(dealii::Utilities::string_to_int(piece)));
-      return values;
-    }
-
     unsigned int
     section_id(const std::string &file, const std::string &kind, const std::string &name)
     {
-      static const std::regex number(R"([0-9]{1,5})");
-      if (!std::regex_match(name, number))
-        throw InputError(file, "", "subsection '" + kind + " " + name + "': expected '" + kind +
-                                     " <id>' with a non-negative integer id");
+      const bool digits = !name.empty() && name.size() <= 5 &&
+                          std::all_of(name.begin(), name.end(), [](unsigned char c) { return std::isdigit(c); });
+      if (!digits)
+        throw InputError(file, "", "subsection '" + kind + " " + excerpt(name) + "': expected '" + kind +
+                                     " <id>' with a non-negative integer id of at most 5 digits");
       return static_cast<unsigned int>(std::stoul(name));
     }
 
@@ -525,7 +1129,39 @@ namespace shard::io
     require_positive(const std::string &file, const std::string &key, const double value)
     {
       if (!(value > 0) || !std::isfinite(value))
-        throw InputError(file, key, "expected a positive number, got " + std::to_string(value));
+        throw InputError(file, key, "expected a positive number, got " + number_text(value));
+    }
+
+    void
+    require_expressions(const std::string &file, const std::string &key, const std::string &text,
+                        const unsigned int dim)
+    {
+      const auto n = split_expressions(text).size();
+      if (n != dim)
+        throw InputError(file, key, "expected " + std::to_string(dim) + " expressions separated by ';', got " +
+                                      std::to_string(n));
+    }
+
+    /// "key: value, ..." of Material <id>/parameters: every name once, every value a number.
+    std::vector<std::pair<std::string, double>>
+    parameter_overrides(const Keys &keys)
+    {
+      std::vector<std::pair<std::string, double>> overrides;
+      const std::string                           key = keys.key("parameters");
+      std::set<std::string>                       names;
+      for (const auto &entry : dealii::Utilities::split_string_list(keys.text("parameters"), ','))
+        {
+          const auto colon = entry.find(':');
+          if (colon == std::string::npos)
+            throw InputError(keys.file, key, "expected 'name: value', got '" + excerpt(entry) + "'");
+          const std::string name = trim(entry.substr(0, colon));
+          if (name.empty())
+            throw InputError(keys.file, key, "a value without a parameter name: '" + excerpt(entry) + "'");
+          if (!names.insert(name).second)
+            throw InputError(keys.file, key, "parameter '" + excerpt(name) + "' given twice");
+          overrides.emplace_back(name, to_double(entry.substr(colon + 1), keys.file, key + " (" + name + ")"));
+        }
+      return overrides;
     }
 
     MaterialInput
@@ -536,36 +1172,34 @@ namespace shard::io
       MaterialInput     m;
       m.id = section_id(file, "Material", name);
       prm.enter_subsection(section);
-      m.density          = prm.get_double("density");
-      const double E     = prm.get_double("Young's modulus");
-      const double nu    = prm.get_double("Poisson ratio");
-      const double K     = prm.get_double("bulk modulus");
-      const double G     = prm.get_double("shear modulus");
-      m.initial_velocity = zero_if_empty(prm.get("initial velocity"), dim);
-      m.model            = prm.get("model");
-      m.parameter_set    = prm.get("parameter set");
-      m.rotation_scheme  = prm.get("rotation scheme");
-      for (const auto &entry : dealii::Utilities::split_string_list(prm.get("parameters"), ','))
-        {
-          const auto pieces = dealii::Utilities::split_string_list(entry, ':');
-          m.parameters.emplace_back(pieces.at(0), dealii::Utilities::string_to_double(pieces.at(1)));
-        }
+      const Keys keys{prm, file, section};
+      m.density          = keys.real("density");
+      const double E     = keys.real("Young's modulus");
+      const double nu    = keys.real("Poisson ratio");
+      const double K     = keys.real("bulk modulus");
+      const double G     = keys.real("shear modulus");
+      m.initial_velocity = zero_if_empty(keys.text("initial velocity"), dim);
+      m.model            = keys.text("model");
+      m.parameter_set    = keys.text("parameter set");
+      m.rotation_scheme  = keys.text("rotation scheme");
+      m.parameters       = parameter_overrides(keys);
       prm.enter_subsection("Peridynamics");
-      auto &pd                     = m.pd;
-      pd.model                     = prm.get("model");
-      pd.influence                 = prm.get("influence function");
-      pd.stabilisation             = prm.get("stabilisation");
-      pd.stabilisation_coefficient = prm.get_double("stabilisation coefficient");
-      pd.maximum_condition         = prm.get_double("maximum condition");
-      pd.minimum_intact_fraction   = prm.get_double("minimum intact fraction");
-      pd.critical_stretch          = prm.get_double("critical stretch");
-      pd.fracture_energy           = prm.get_double("fracture energy");
-      pd.damage_breaking           = prm.get_bool("damage breaking");
-      pd.damage_threshold          = prm.get_double("damage threshold");
-      pd.tension_only              = prm.get_bool("tension only");
-      pd.micromodulus              = prm.get_double("micromodulus");
-      pd.s00                       = prm.get_double("s00");
-      pd.alpha                     = prm.get_double("alpha");
+      const Keys pk{prm, file, section + "/Peridynamics"};
+      auto      &pd                = m.pd;
+      pd.model                     = pk.text("model");
+      pd.influence                 = pk.text("influence function");
+      pd.stabilisation             = pk.text("stabilisation");
+      pd.stabilisation_coefficient = pk.real("stabilisation coefficient");
+      pd.maximum_condition         = pk.real("maximum condition");
+      pd.minimum_intact_fraction   = pk.real("minimum intact fraction");
+      pd.critical_stretch          = pk.real("critical stretch");
+      pd.fracture_energy           = pk.real("fracture energy");
+      pd.damage_breaking           = pk.flag("damage breaking");
+      pd.damage_threshold          = pk.real("damage threshold");
+      pd.tension_only              = pk.flag("tension only");
+      pd.micromodulus              = pk.real("micromodulus");
+      pd.s00                       = pk.real("s00");
+      pd.alpha                     = pk.real("alpha");
       prm.leave_subsection();
       prm.leave_subsection();
 
@@ -579,9 +1213,7 @@ namespace shard::io
             throw InputError(file, section + "/model",
                              "model = " + m.model + " takes its constants from 'parameter set' and "
                              "'parameters'; remove density, Young's modulus, Poisson ratio, bulk and shear modulus");
-          if (split_expressions(m.initial_velocity).size() != dim)
-            throw InputError(file, section + "/initial velocity",
-                             "expected " + std::to_string(dim) + " expressions separated by ';'");
+          require_expressions(file, section + "/initial velocity", m.initial_velocity, dim);
           return m;
         }
       if (!m.parameters.empty() || !m.parameter_set.empty())
@@ -597,7 +1229,7 @@ namespace shard::io
           require_positive(file, section + "/Young's modulus", E);
           if (!(nu > -1.0 && nu < 0.5))
             throw InputError(file, section + "/Poisson ratio",
-                             "expected a value in (-1, 0.5), got " + std::to_string(nu));
+                             "expected a value in (-1, 0.5), got " + number_text(nu));
           m.youngs_modulus = E;
           m.poisson_ratio  = nu;
           m.bulk_modulus   = E / (3.0 * (1.0 - 2.0 * nu));
@@ -612,112 +1244,12 @@ namespace shard::io
           m.youngs_modulus = 9.0 * K * G / (3.0 * K + G);
           m.poisson_ratio  = (3.0 * K - 2.0 * G) / (2.0 * (3.0 * K + G));
         }
-      if (split_expressions(m.initial_velocity).size() != dim)
-        throw InputError(file, section + "/initial velocity",
-                         "expected " + std::to_string(dim) + " expressions separated by ';'");
+      if (!std::isfinite(m.bulk_modulus) || !std::isfinite(m.shear_modulus) || !std::isfinite(m.youngs_modulus))
+        throw InputError(file, section, "the elastic constants overflow a double (E = " + number_text(m.youngs_modulus) +
+                                          ", K = " + number_text(m.bulk_modulus) + ", G = " +
+                                          number_text(m.shear_modulus) + ")");
+      require_expressions(file, section + "/initial velocity", m.initial_velocity, dim);
       return m;
-    }
-
-    BoundaryInput
-    read_boundary(ParameterHandler &prm, const std::string &file, const std::string &name,
-                  const unsigned int dim)
-    {
-      const std::string section = "Boundary " + name;
-      BoundaryInput     b;
-      b.id = section_id(file, "Boundary", name);
-      prm.enter_subsection(section);
-      static const std::map<std::string, BoundaryType> types{
-        {"free", BoundaryType::free},
-        {"fixed", BoundaryType::fixed},
-        {"velocity", BoundaryType::velocity},
-        {"displacement", BoundaryType::displacement},
-        {"traction", BoundaryType::traction},
-        {"non-reflecting", BoundaryType::non_reflecting}};
-      b.type = types.at(prm.get("type"));
-      b.components.fill(false);
-      auto components = dealii::Utilities::split_string_list(prm.get("components"), ',');
-      if (components.empty())
-        components = dim == 2 ? std::vector<std::string>{"x", "y"} : std::vector<std::string>{"x", "y", "z"};
-      for (const auto &c : components)
-        {
-          const unsigned int k = c == "x" ? 0 : c == "y" ? 1 : 2;
-          if (k >= dim)
-            throw InputError(file, section + "/components",
-                             "component '" + c + "' does not exist in " + std::to_string(dim) +
-                               "D");
-          b.components[k] = true;
-        }
-      b.value = zero_if_empty(prm.get("value"), dim);
-      prm.leave_subsection();
-      if (split_expressions(b.value).size() != dim)
-        throw InputError(file, section + "/value",
-                         "expected " + std::to_string(dim) + " expressions separated by ';'");
-      return b;
-    }
-
-    void
-    check_length(const std::string &file, const std::string &key, const std::size_t size,
-                 const unsigned int dim)
-    {
-      if (size != dim)
-        throw InputError(file, key, "expected " + std::to_string(dim) + " values, got " +
-                                      std::to_string(size));
-    }
-
-    std::array<double, 3>
-    point(ParameterHandler &prm, const std::string &file, const std::string &section, const std::string &key,
-          const unsigned int dim)
-    {
-      const auto values = doubles(prm.get(key));
-      check_length(file, section + "/" + key, values.size(), dim);
-      std::array<double, 3> x{{0, 0, 0}};
-      std::copy(values.begin(), values.end(), x.begin());
-      return x;
-    }
-
-    ShapeInput
-    read_shape(ParameterHandler &prm, const std::string &file, const std::string &section, const unsigned int dim)
-    {
-      ShapeInput sh;
-      sh.kind   = prm.get("shape");
-      // Only the keys of this kind are read (and checked): a 2D box needs no 3-value centre.
-      if (sh.kind == "box" || sh.kind == "mesh")
-        {
-          sh.lower = point(prm, file, section, "lower corner", dim);
-          sh.upper = point(prm, file, section, "upper corner", dim);
-        }
-      else
-        {
-          sh.centre = point(prm, file, section, "centre", dim);
-          if (sh.kind != "sphere")
-            sh.axis = point(prm, file, section, "axis", dim);
-        }
-      sh.radius = prm.get_double("radius");
-      sh.length = prm.get_double("length");
-      if (sh.kind == "mesh")
-        return sh;
-      if (sh.kind == "box")
-        {
-          for (unsigned int d = 0; d < dim; ++d)
-            if (!(sh.upper[d] > sh.lower[d]))
-              throw InputError(file, section + "/upper corner", "expected every coordinate above the lower corner's");
-        }
-      else
-        {
-          if (sh.kind != "plane")
-            require_positive(file, section + "/radius", sh.radius);
-          if (sh.kind == "cylinder")
-            require_positive(file, section + "/length", sh.length);
-          if (sh.kind != "sphere")
-            {
-              const double norm = std::sqrt(sh.axis[0] * sh.axis[0] + sh.axis[1] * sh.axis[1] + sh.axis[2] * sh.axis[2]);
-              if (!(norm > 0))
-                throw InputError(file, section + "/axis", "expected a non-zero direction");
-              for (auto &a : sh.axis)
-                a /= norm;
-            }
-        }
-      return sh;
     }
 
     std::array<bool, 3>
@@ -737,30 +1269,124 @@ namespace shard::io
       return on;
     }
 
+    BoundaryInput
+    read_boundary(ParameterHandler &prm, const std::string &file, const std::string &name,
+                  const unsigned int dim)
+    {
+      const std::string section = "Boundary " + name;
+      BoundaryInput     b;
+      b.id = section_id(file, "Boundary", name);
+      prm.enter_subsection(section);
+      const Keys keys{prm, file, section};
+      static const std::map<std::string, BoundaryType> types{
+        {"free", BoundaryType::free},
+        {"fixed", BoundaryType::fixed},
+        {"velocity", BoundaryType::velocity},
+        {"displacement", BoundaryType::displacement},
+        {"traction", BoundaryType::traction},
+        {"non-reflecting", BoundaryType::non_reflecting}};
+      b.type       = types.at(keys.text("type")); // the Selection pattern has checked it
+      b.components = read_components(keys.text("components"), file, section + "/components", dim);
+      b.value      = zero_if_empty(keys.text("value"), dim);
+      prm.leave_subsection();
+      require_expressions(file, section + "/value", b.value, dim);
+      return b;
+    }
+
+    void
+    check_length(const std::string &file, const std::string &key, const std::size_t size,
+                 const unsigned int dim)
+    {
+      if (size != dim)
+        throw InputError(file, key, "expected " + std::to_string(dim) + " values, got " +
+                                      std::to_string(size));
+    }
+
+    std::array<double, 3>
+    point(const Keys &keys, const std::string &key, const unsigned int dim)
+    {
+      const auto values = keys.reals(key);
+      check_length(keys.file, keys.key(key), values.size(), dim);
+      std::array<double, 3> x{{0, 0, 0}};
+      std::copy(values.begin(), values.end(), x.begin());
+      return x;
+    }
+
+    ShapeInput
+    read_shape(const Keys &keys, const unsigned int dim)
+    {
+      const std::string &file    = keys.file;
+      const std::string &section = keys.section;
+      ShapeInput         sh;
+      sh.kind = keys.text("shape");
+      // Only the keys of this kind are read (and checked): a 2D box needs no 3-value centre.
+      if (sh.kind == "box" || sh.kind == "mesh")
+        {
+          sh.lower = point(keys, "lower corner", dim);
+          sh.upper = point(keys, "upper corner", dim);
+        }
+      else
+        {
+          sh.centre = point(keys, "centre", dim);
+          if (sh.kind != "sphere")
+            sh.axis = point(keys, "axis", dim);
+        }
+      sh.radius = keys.real("radius");
+      sh.length = keys.real("length");
+      if (sh.kind == "mesh")
+        return sh;
+      if (sh.kind == "box")
+        {
+          for (unsigned int d = 0; d < dim; ++d)
+            if (!(sh.upper[d] > sh.lower[d]))
+              throw InputError(file, section + "/upper corner", "expected every coordinate above the lower corner's");
+        }
+      else
+        {
+          if (sh.kind != "plane")
+            require_positive(file, section + "/radius", sh.radius);
+          if (sh.kind == "cylinder")
+            require_positive(file, section + "/length", sh.length);
+          if (sh.kind != "sphere")
+            {
+              const double norm = std::hypot(sh.axis[0], sh.axis[1], sh.axis[2]);
+              if (!(norm > 0) || !std::isfinite(norm))
+                throw InputError(file, section + "/axis", "expected a non-zero direction of finite length");
+              for (auto &a : sh.axis)
+                a /= norm;
+            }
+        }
+      return sh;
+    }
+
     void
     read_peridynamics(ParameterHandler &prm, const SectionNames &names, Input &in)
     {
       const std::string &file = in.file;
       const unsigned int dim  = in.dimension;
+      constexpr long long int_max = std::numeric_limits<int>::max();
       auto              &pd   = in.peridynamics;
       prm.enter_subsection("Peridynamics");
-      pd.lattice_spacing = prm.get_double("lattice spacing");
-      pd.horizon         = prm.get_double("horizon");
-      pd.horizon_factor  = prm.get_double("horizon factor");
-      pd.partial_volume  = prm.get_bool("partial volume");
-      pd.lattice         = prm.get("lattice");
-      pd.thickness       = prm.get_double("thickness");
+      const Keys keys{prm, file, "Peridynamics"};
+      pd.lattice_spacing = keys.real("lattice spacing");
+      pd.horizon         = keys.real("horizon");
+      pd.horizon_factor  = keys.real("horizon factor");
+      pd.partial_volume  = keys.flag("partial volume");
+      pd.lattice         = keys.text("lattice");
+      pd.thickness       = keys.real("thickness");
       prm.enter_subsection("Contact");
-      pd.contact                  = prm.get_bool("enabled");
-      pd.contact_radius           = prm.get_double("radius");
-      pd.contact_stiffness_factor = prm.get_double("stiffness factor");
-      pd.contact_bonded_pairs     = prm.get_bool("bonded pairs");
-      pd.contact_skin             = prm.get_double("skin");
-      pd.contact_search_interval  = prm.get_integer("search interval");
+      const Keys contact{prm, file, "Peridynamics/Contact"};
+      pd.contact                  = contact.flag("enabled");
+      pd.contact_radius           = contact.real("radius");
+      pd.contact_stiffness_factor = contact.real("stiffness factor");
+      pd.contact_bonded_pairs     = contact.flag("bonded pairs");
+      pd.contact_skin             = contact.real("skin");
+      pd.contact_search_interval  = static_cast<unsigned int>(contact.integer("search interval", 1, int_max));
       prm.leave_subsection();
       prm.enter_subsection("Damage region");
-      if (prm.get("shape") != "none")
-        pd.damage_region = read_shape(prm, file, "Peridynamics/Damage region", dim);
+      const Keys region{prm, file, "Peridynamics/Damage region"};
+      if (region.text("shape") != "none")
+        pd.damage_region = read_shape(region, dim);
       prm.leave_subsection();
       prm.leave_subsection();
 
@@ -770,16 +1396,15 @@ namespace shard::io
           BodyInput         b;
           b.name = n;
           prm.enter_subsection(section);
-          b.shape = read_shape(prm, file, section, dim);
+          const Keys body{prm, file, section};
+          b.shape = read_shape(body, dim);
           if (b.shape.kind == "plane")
             throw InputError(file, section + "/shape", "a body must enclose a volume (box, cylinder or sphere)");
-          b.material_id      = prm.get_integer("material id");
-          b.mesh_material_ids = integers(prm.get("mesh material ids"));
-          b.initial_velocity = zero_if_empty(prm.get("initial velocity"), dim);
+          b.material_id       = static_cast<unsigned int>(body.integer("material id", 0, 65535));
+          b.mesh_material_ids = body.ids("mesh material ids", 65535);
+          b.initial_velocity  = zero_if_empty(body.text("initial velocity"), dim);
           prm.leave_subsection();
-          if (split_expressions(b.initial_velocity).size() != dim)
-            throw InputError(file, section + "/initial velocity",
-                             "expected " + std::to_string(dim) + " expressions separated by ';'");
+          require_expressions(file, section + "/initial velocity", b.initial_velocity, dim);
           in.bodies.push_back(b);
         }
       for (const auto &n : names.rigid_bodies)
@@ -788,12 +1413,13 @@ namespace shard::io
           RigidBodyInput    r;
           r.name = n;
           prm.enter_subsection(section);
-          r.shape      = read_shape(prm, file, section, dim);
-          r.velocity   = point(prm, file, section, "velocity", dim);
-          r.mass       = prm.get_double("mass");
-          r.prescribed = prm.get("motion") == "prescribed";
-          r.law        = prm.get("contact law");
-          r.stiffness  = prm.get_double("stiffness");
+          const Keys rigid{prm, file, section};
+          r.shape      = read_shape(rigid, dim);
+          r.velocity   = point(rigid, "velocity", dim);
+          r.mass       = rigid.real("mass");
+          r.prescribed = rigid.text("motion") == "prescribed";
+          r.law        = rigid.text("contact law");
+          r.stiffness  = rigid.real("stiffness");
           prm.leave_subsection();
           if (!r.prescribed)
             require_positive(file, section + "/mass", r.mass);
@@ -807,33 +1433,33 @@ namespace shard::io
           ParticleSetInput  c;
           c.name = n;
           prm.enter_subsection(section);
-          c.region     = read_shape(prm, file, section, dim);
-          c.type       = prm.get("type");
-          c.components = read_components(prm.get("components"), file, section + "/components", dim);
-          c.value      = zero_if_empty(prm.get("value"), dim);
+          const Keys set{prm, file, section};
+          c.region     = read_shape(set, dim);
+          c.type       = set.text("type");
+          c.components = read_components(set.text("components"), file, section + "/components", dim);
+          c.value      = zero_if_empty(set.text("value"), dim);
           prm.leave_subsection();
-          if (split_expressions(c.value).size() != dim)
-            throw InputError(file, section + "/value",
-                             "expected " + std::to_string(dim) + " expressions separated by ';'");
+          require_expressions(file, section + "/value", c.value, dim);
           in.particle_sets.push_back(c);
         }
 
       prm.enter_subsection("Coupling");
+      const Keys coupling{prm, file, "Coupling"};
       if (in.model == "coupled") // the default box is empty: validated only where it is used
         {
-          if (prm.get("shape") == "material")
+          if (coupling.text("shape") == "material")
             {
-              in.coupling.core.kind     = "material";
-              in.coupling.material_ids = integers(prm.get("material ids"));
+              in.coupling.core.kind    = "material";
+              in.coupling.material_ids = coupling.ids("material ids", int_max);
               if (in.coupling.material_ids.empty())
                 throw InputError(file, "Coupling/material ids", "shape = material needs at least one material id");
             }
           else
-            in.coupling.core = read_shape(prm, file, "Coupling", dim);
+            in.coupling.core = read_shape(coupling, dim);
         }
-      in.coupling.layer_width = prm.get_double("layer width");
-      in.coupling.profile     = prm.get("profile");
-      in.coupling.consistent  = prm.get_bool("consistent weights");
+      in.coupling.layer_width = coupling.real("layer width");
+      in.coupling.profile     = coupling.text("profile");
+      in.coupling.consistent  = coupling.flag("consistent weights");
       prm.leave_subsection();
 
       if (in.model == "fe" && (!in.bodies.empty() || !in.rigid_bodies.empty() || !in.particle_sets.empty()))
@@ -861,7 +1487,7 @@ namespace shard::io
           if (in.coupling.layer_width < 2)
             throw InputError(file, "Coupling/layer width",
                              "expected at least 2 horizons (so that no bond reaches across the layer), got " +
-                               std::to_string(in.coupling.layer_width));
+                               number_text(in.coupling.layer_width));
           if (dim == 2 && pd.thickness != 1)
             throw InputError(file, "Peridynamics/thickness",
                              "a 2D coupled run is per unit thickness, as the elements: expected 1");
@@ -881,38 +1507,54 @@ namespace shard::io
                            "no 'Material " + std::to_string(b.material_id) + "' subsection");
     }
 
+    /// Two subsections whose names differ but whose ids agree ("Material 1", "Material 01").
+    template <typename T>
+    void
+    require_distinct_ids(const std::string &file, const std::string &kind, const std::vector<T> &items,
+                         const std::vector<std::string> &names)
+    {
+      std::map<unsigned int, std::size_t> first;
+      for (std::size_t i = 0; i < items.size(); ++i)
+        if (const auto [at, fresh] = first.emplace(items[i].id, i); !fresh)
+          throw InputError(file, kind + " " + names[i],
+                           "the same id as subsection '" + kind + " " + names[at->second] + "'; give each id once");
+    }
+
     Input
     read_parsed(ParameterHandler &prm, const SectionNames &names, Input in)
     {
-      const std::string &file = in.file;
+      const std::string &file    = in.file;
+      constexpr long long int_max = std::numeric_limits<int>::max();
       prm.enter_subsection("Problem");
-      in.dimension = prm.get_integer("dimension");
-      in.end_time  = prm.get_double("end time");
-      in.title     = prm.get("title");
-      in.model     = prm.get("model");
+      const Keys problem{prm, file, "Problem"};
+      in.dimension = static_cast<unsigned int>(problem.integer("dimension", 2, 3));
+      in.end_time  = problem.real("end time");
+      in.title     = problem.text("title");
+      in.model     = problem.text("model");
       prm.leave_subsection();
       const unsigned int dim = in.dimension;
 
       prm.enter_subsection("Mesh");
+      const Keys mesh{prm, file, "Mesh"};
       MeshInput &m          = in.mesh;
-      m.source              = prm.get("source");
-      m.file                = prm.get("file");
-      m.length_scale        = prm.get_double("length scale");
-      m.lower_corner        = doubles(prm.get("lower corner"));
+      m.source              = mesh.text("source");
+      m.file                = mesh.text("file");
+      m.length_scale        = mesh.real("length scale");
+      m.lower_corner        = mesh.reals("lower corner");
       if (m.lower_corner.empty())
         m.lower_corner.assign(dim, 0.0);
-      m.upper_corner        = doubles(prm.get("upper corner"));
-      m.subdivisions        = integers(prm.get("subdivisions"));
-      m.plate_size          = doubles(prm.get("plate size"));
-      m.cell_size           = prm.get_double("cell size");
-      m.radius              = prm.get_double("radius");
-      m.length              = prm.get_double("length");
-      m.material_id         = prm.get_integer("material id");
-      m.global_refinements  = prm.get_integer("global refinements");
-      m.local_refinements   = prm.get_integer("local refinements");
-      m.refine_material_ids = integers(prm.get("refine material ids"));
-      m.refine_box_lower    = doubles(prm.get("refine box lower"));
-      m.refine_box_upper    = doubles(prm.get("refine box upper"));
+      m.upper_corner        = mesh.reals("upper corner");
+      m.subdivisions        = mesh.ids("subdivisions", int_max);
+      m.plate_size          = mesh.reals("plate size");
+      m.cell_size           = mesh.real("cell size");
+      m.radius              = mesh.real("radius");
+      m.length              = mesh.real("length");
+      m.material_id         = static_cast<unsigned int>(mesh.integer("material id", 0, 65535));
+      m.global_refinements  = static_cast<unsigned int>(mesh.integer("global refinements", 0, 12));
+      m.local_refinements   = static_cast<unsigned int>(mesh.integer("local refinements", 0, 12));
+      m.refine_material_ids = mesh.ids("refine material ids", 65535);
+      m.refine_box_lower    = mesh.reals("refine box lower");
+      m.refine_box_upper    = mesh.reals("refine box upper");
       prm.leave_subsection();
 
       if (m.source == "box")
@@ -924,6 +1566,9 @@ namespace shard::io
             if (!(m.upper_corner[d] > m.lower_corner[d]))
               throw InputError(file, "Mesh/upper corner",
                                "expected every coordinate above the lower corner's");
+          for (const auto n : m.subdivisions)
+            if (n == 0)
+              throw InputError(file, "Mesh/subdivisions", "expected at least 1 cell in each direction");
         }
       else if (m.source == "plate")
         {
@@ -952,41 +1597,56 @@ namespace shard::io
                          "local refinement needs 'refine material ids' or 'refine box lower/upper'");
 
       prm.enter_subsection("Finite elements");
-      in.fe_degree   = prm.get_integer("degree");
-      in.fe_operator = prm.get("operator");
+      const Keys fe{prm, file, "Finite elements"};
+      in.fe_degree   = static_cast<unsigned int>(fe.integer("degree", 1, 2));
+      in.fe_operator = fe.text("operator");
       if (in.fe_operator == "auto")
         in.fe_operator = in.fe_degree == 1 ? "assembled" : "matrix-free";
       prm.leave_subsection();
 
       prm.enter_subsection("Time");
-      in.safety_factor = prm.get_double("safety factor");
-      in.time_step     = prm.get_double("time step");
-      in.max_steps     = prm.get_integer("max steps");
+      const Keys time{prm, file, "Time"};
+      in.safety_factor = time.real("safety factor");
+      in.time_step     = time.real("time step");
+      in.max_steps     = static_cast<unsigned long>(time.integer("max steps", 0, int_max));
       prm.leave_subsection();
       require_positive(file, "Time/safety factor", in.safety_factor);
 
       prm.enter_subsection("Output");
-      in.output_folder    = prm.get("folder");
-      in.output_interval  = prm.get_double("interval");
-      in.history_interval = prm.get_double("history interval");
-      in.write_vtu        = prm.get_bool("write vtu");
+      const Keys output{prm, file, "Output"};
+      in.output_folder    = output.text("folder");
+      in.output_interval  = output.real("interval");
+      in.history_interval = output.real("history interval");
+      in.write_vtu        = output.flag("write vtu");
       prm.leave_subsection();
       if (in.output_folder.empty())
         in.output_folder = "output/" + in.base_name;
 
+      // The pd model has no mesh boundary and records no probes: such subsections would be
+      // silently ignored (src/app/pd_model.cc).
+      if (in.model == "pd" && !names.boundaries.empty())
+        throw InputError(file, "Boundary " + names.boundaries.front(),
+                         "model = pd has no mesh boundary, so this condition would be ignored; fix or move "
+                         "particles with a 'Particle set <name>' subsection (type fixed, velocity or "
+                         "initial-velocity)");
+      if (in.model == "pd" && !names.probes.empty())
+        throw InputError(file, "Probe " + names.probes.front(),
+                         "model = pd records no probes (probes.csv comes from the mesh of fe and coupled runs); "
+                         "bodies.csv has each body's centre of mass, mean velocity and force");
+
       for (const auto &n : names.materials)
         in.materials.push_back(read_material(prm, file, n, dim));
+      require_distinct_ids(file, "Material", in.materials, names.materials);
       for (const auto &n : names.boundaries)
         in.boundaries.push_back(read_boundary(prm, file, n, dim));
+      require_distinct_ids(file, "Boundary", in.boundaries, names.boundaries);
       for (const auto &n : names.probes)
         {
           ProbeInput p;
           p.name = n;
           prm.enter_subsection("Probe " + n);
-          const auto x = doubles(prm.get("location"));
+          p.location = point(Keys{prm, file, "Probe " + n}, "location", dim);
           prm.leave_subsection();
-          check_length(file, "Probe " + n + "/location", x.size(), dim);
-          std::copy(x.begin(), x.end(), p.location.begin());
           in.probes.push_back(p);
         }
       if (in.materials.empty())
@@ -1007,25 +1667,41 @@ namespace shard::io
       return in;
     }
 
+    std::string
+    folder_of(const std::string &file)
+    {
+      const auto slash = file.find_last_of('/');
+      return slash == std::string::npos ? "." : slash == 0 ? "/" : file.substr(0, slash);
+    }
+
+    /// The statements of an input (.prm text, or JSON converted to it), checked (PrmScanner).
+    PrmText
+    checked_prm(const std::string &text, const std::string &file, const bool json)
+    {
+      if (text.size() > max_input_bytes)
+        throw InputError(file, "", "more than " + std::to_string(max_input_bytes >> 20) +
+                                     " MiB of input: not an input deck");
+      return PrmScanner(file, json).run(json ? json_as_prm(text, file) : text, folder_of(file));
+    }
+
     Input
     parse_text(const std::string &text, const std::string &file, const bool json)
     {
-      const std::string  prm_text = json ? json_as_prm(text, file) : text;
-      const SectionNames names    = scan_prm(prm_text);
-      ParameterHandler   prm;
-      declare_all(prm, names);
+      const PrmText    checked = checked_prm(text, file, json);
+      ParameterHandler prm;
+      declare_all(prm, checked.names);
       try
         {
-          std::istringstream in(prm_text);
+          std::istringstream in(checked.text);
           prm.parse_input(in, file, "", false);
         }
       catch (const dealii::ExceptionBase &e)
         {
           std::ostringstream info;
           e.print_info(info);
-          std::string message = squeeze(info.str());
-          if (json) // line numbers would refer to the converted text
-            message = std::regex_replace(message, std::regex(R"(Line <[0-9]+> of file <[^>]*>: ?)"), "");
+          std::string message = relocate(squeeze(info.str()), file, checked.origins, json);
+          if (message.size() > 2000)
+            message = message.substr(0, 2000) + "...";
           throw InputError(file, "", message);
         }
       catch (const std::exception &e)
@@ -1035,11 +1711,11 @@ namespace shard::io
 
       Input input;
       input.file                = file;
+      input.folder              = folder_of(file);
       const auto slash          = file.find_last_of('/');
-      input.folder              = slash == std::string::npos ? "." : file.substr(0, slash);
       const std::string name    = slash == std::string::npos ? file : file.substr(slash + 1);
       input.base_name           = name.substr(0, name.find_last_of('.'));
-      return read_parsed(prm, names, input);
+      return read_parsed(prm, checked.names, input);
     }
 
     bool
@@ -1111,6 +1787,9 @@ namespace shard::io
       throw InputError(file, "", "the input file does not exist");
     if (!std::filesystem::is_regular_file(file, ec))
       throw InputError(file, "", "the input path is not a regular file");
+    if (std::filesystem::file_size(file, ec) > max_input_bytes)
+      throw InputError(file, "", "larger than " + std::to_string(max_input_bytes >> 20) +
+                                   " MiB: not an input deck");
     std::ifstream in(file);
     if (!in)
       throw InputError(file, "", "cannot open the input file (unreadable)");
@@ -1125,6 +1804,17 @@ namespace shard::io
   read_input_from_string(const std::string &text, const std::string &name)
   {
     return parse_text(text, name, ends_with(name, ".json"));
+  }
+
+  std::string
+  resolved_prm(const std::string &file)
+  {
+    std::ifstream in(file);
+    if (!in)
+      throw InputError(file, "", "cannot open the input file");
+    std::stringstream text;
+    text << in.rdbuf();
+    return checked_prm(text.str(), file, false).text;
   }
 
   std::string
@@ -1145,7 +1835,11 @@ namespace shard::io
                                "Units are SI. `Material <id>` and `Boundary <id>` may appear once per material "
                                "or boundary id of the mesh, `Probe <name>` once per probe; `Body <name>`, "
                                "`Rigid body <name>` and `Particle set <name>` (peridynamic runs, Problem/model = pd) "
-                               "once per body, rigid body and particle condition.");
+                               "once per body, rigid body and particle condition; `Boundary` and `Probe` need the mesh "
+                               "(model fe or coupled). Every key and every subsection is given at most once. A `.prm` "
+                               "file may `include <file>` another (a relative name is resolved against the including "
+                               "file's folder; at most 8 files deep, no cycles). In JSON a list is one string "
+                               "(\"1, 0.1, 0.1\"), and names and values hold no '#' or line break.");
   }
 
   std::string

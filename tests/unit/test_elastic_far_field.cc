@@ -219,8 +219,8 @@ namespace
     const std::string velocity = dim == 2 ? "cos(pi * x / 0.03); 0" : "cos(pi * x / 0.03); 0; 0";
     std::string       deck     = box(dim, corner(dim, 0.03, 0.0006, 0.0006), dim == 2 ? "100, 2" : "100, 2, 2", 1.0,
                             degree) + steel(1, velocity);
-    if (dt > 0)
-      deck += "subsection Time\n set time step = " + std::to_string(dt) + "\nend\n";
+    if (dt > 0) // into box()'s Time subsection: a subsection may be opened once
+      deck.insert(deck.find("subsection Time\n") + 16, " set time step = " + std::to_string(dt) + "\n");
     return deck;
   }
 } // namespace

@@ -57,9 +57,11 @@ namespace
 TEST(Output, SeriesOpensInVtkWithEveryField)
 {
   const std::string folder = "output/vtk_series_" + std::to_string(n_ranks());
-  const std::string text   = shard::testing::box(3, "0.02, 0.01, 0.01", "4, 2, 2", 2e-6) + shard::testing::steel(1, "100 * x; 0; 0") +
-                           "subsection Output\n set write vtu = true\n set interval = 1e-6\n set folder = " + folder +
-                           "\nend\n";
+  std::string       text   = shard::testing::box(3, "0.02, 0.01, 0.01", "4, 2, 2", 2e-6) + shard::testing::steel(1, "100 * x; 0; 0");
+  // box()'s Output subsection replaced (a subsection may be opened once, a key set once).
+  const std::string plain_output = "subsection Output\n  set write vtu = false\nend\n";
+  text.replace(text.find(plain_output), plain_output.size(),
+               "subsection Output\n set write vtu = true\n set interval = 1e-6\n set folder = " + folder + "\nend\n");
   std::ostringstream log;
   const auto         summary = app::run(io::read_input_from_string(text, "vtk.prm"), MPI_COMM_WORLD, log);
   if (!root())

@@ -46,7 +46,7 @@ namespace
       << (dim == 3 ? ", " + std::to_string(w) : std::string()) << "\n set subdivisions = " << cells / degree
       << (dim == 3 ? ", 1, 1" : ", 1") << "\nend\n"
       << "subsection Finite elements\n set degree = " << degree << "\nend\n"
-      << "subsection Output\n set write vtu = false\n set folder = output/" << name << "\nend\n"
+      << "subsection Output\n set write vtu = false\n set history interval = 0\n set folder = output/" << name << "\nend\n"
       << steel() << boundary(2, "fixed", "y") << boundary(3, "fixed", "y");
     if (dim == 3)
       s << boundary(4, "fixed", "z") << boundary(5, "fixed", "z");
@@ -121,8 +121,7 @@ TEST_P(V1, PulseArrivalTimeAndAmplitude)
   const std::string name = "v1_" + std::to_string(dim) + "d_q" + std::to_string(degree);
   const std::string text = bar(dim, length, 200, degree, 3.2e-5, name) +
                            boundary(0, "velocity", "x", raised_cosine + (dim == 3 ? "; 0; 0" : "; 0")) +
-                           boundary(1, "non-reflecting") + probe("p", x_probe, dim) +
-                           "subsection Output\n set history interval = 0\nend\n";
+                           boundary(1, "non-reflecting") + probe("p", x_probe, dim);
   std::ostringstream log;
   app::run(deck(text), MPI_COMM_WORLD, log);
   const Series series = read_probe("output/" + name, "p");
@@ -188,8 +187,7 @@ TEST(PrescribedDisplacement, PulseTravelsAsDAlembert)
   const std::string name = "displacement";
   const std::string text = bar(3, 0.2, 200, 1, 3.2e-5, name) +
                            boundary(0, "displacement", "x", "if(t < 1e-5, 0.5e-6 * (1 - cos(2 * pi * t / 1e-5)), 0); 0; 0") +
-                           boundary(1, "non-reflecting") + probe("p", x_probe, 3) +
-                           "subsection Output\n set history interval = 0\nend\n";
+                           boundary(1, "non-reflecting") + probe("p", x_probe, 3);
   std::ostringstream log;
   app::run(deck(text), MPI_COMM_WORLD, log);
   const Series series           = read_probe("output/" + name, "p");
@@ -250,7 +248,7 @@ TEST(LongV1, ArrivalErrorFallsWithTheMesh)
       const std::string name = "v1_convergence_" + std::to_string(cells);
       const std::string text = bar(3, 0.2, cells, 1, 3.2e-5, name) +
                                boundary(0, "velocity", "x", raised_cosine + "; 0; 0") + boundary(1, "non-reflecting") +
-                               probe("p", 0.1, 3) + "subsection Output\n set history interval = 0\nend\n";
+                               probe("p", 0.1, 3);
       std::ostringstream log;
       app::run(deck(text), MPI_COMM_WORLD, log);
       const Series series  = read_probe("output/" + name, "p");

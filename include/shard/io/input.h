@@ -210,6 +210,12 @@ namespace shard::io
   /// Read and validate an input given as text (e.g. the embedded default example).
   Input read_input_from_string(const std::string &text, const std::string &name);
 
+  /// The text of a .prm file checked as read_input checks it (include statements replaced by the
+  /// files they name, resolved against the including file's folder; no cycle, at most 8 deep;
+  /// no key or subsection given twice; balanced subsections; no control characters), ready for
+  /// deal.II's ParameterHandler::parse_input. Throws InputError.
+  std::string resolved_prm(const std::string &file);
+
   /// Every key with default, range, unit and help: format "prm", "json" or "markdown".
   std::string parameter_reference(const std::string &format);
 
