@@ -23,12 +23,7 @@ work=$(mktemp -d /tmp/shard_bench_ranks.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 for n in 1 2; do
   cp "$input" "$work/r$n.prm"
-  cat >> "$work/r$n.prm" <<PRM
-subsection Output
-  set write vtu = false
-  set folder    = $work/r${n}_out
-end
-PRM
+  "$root/scripts/set-key" "$work/r$n.prm" "Output/write vtu=false" "Output/folder=$work/r${n}_out"
 done
 
 # shellcheck source=bench/common.sh

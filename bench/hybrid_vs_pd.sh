@@ -30,12 +30,7 @@ for m in $models; do
     sed -i 's/^  set local refinements = 1$/  set local refinements = 0/' "$work/$m.prm"
     grep -q '^  set local refinements = 0$' "$work/$m.prm" || { echo "hybrid_vs_pd.sh: refinement key not found" >&2; exit 2; }
   fi
-  cat >> "$work/$m.prm" <<PRM
-subsection Output
-  set write vtu = false
-  set folder    = $work/${m}_out
-end
-PRM
+  "$root/scripts/set-key" "$work/$m.prm" "Output/write vtu=false" "Output/folder=$work/${m}_out"
 done
 
 # shellcheck source=bench/common.sh

@@ -26,12 +26,7 @@ command -v lmp > /dev/null || { echo "lammps_peri.sh: lmp not found (scripts/ins
 work=$(mktemp -d /tmp/shard_bench_lammps.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 cp "$shard_in" "$work/shard.prm"
-cat >> "$work/shard.prm" <<PRM
-subsection Output
-  set write vtu = false
-  set folder    = $work/shard_out
-end
-PRM
+"$root/scripts/set-key" "$work/shard.prm" "Output/write vtu=false" "Output/folder=$work/shard_out"
 
 # shellcheck source=bench/common.sh
 . "$root/bench/common.sh"

@@ -13,6 +13,7 @@
 #include "run_model.h"
 
 #include <shard/base/errors.h>
+#include <shard/base/format.h>
 #include <shard/coupling/coupled_system.h>
 #include <shard/io/mesh.h>
 #include <shard/io/particle_output.h>
@@ -85,8 +86,8 @@ namespace shard::app
         widest = dealii::Utilities::MPI::max(widest, comm);
         if (widest > blending.width * (1 + 1e-9))
           throw InputError(file, "Mesh",
-                           "cells of " + std::to_string(widest) + " m in the blended region are coarser than the layer (" +
-                             std::to_string(blending.width) + " m, 'Coupling/layer width' horizons): refine the mesh there");
+                           "cells of " + number_text(widest) + " m in the blended region are coarser than the layer (" +
+                             number_text(blending.width) + " m, 'Coupling/layer width' horizons): refine the mesh there");
 
         double stiffest = 0;
         const auto models = pd_material_models(input, stiffest);
@@ -308,7 +309,7 @@ namespace shard::app
               }
             if (added == 0)
               throw InputError(input.file, "Body " + body.name + "/shape",
-                               "no lattice point of spacing " + std::to_string(in.lattice_spacing) + " m lies in the shape");
+                               "no lattice point of spacing " + number_text(in.lattice_spacing) + " m lies in the shape");
             names.push_back(body.name);
           }
         if (bodies.size() == 0)
@@ -342,8 +343,8 @@ namespace shard::app
               dealii::GridTools::find_active_cell_around_point(cache, point(x));
             if (found.first.state() == dealii::IteratorState::valid && !found.first->is_artificial())
               throw InputError(input.file, "Body " + names[bodies.body[i]],
-                               "overlaps the target mesh at the start (a particle at " + std::to_string(x[0]) + ", " +
-                                 std::to_string(x[1]) + ", " + std::to_string(x[2]) + " lies in a cell)");
+                               "overlaps the target mesh at the start (a particle at " + number_text(x[0]) + ", " +
+                                 number_text(x[1]) + ", " + number_text(x[2]) + " lies in a cell)");
           }
       }
 

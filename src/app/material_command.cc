@@ -133,7 +133,10 @@ namespace shard::app
     declare(prm);
     try
       {
-        prm.parse_input(file, "", false);
+        // The same checked text as the run input (includes resolved without cycles, no key or
+        // subsection twice, plain text): parse_input on the file itself recursed on a self-include.
+        std::istringstream text(io::resolved_prm(file));
+        prm.parse_input(text, file, "", false);
       }
     catch (const dealii::ExceptionBase &e)
       {

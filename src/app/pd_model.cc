@@ -12,6 +12,7 @@
 #include "run_model.h"
 
 #include <shard/base/errors.h>
+#include <shard/base/format.h>
 #include <shard/io/mesh.h>
 #include <shard/io/output.h>
 #include <shard/io/particle_output.h>
@@ -342,8 +343,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
                   if (p.body[j] != p.body[i] && (p.position(j) - p.position(i)).norm() < 0.99 * dx)
                     throw InputError(file, "Body " + names[p.body[j]],
                                      "overlaps body '" + names[p.body[i]] + "' at the start (particles closer than dx at " +
-                                       std::to_string(p.x[i]) + ", " + std::to_string(p.y[i]) + ", " +
-                                       std::to_string(p.z[i]) + ")");
+                                       number_text(p.x[i]) + ", " + number_text(p.y[i]) + ", " +
+                                       number_text(p.z[i]) + ")");
               }
       }
   }
@@ -448,7 +449,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
               }
             if (added == 0)
               throw InputError(file, section + "/shape", "no lattice point of spacing " +
-                                                           std::to_string(in.lattice_spacing) + " m lies in the shape");
+                                                           number_text(in.lattice_spacing) + " m lies in the shape");
             initial_velocity.emplace_back(body.initial_velocity, dim, false, file, section + "/initial velocity");
             names.push_back(body.name);
           }

@@ -1,3 +1,4 @@
+#include <shard/base/format.h>
 #include <shard/materials/johnson_cook.h>
 
 #include <cmath>
@@ -11,7 +12,7 @@ namespace shard::materials
     std::vector<std::string> errors;
     auto positive = [&](const double v, const char *key) {
       if (!(v > 0))
-        errors.push_back(std::string("johnson-cook: '") + key + "' must be positive, got " + std::to_string(v));
+        errors.push_back(std::string("johnson-cook: '") + key + "' must be positive, got " + number_text(v));
     };
     positive(p.density, "density (RO)");
     positive(p.youngs_modulus, "youngs_modulus (E)");
@@ -19,7 +20,7 @@ namespace shard::materials
     positive(p.reference_strain_rate, "reference_strain_rate (EPSO)");
     positive(p.specific_heat, "specific_heat (CP)");
     if (!(p.poisson_ratio > -1 && p.poisson_ratio < 0.5))
-      errors.push_back("johnson-cook: 'poisson_ratio (PR)' must lie in (-1, 0.5), got " + std::to_string(p.poisson_ratio));
+      errors.push_back("johnson-cook: 'poisson_ratio (PR)' must lie in (-1, 0.5), got " + number_text(p.poisson_ratio));
     if (!(p.B >= 0 && p.N >= 0 && p.C >= 0 && p.M >= 0))
       errors.push_back("johnson-cook: 'B', 'N', 'C' and 'M' must not be negative");
     if (!(p.taylor_quinney >= 0 && p.taylor_quinney <= 1))

@@ -1,3 +1,4 @@
+#include <shard/base/format.h>
 #include <shard/materials/kinematics.h>
 
 #include <Eigen/Eigenvalues>
@@ -21,7 +22,7 @@ namespace shard::materials
     check_jacobian(double J, const char *which)
     {
       if (!(J > 0.0) || !std::isfinite(J))
-        throw std::domain_error(std::string("objective update: det ") + which + " = " + std::to_string(J) +
+        throw std::domain_error(std::string("objective update: det ") + which + " = " + number_text(J) +
                                 " is not positive (inverted or degenerate point)");
     }
 

@@ -70,3 +70,7 @@ shard_regression(material_increments INPUT ${IN}/hard_material_increments.prm CO
                  REGEX "key 'Path/increments': expected at most 10000000 increments, got 2000000000")
 shard_regression(material_subnormal INPUT ${IN}/hard_material_subnormal.prm COMMAND material EXIT 2
                  REGEX "key 'Material point/parameters/D1': '1e-320' is outside the range of a normal double")
+shard_regression(material_include_self INPUT ${IN}/hard_material_include_self.prm COMMAND material EXIT 2
+                 REGEX "hard_material_include_self\\.prm.*makes a cycle")
+shard_regression(material_duplicate_key INPUT ${IN}/hard_material_duplicate.prm COMMAND material EXIT 2
+                 REGEX "key 'Material point/parameter set': set twice, at line 4 and at line 5")

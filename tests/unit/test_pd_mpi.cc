@@ -248,7 +248,7 @@ TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
 {
   Problem pr;
   // A PMB block, a second PMB block one spacing above it moving down onto it, a rigid sphere
-  // pressing on the block's far end.
+  // pressing into the block's far end.
   fill_box(pr.particles, Vector3d::Zero(), Vector3d(12 * dx, 6 * dx, 6 * dx), dx, 0, 1);
   fill_box(pr.particles, Vector3d(3 * dx, 1 * dx, 6 * dx), Vector3d(7 * dx, 5 * dx, 9 * dx), dx, 1, 1);
   pr.settings.dx    = dx;
@@ -258,11 +258,13 @@ TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
   RigidBody sphere;
   sphere.name      = "ball";
   sphere.kind      = RigidBody::Kind::sphere;
-  sphere.position  = Vector3d(11 * dx, 3 * dx, -1.3 * dx);
+  // Just clear of the nearest particle (a body may not start inside, issue 12), moving fast
+  // enough to press 0.1 dx into the block's far end within the 50 steps.
+  sphere.position  = Vector3d(11 * dx, 3 * dx, -1.38 * dx);
   sphere.radius    = 2 * dx;
   sphere.mass      = 1e-3;
   sphere.stiffness = 15 * m.pmb.micromodulus * std::pow(dx, 3) / pr.settings.delta;
-  sphere.velocity  = Vector3d(0, 0, 2);
+  sphere.velocity  = Vector3d(0, 0, 20);
   pr.rigid         = {sphere};
   pr.velocity      = [](const Vector3d &x) {
     // The top block falls; the lower one is pulled apart along x (bonds break).
