@@ -1,4 +1,5 @@
 #include <shard/base/errors.h>
+#include <shard/io/gmsh_check.h>
 #include <shard/io/mesh.h>
 
 #include <deal.II/base/mpi.h>
@@ -41,6 +42,8 @@ namespace shard::io
       std::ifstream in(path);
       if (!in)
         throw InputError(input.file, "Mesh/file", "cannot open mesh file '" + path + "'");
+      // deal.II's reader hangs or writes out of bounds on a truncated or corrupt file: check it first.
+      check_gmsh_file(path, dim);
       GridIn<dim> grid_in;
       grid_in.attach_triangulation(coarse);
       try
