@@ -648,33 +648,52 @@ namespace shard::io
         node_tags_.emplace_back(tag, line.number);
       }
 
+      /// The count line of $Nodes or $Elements: 4.1 'blocks entries smallest-tag largest-tag',
+      /// 2.2 'entries'; every count bounded by the bytes left (entries of at least the given
+      /// sizes) before anything is reserved.
+      struct Header
+      {
+        u64       blocks = 1, entries = 0;
+        long long min_tag = 1, max_tag = static_cast<long long>(max_int);
+      };
+
+      Header
+      read_header(Line &line, const std::string &what, const std::string &plural, const u64 bytes_v4,
+                  const u64 bytes_v2)
+      {
+        record(line, 0, 1, "count line", section_line_);
+        Header h;
+        if (version4_)
+          {
+            expect_tokens(line, 4, "number of blocks, number of " + plural + ", smallest and largest " + what + " tag");
+            h.blocks  = count(line, 0, "the number of " + what + " blocks");
+            h.entries = count(line, 1, "the number of " + plural);
+            h.min_tag = static_cast<long long>(count(line, 2, "the smallest " + what + " tag"));
+            h.max_tag = static_cast<long long>(count(line, 3, "the largest " + what + " tag"));
+            if (h.entries > 0 && (h.min_tag < 1 || h.min_tag > h.max_tag))
+              fail(line, "the " + what + " tag range " + std::to_string(h.min_tag) + ".." + std::to_string(h.max_tag) +
+                           " is empty or starts below 1; expected 1 <= smallest <= largest");
+            blocks_fit(line, h.blocks, 8, h.entries, bytes_v4, what, plural);
+          }
+        else
+          {
+            expect_tokens(line, 1, "the number of " + plural);
+            h.entries = count(line, 0, "the number of " + plural);
+            fits(line, h.entries, bytes_v2, plural);
+          }
+        return h;
+      }
+
       void
       read_nodes()
       {
         Line line;
-        record(line, 0, 1, "count line", section_line_);
+        // 4.1: a block is 4 values; a node its tag on one line, x y z on the next (8 bytes at
+        // least); 2.2: 'tag x y z' and a newline.
+        const Header      header     = read_header(line, "node", "nodes", 8, 8);
         const std::size_t count_line = line.number;
-        u64               n_blocks = 1, n_nodes = 0;
-        long long         min_tag = 1, max_tag = static_cast<long long>(max_int);
-        if (version4_)
-          {
-            expect_tokens(line, 4, "number of blocks, number of nodes, smallest and largest node tag");
-            n_blocks = count(line, 0, "the number of node blocks");
-            n_nodes  = count(line, 1, "the number of nodes");
-            min_tag  = static_cast<long long>(count(line, 2, "the smallest node tag"));
-            max_tag  = static_cast<long long>(count(line, 3, "the largest node tag"));
-            if (n_nodes > 0 && (min_tag < 1 || min_tag > max_tag))
-              fail(line, "the node tag range " + std::to_string(min_tag) + ".." + std::to_string(max_tag) +
-                           " is empty or starts below 1; expected 1 <= smallest <= largest");
-            // a block: 4 values; a node: its tag on one line, x y z on the next
-            blocks_fit(line, n_blocks, 8, n_nodes, 8, "node", "nodes");
-          }
-        else
-          {
-            expect_tokens(line, 1, "the number of nodes");
-            n_nodes = count(line, 0, "the number of nodes");
-            fits(line, n_nodes, 8, "nodes"); // 'tag x y z' and a newline
-          }
+        const u64         n_blocks = header.blocks, n_nodes = header.entries;
+        const long long   min_tag = header.min_tag, max_tag = header.max_tag;
         node_tags_.clear();
         node_tags_.reserve(n_nodes);
         u64 done = 0;
@@ -772,29 +791,11 @@ namespace shard::io
       read_elements()
       {
         Line line;
-        record(line, 0, 1, "count line", section_line_);
+        // 4.1: a block is 4 values; an element 'tag node' at least; 2.2: 'tag type 0 node'.
+        const Header      header     = read_header(line, "element", "elements", 4, 8);
         const std::size_t count_line = line.number;
-        u64               n_blocks = 1, n_elements = 0;
-        long long         min_tag = 1, max_tag = static_cast<long long>(max_int);
-        if (version4_)
-          {
-            expect_tokens(line, 4, "number of blocks, number of elements, smallest and largest element tag");
-            n_blocks   = count(line, 0, "the number of element blocks");
-            n_elements = count(line, 1, "the number of elements");
-            min_tag    = static_cast<long long>(count(line, 2, "the smallest element tag"));
-            max_tag    = static_cast<long long>(count(line, 3, "the largest element tag"));
-            if (n_elements > 0 && (min_tag < 1 || min_tag > max_tag))
-              fail(line, "the element tag range " + std::to_string(min_tag) + ".." + std::to_string(max_tag) +
-                           " is empty or starts below 1; expected 1 <= smallest <= largest");
-            // a block: 4 values; an element: 'tag node' at least
-            blocks_fit(line, n_blocks, 8, n_elements, 4, "element", "elements");
-          }
-        else
-          {
-            expect_tokens(line, 1, "the number of elements");
-            n_elements = count(line, 0, "the number of elements");
-            fits(line, n_elements, 8, "elements"); // 'tag type 0 node' and a newline
-          }
+        const u64         n_blocks = header.blocks, n_elements = header.entries;
+        const long long   min_tag = header.min_tag, max_tag = header.max_tag;
         std::map<int, u64> per_type;
         long long          lowest = std::numeric_limits<long long>::max(), highest = 0;
         u64                done   = 0;

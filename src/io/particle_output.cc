@@ -6,6 +6,7 @@
 #include <shard/base/errors.h>
 #include <shard/io/particle_output.h>
 
+#include <vtkAlgorithm.h>
 #include <vtkCallbackCommand.h>
 #include <vtkCellArray.h>
 #include <vtkCommand.h>
@@ -103,6 +104,25 @@ namespace shard::io
       messages += (messages.empty() ? "" : "; ") + message;
     }
 
+    /// Routes an algorithm's error (and, if asked, warning) events into `errors`, and silences
+    /// its executive's repetition of them.
+    struct ErrorCollector
+    {
+      std::string                errors;
+      vtkNew<vtkCallbackCommand> on_error, silence;
+
+      ErrorCollector(vtkAlgorithm *algorithm, const bool warnings_too)
+      {
+        on_error->SetCallback(collect_error);
+        on_error->SetClientData(&errors);
+        silence->SetCallback(collect_error);
+        algorithm->AddObserver(vtkCommand::ErrorEvent, on_error);
+        if (warnings_too)
+          algorithm->AddObserver(vtkCommand::WarningEvent, on_error);
+        algorithm->GetExecutive()->AddObserver(vtkCommand::ErrorEvent, silence);
+      }
+    };
+
     std::string
     xml_attribute(const std::string &text)
     {
@@ -171,17 +191,9 @@ namespace shard::io
       }
 
     const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-    std::string       errors;
-
-    vtkNew<vtkCallbackCommand> on_error;
-    on_error->SetCallback(collect_error);
-    on_error->SetClientData(&errors);
-    vtkNew<vtkCallbackCommand> silence;
-    silence->SetCallback(collect_error);
-
     vtkNew<vtkXMLPolyDataWriter> writer;
-    writer->AddObserver(vtkCommand::ErrorEvent, on_error);
-    writer->GetExecutive()->AddObserver(vtkCommand::ErrorEvent, silence);
+    ErrorCollector               collector(writer, false);
+    const std::string           &errors = collector.errors;
     writer->SetFileName(tmp.c_str());
     writer->SetInputData(poly);
     writer->SetDataModeToAppended();
@@ -253,16 +265,9 @@ namespace shard::io
       // through its error events (and returns what it could read): both are refused.
       if (!ends_with_closing_tag(path))
         throw std::runtime_error("particle file '" + path + "' is incomplete (no closing </VTKFile>): truncated?");
-      std::string                errors;
-      vtkNew<vtkCallbackCommand> on_error;
-      on_error->SetCallback(collect_error);
-      on_error->SetClientData(&errors);
-      vtkNew<vtkCallbackCommand> silence;
-      silence->SetCallback(collect_error);
       vtkNew<vtkXMLPolyDataReader> reader;
-      reader->AddObserver(vtkCommand::ErrorEvent, on_error);
-      reader->AddObserver(vtkCommand::WarningEvent, on_error);
-      reader->GetExecutive()->AddObserver(vtkCommand::ErrorEvent, silence);
+      ErrorCollector               collector(reader, true);
+      const std::string           &errors = collector.errors;
       reader->SetFileName(path.c_str());
       reader->Update();
       vtkPolyData *poly = reader->GetOutput();
