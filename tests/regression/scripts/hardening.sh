@@ -37,6 +37,8 @@ interrupt() { # $1 signal name, $2 expected exit code, rest: the command
   local sig="$1" expected="$2"; shift 2
   long_deck
   start_and_wait "$@"
+  # stdout is a file here: the start-up report must be on disk while the run goes on.
+  grep -q "^time step" log.txt || fail "the start-up report is not in the log while the run goes on (not flushed)"
   sleep 0.5
   if [ "${SIGNAL_CHILDREN:-0}" = 1 ]; then
     pkill "-$sig" -P "$pid" -x shard || fail "no rank processes under mpirun"
