@@ -141,6 +141,12 @@ shard material input.
           {
             throw shard::InputError(args[1], "", e.what());
           }
+        catch (const std::bad_alloc &)
+          {
+            // VTK sizes its buffers by the file's block headers: a corrupt one asks for petabytes.
+            throw shard::InputError(args[1], "", "cannot read the particle file: a data block asks for more memory "
+                                                 "than there is (a corrupt block header?)");
+          }
         if (root)
           shard::io::write_particles_csv(std::cout, data);
         return shard::exit_code::success;

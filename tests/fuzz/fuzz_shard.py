@@ -1005,8 +1005,12 @@ def tail(text, n=12):
 
 
 def run_shard(args, argv, cwd):
+    # AddressSanitizer reserves terabytes of shadow address space: no address-space limit for a
+    # sanitized binary (scripts/test --sanitize sets ASAN_OPTIONS).
+    address_limit = args.memory_mb > 0 and "ASAN_OPTIONS" not in os.environ
+
     def limits():
-        if args.memory_mb > 0:
+        if address_limit:
             lim = args.memory_mb * 1024 * 1024
             try:
                 resource.setrlimit(resource.RLIMIT_AS, (lim, lim))
