@@ -42,6 +42,7 @@
 // Usage: bench_pd_throughput [--particles-per-side 48] [--steps 50] [--repeats 3]
 //                            [--rate 3e4] [--volumetric -0.4] [--order lattice|morton]
 //                            [--dx 1e-3] [--max-others 0.3] [--retries 3] [--trace]
+//                            [--fracture-energy G_c]  (Foster's energy criterion too, issue 13)
 #include "machine_load.h"
 
 #include <shard/materials/material_library.h>
@@ -85,6 +86,7 @@ namespace
     double       max_others = 0.3; // fraction of a core
     unsigned int retries    = 3;
     bool         trace      = false; // regimes after every step (untimed; slow)
+    double       fracture_energy = 0; // G_c of the energy criterion as well (issue 13); 0 = none [J/m^2]
   };
 
   Options
@@ -122,6 +124,8 @@ namespace
           o.max_others = std::stod(value());
         else if (name == "--retries")
           o.retries = static_cast<unsigned int>(std::stoul(value()));
+        else if (name == "--fracture-energy")
+          o.fracture_energy = std::stod(value());
         else if (name == "--trace")
           o.trace = true;
         else if (name == "--help" || name == "-h")
@@ -199,6 +203,8 @@ namespace
     model.law                    = law;
     model.stabilisation          = pd::Stabilisation::silling;
     model.breaking.damage_driven = true;
+    if (o.fracture_energy > 0)
+      model.breaking.critical_energy = pd::critical_bond_energy(o.fracture_energy, settings);
     auto system = std::make_unique<pd::PeridynamicSystem>(std::move(particles), settings,
                                                           std::vector<pd::MaterialModel>{model});
     // v = rate (S + c_v I) (x - centre), S = e_x (x) e_y.
@@ -291,7 +297,7 @@ main(int argc, char **argv)
         std::cerr << "bench_pd_throughput: " << e.what() << "\n";
       std::cerr << "usage: bench_pd_throughput [--particles-per-side 48] [--steps 50] [--repeats 3] [--rate 3e4]\n"
                    "                           [--volumetric -0.4] [--order lattice|morton] [--max-others 0.3]\n"
-                   "                           [--retries 3] [--dx 1e-3] [--trace]\n";
+                   "                           [--retries 3] [--dx 1e-3] [--trace] [--fracture-energy G_c]\n";
       return *e.what() ? 1 : 0;
     }
 

@@ -190,6 +190,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
         model.breaking.damage_driven    = m.pd.damage_breaking;
         model.breaking.damage_threshold = m.pd.damage_threshold;
         model.breaking.tension_only     = m.pd.tension_only;
+        model.weibull_modulus           = m.pd.weibull_modulus;
+        model.weibull_seed              = m.pd.weibull_seed;
         const double c_default = pd::pmb_micromodulus(K, G, settings);
         if (model.kind == pd::ModelKind::pmb)
           {

@@ -1036,8 +1036,8 @@ namespace shard::io
                         "cond(K) past which a particle becomes a free fragment (no stress, contact only) [-]");
       prm.declare_entry("thinned family", "scaled", Patterns::Selection("scaled|renormalised"),
                         "How a correspondence particle responds as its bonds break: scaled (its stress and "
-                        "energy carry a share psi, A = psi P K^-1; a break lowers psi by the broken bond's share "
-                        "of the particle's energy, at least to the intact weighted fraction, and releases "
+                        "energy carry a share psi, A = psi P K^-1; a break lowers psi by the broken bond's energy "
+                        "over the particle's, at least to the intact weighted fraction, and releases "
                         "that energy, booked as dissipated) or renormalised (Peridigm: K "
                         "over the intact bonds carries the whole stress, so the particle stiffens ~1/psi and a "
                         "break releases nothing; use with 'minimum intact fraction' 0.5); docs/theory.md");
@@ -1048,8 +1048,9 @@ namespace shard::io
                         "about 0.5 [-]");
       prm.declare_entry("bond failure", "energy", Patterns::Selection("stretch|energy"),
                         "Correspondence criterion that 'fracture energy' sets: energy (Foster, Silling & Chen "
-                        "2011: a stretched bond breaks when its energy 1/2 f . eta reaches w_c = 4 G_c / (pi "
-                        "delta^4) in 3D, 3 G_c / (2 t delta^3) in 2D; dissipates G_c per crack area, V13) or "
+                        "2011: a stretched bond breaks when the energy its break releases, its two copies' "
+                        "shares and stabilisation energies, reaches w_c = 4 G_c / (pi delta^4) in 3D, 3 G_c / "
+                        "(2 t delta^3) in 2D; dissipates G_c per crack area, V13) or "
                         "stretch (s_c from G_c as for the bond-based model; a correspondence crack then "
                         "dissipates about 0.6 G_c, docs/validation.md V13)");
       prm.declare_entry("critical stretch", "0", Patterns::Double(0, max_double),
@@ -1060,6 +1061,14 @@ namespace shard::io
                         "(3 kappa delta)) in 2D with kappa the plane strain or plane stress bulk modulus (= "
                         "sqrt(4 pi G_c / (9 E delta)) in plane stress at nu = 1/3, Ha & Bobaru 2010), or with "
                         "'bond failure' = energy the critical bond energy [J/m^2]");
+      prm.declare_entry("Weibull modulus", "0", Patterns::Double(0, max_double),
+                        "Flaw statistics (issue 13): each particle's breaking limits (critical stretch, s00, "
+                        "and w_c as its square) are scaled by a factor drawn from a Weibull distribution of "
+                        "this modulus m with mean 1, f = (-ln U)^(1/m) / Gamma(1 + 1/m), U uniform from the "
+                        "particle's reference position and 'Weibull seed' (the same on any number of ranks "
+                        "and after a restart); 0 = every particle has the mean limit [-]");
+      prm.declare_entry("Weibull seed", "1", Patterns::Integer(0, 2147483647),
+                        "Seed of the flaw distribution: another seed, another sample of the same statistics");
       prm.declare_entry("damage breaking", "false", Patterns::Bool(),
                         "Break a bond when the model's damage at either end reaches 'damage threshold'");
       prm.declare_entry("damage threshold", "1", Patterns::Double(0, 1), "D_crit [-]");
@@ -1246,6 +1255,8 @@ namespace shard::io
       pd.micromodulus              = pk.real("micromodulus");
       pd.s00                       = pk.real("s00");
       pd.alpha                     = pk.real("alpha");
+      pd.weibull_modulus           = pk.real("Weibull modulus");
+      pd.weibull_seed              = static_cast<unsigned>(pk.integer("Weibull seed", 0, 2147483647));
       prm.leave_subsection();
       prm.leave_subsection();
 

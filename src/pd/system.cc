@@ -147,6 +147,26 @@ namespace shard::pd
     return std::sqrt(M_PI * G_c / (3.0 * planar_moduli(K, G, s.plane_stress).kappa * s.delta));
   }
 
+  double
+  weibull_factor(const Eigen::Vector3d &x, const double dx, const double modulus, const std::uint64_t seed)
+  {
+    // U from the reference position on a half-spacing grid (a lattice point, centred or not,
+    // maps to one cell whatever the rank or the particle order) through SplitMix64 (Steele,
+    // Lea & Flood 2014); f = (-ln U)^(1/m) / Gamma(1 + 1/m) has the Weibull CDF 1 - exp(-(f
+    // Gamma(1 + 1/m))^m) and mean 1 (Weibull 1951).
+    auto mix = [](std::uint64_t z) {
+      z += 0x9e3779b97f4a7c15ULL;
+      z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+      z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+      return z ^ (z >> 31);
+    };
+    std::uint64_t h = mix(seed);
+    for (int d = 0; d < 3; ++d)
+      h = mix(h ^ static_cast<std::uint64_t>(std::llround(2.0 * x[d] / dx)));
+    const double u = (static_cast<double>(h >> 11) + 0.5) * 0x1.0p-53; // in (0, 1)
+    return std::pow(-std::log(u), 1.0 / modulus) / std::tgamma(1.0 + 1.0 / modulus);
+  }
+
   // ---------------------------------------------------------------------------------------------
   // Contact pairs: a Verlet list of particle pairs (i < j) within r_c + skin, from a cell list
   // over the current positions, rebuilt when any particle has moved more than skin / 2 since the
@@ -339,17 +359,20 @@ namespace shard::pd
     share_sum.assign(n, 0.0);
     share_lost.assign(n, 0.0);
     tension_only.assign(n, 0);
+    strength.assign(n, 1.0);
     for (std::size_t i = 0; i < n; ++i)
       {
         const auto &m = models[model_index[i]];
+        if (m.weibull_modulus > 0)
+          strength[i] = weibull_factor(p.position(i), cfg.dx, m.weibull_modulus, m.weibull_seed);
         if (m.kind != ModelKind::correspondence)
           continue;
         if (m.breaking.critical_stretch > 0)
-          stretch_limit[i] = m.breaking.critical_stretch;
+          stretch_limit[i] = m.breaking.critical_stretch * strength[i];
         if (m.breaking.damage_driven && m.law)
           damage_limit[i] = m.breaking.damage_threshold - 1e-12;
         if (m.breaking.critical_energy > 0)
-          energy_limit[i] = m.breaking.critical_energy;
+          energy_limit[i] = m.breaking.critical_energy * strength[i] * strength[i];
         tension_only[i] = m.breaking.tension_only ? 1 : 0;
       }
     for (std::size_t i = 0; i < n; ++i)
@@ -487,17 +510,22 @@ namespace shard::pd
         return;
       }
     mat(Kinv, i) = K.inverse();
-    // Scaled families: the share psi of the particle's energy and stress drops by the energy
-    // share of the bonds it lost, e_b / S_i (e_b = 1/2 w eta . A_i xi at the break, S_i the sum
-    // over the family: exact shares of W for an elastic law), and at least to the intact weighted
+    // Scaled families: the particle's stored energy beta psi V W drops by the energy of the
+    // copies it lost, V e_b (e_b = 1/2 w eta . A_i xi at the break: the energy the breaking
+    // criterion weighed), so psi drops by e_b / (beta W); and at least to the intact weighted
     // fraction (stiffening_cap), so that the particle never stiffens; the energy of the lost share
-    // is released.
+    // is released. W, not the family's share sum S_i = 1/2 A_i : H_i, is the reference: the law
+    // integrates its strain from increments (no jump when K changes), so after earlier breaks the
+    // F of the intact bonds shows less strain than W holds, and e_b / S_i would release more
+    // than the bond's energy (39 % more on the branching plate). If W is not positive, S_i.
     if (m.thinned_family == ThinnedFamily::scaled && weighted_volume0[i] > 0)
       {
         const double by_weight = w / weighted_volume0[i];
+        const double stored    = energy_weight(i) * psi[i] * (std::isfinite(W_i) ? W_i : 0.0);
+        const double reference = stored > 0 ? stored : share_sum[i];
         double       psi_new   = psi[i];
-        if (share_sum[i] > 0 && share_lost[i] > 0)
-          psi_new = psi[i] * (1.0 - std::min(1.0, share_lost[i] / share_sum[i]));
+        if (reference > 0 && share_lost[i] > 0)
+          psi_new = psi[i] * (1.0 - std::min(1.0, share_lost[i] / reference));
         psi_new = std::min(psi_new, stiffening_cap * by_weight);
         dissipated_family += (psi[i] - psi_new) * E_i;
         psi[i] = psi_new;
@@ -710,7 +738,8 @@ namespace shard::pd
               continue;
             const auto     j     = nbr[b];
             const double   r     = length[b];
-            const double   wv    = influence_value(kind, r, delta) * (pv ? partial_volume(r, delta, dx) : 1.0) * V[j];
+            const double   lam   = pv ? partial_volume(r, delta, dx) : 1.0;
+            const double   wv    = influence_value(kind, r, delta) * lam * V[j];
             const EndData &end_j = ends[j];
             const double   x0 = X[j] - xi0, x1 = Y[j] - yi0, x2 = Z[j] - zi0;
             const double   y0 = x0 + U0[j] - ux, y1 = x1 + U1[j] - uy, y2 = x2 + U2[j] - uz;
@@ -752,10 +781,28 @@ namespace shard::pd
                     cut                  = stretch > sc || ((dmg_i || dmg_j) && stretch > 0);
                     // Energy criterion on stretched bonds pulled apart (a tensile pair force along
                     // the bond, f . Y > 0; a bond in a compressive state stores shear energy that is
-                    // not fracture energy): w = 1/2 f . eta per V_i V_j, f / V_j the pair force
-                    // density of the bond (wv holds V_j).
+                    // not fracture energy). The bond's energy per lambda V_i V_j is what its break
+                    // releases (the two copies' shares of their ends' energies and their
+                    // stabilisation energies, see the cut below):
+                    //   w = omega / 2 [eta . (A_i + A_j) xi + (g_i |Y - F_i xi|^2 + g_j |Y - F_j xi|^2) / delta],
+                    // so that each broken bond dissipates lambda w_c V_i V_j, as a PMB bond does at
+                    // s_c, and a crack G_c per unit area. The pair-force form 1/2 f . eta (f / V_j =
+                    // b / (lambda V_j)) differs from w only by stabilisation cross terms of order
+                    // strain x non-affinity; it screens the bonds below half of w_c.
                     if (!cut && wc < inf && stretch > 0 && b0 * y0 + b1 * y1 + b2 * y2 > 0)
-                      cut = 0.5 * (b0 * (U0[j] - ux) + b1 * (U1[j] - uy) + b2 * (U2[j] - uz)) > wc * V[j];
+                      {
+                        const double e0 = U0[j] - ux, e1 = U1[j] - uy, e2 = U2[j] - uz;
+                        const double lv = lam * V[j];
+                        if (0.5 * (b0 * e0 + b1 * e1 + b2 * e2) > 0.5 * wc * lv)
+                          {
+                            const Vector3d xi(x0, x1, x2), Yb(y0, y1, y2), eta(e0, e1, e2);
+                            double w = eta.dot((mat(Apk, i) + mat(Apk, j)) * xi);
+                            if (gi != 0 || end_j.g != 0)
+                              w += (gi * (Yb - mat(Fdef, i) * xi).squaredNorm() +
+                                    end_j.g * (Yb - mat(Fdef, j) * xi).squaredNorm()) * inv_delta;
+                            cut = 0.5 * (wv / lv) * w > wc;
+                          }
+                      }
                   }
               }
             if (cut)
@@ -803,7 +850,7 @@ namespace shard::pd
             s0_new[i] = s0[i];
             continue;
           }
-        const double c = m.pmb.micromodulus, s00 = m.pmb.s00, alpha = m.pmb.alpha;
+        const double c = m.pmb.micromodulus, s00 = m.pmb.s00 * strength[i], alpha = m.pmb.alpha;
         const double s0i = s0[i];
         double       fx = 0, fy = 0, fz = 0, e_i = 0, lost_i = 0;
         double       s0_max = -std::numeric_limits<double>::max();

@@ -179,6 +179,12 @@ shard_regression(pd_pre_crack_misses INPUT ${IN}/pd_pre_crack_misses.prm EXIT 2
                  REGEX "key 'Pre-crack notch/points': the pre-crack cuts no bond")
 shard_regression(pd_pre_crack_3d_points INPUT ${IN}/pd_pre_crack_3d_points.prm EXIT 2
                  REGEX "key 'Pre-crack notch/points': point 1 has 3 coordinates, expected 2")
+# In a coupled run: accepted inside the core (the count from the run's positions, see the deck),
+# refused where it reaches the blended layer.
+shard_regression(coupled_pre_crack_2d INPUT ${IN}/coupled_pre_crack_2d.prm EXIT 0
+                 REGEX "pre-cracks +1, 132 bonds cut" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+shard_regression(coupled_pre_crack_layer INPUT ${IN}/coupled_pre_crack_layer.prm EXIT 2
+                 REGEX "key 'Pre-crack notch/points': the pre-crack reaches the blended layer")
 shard_regression(plane_stress_3d INPUT ${IN}/plane_stress_3d.prm EXIT 2
                  REGEX "key 'Problem/2D model': plane stress needs dimension = 2")
 # A particle set of type initial-velocity (x only): a rigid translation of 0.018 J, no strain.

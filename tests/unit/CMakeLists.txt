@@ -31,14 +31,24 @@ endfunction()
 shard_add_pd_test(unit.pd.correspondence test_pd_correspondence.cc)
 # Two dimensions (issue 13): bond-based constants, plane stress and plane strain.
 shard_add_pd_test(unit.pd.planar test_pd_planar.cc)
+# Flaw statistics (issue 13): the Weibull factor of the breaking limits.
+shard_add_pd_test(unit.pd.flaws test_pd_flaws.cc)
 # Pre-cracks (issue 13): the crossing test against direct computations.
 shard_add_pd_test(unit.pd.precrack test_pd_precrack.cc)
 # The peridynamic system decomposed over MPI ranks against one rank (issue 4, "Parallel").
 shard_add_gtest(unit.pd_mpi LABELS unit SOURCES test_pd_mpi.cc ALSO_ON_TWO_RANKS)
 # The coupled model (issue 5): blending, exact mass split, patch test, energy.
 shard_add_gtest(unit.coupling LABELS unit SOURCES test_coupling.cc)
+# The suite takes ~7 min on one core: two of its slowest groups run as their own CTest entries so
+# that `ctest -j2` spreads it; unit.coupling runs the rest (and any test added later).
+set(_coupling_layers "Coupling.HangingNodesInTheLayer:Coupling.EnergyOfAFreeVibration")
+set(_coupling_waves "Coupling.WaveThroughTheLayersV3*")
+set_tests_properties(unit.coupling PROPERTIES ENVIRONMENT "GTEST_FILTER=-Long*:${_coupling_layers}:${_coupling_waves}")
+foreach(_group layers waves)
+  add_test(NAME unit.coupling.${_group} COMMAND unit.coupling --gtest_filter=${_coupling_${_group}})
+  set_tests_properties(unit.coupling.${_group} PROPERTIES LABELS unit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+endforeach()
 # The 10,000-step V5 runs under the 'long' label only.
-set_tests_properties(unit.coupling PROPERTIES ENVIRONMENT "GTEST_FILTER=-Long*")
 add_test(NAME unit.coupling.long COMMAND unit.coupling --gtest_filter=Long*)
 set_tests_properties(unit.coupling.long PROPERTIES LABELS "unit;long" WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 shard_add_gtest(unit.gmsh_check LABELS unit SOURCES test_gmsh_check.cc)

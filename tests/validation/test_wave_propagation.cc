@@ -143,6 +143,38 @@ TEST_P(V1, PulseArrivalTimeAndAmplitude)
   (void)t_speak;
 }
 
+TEST(V1PlaneStress, PulseTravelsAtThePlaneStressPWaveSpeed)
+{
+  // V1 in 2D plane stress (issue 13): with rollers on y = 0 and y = w the strain is uniaxial in the
+  // plane (eps_yy = 0) and sigma_zz = 0, so the pulse travels at c = sqrt(E / (rho (1 - nu^2)))
+  // (the plane-stress P-wave modulus lambda* + 2 mu, lambda* = 2 lambda mu / (lambda + 2 mu);
+  // Timoshenko & Goodier, Sec. 7), 9.6 % slower than the plane-strain c_p at nu = 0.3, with sigma_xx = rho c v0.
+  const double      c_ps = std::sqrt(E / (rho * (1 - nu * nu)));
+  const double      x_probe = 0.1, length = 0.2;
+  const std::string name = "v1_2d_plane_stress";
+  std::string       text = bar(2, length, 200, 2, 3.2e-5, name) +
+                           boundary(0, "velocity", "x", raised_cosine + "; 0") + boundary(1, "non-reflecting") +
+                           probe("p", x_probe, 2);
+  text.replace(text.find(" set end time"), 0, " set 2D model = plane stress\n");
+  std::ostringstream log;
+  app::run(deck(text), MPI_COMM_WORLD, log);
+  const Series series = read_probe("output/" + name, "p");
+  ASSERT_GT(series.t.size(), 100u);
+  const auto [t_peak, v_peak] = peak(series, series.v, 0, 3.2e-5);
+  const auto [t_speak, s_peak] = peak(series, series.s, 0, 3.2e-5);
+  const double arrival         = t_peak - pulse / 2;
+  const double arrival_error   = std::abs(arrival - x_probe / c_ps) / (x_probe / c_ps);
+  const double stress_error    = std::abs(s_peak - rho * c_ps * v0) / (rho * c_ps * v0);
+  if (root())
+    std::cout << "  V1 2D plane stress Q2: arrival " << arrival << " s vs " << x_probe / c_ps << " s (error "
+              << arrival_error << "; plane strain would be " << x_probe / c_p << " s), amplitude " << v_peak
+              << " m/s, |sigma_xx| " << s_peak << " Pa (error " << stress_error << ")\n";
+  EXPECT_LT(arrival_error, 0.005);
+  EXPECT_LT(std::abs(v_peak - v0) / v0, 0.01);
+  EXPECT_LT(stress_error, 0.01);
+  (void)t_speak;
+}
+
 INSTANTIATE_TEST_SUITE_P(FarField, V1,
                          ::testing::Values(std::make_tuple(3, 1), std::make_tuple(3, 2), std::make_tuple(2, 1),
                                            std::make_tuple(2, 2)));

@@ -34,6 +34,8 @@ namespace shard::io
     double      damage_threshold          = 1.0;
     bool        tension_only              = false;
     double      micromodulus = 0, s00 = 0, alpha = 0; ///< pmb (LAMMPS pair_coeff c s00 alpha)
+    double      weibull_modulus = 0; ///< flaw statistics of the breaking limits; 0 = uniform
+    unsigned    weibull_seed    = 1;
   };
 
   /// One material id: the FE far field uses its elastic constants; peridynamic particles use

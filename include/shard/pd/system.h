@@ -36,6 +36,7 @@
 #include <mpi.h>
 
 #include <array>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -64,8 +65,8 @@ namespace shard::pd
   /// What a correspondence particle does as its family thins (docs/theory.md, "Broken bonds").
   enum class ThinnedFamily
   {
-    /// A_i = psi_i P_i K_i^-1, energy psi V W: a bond that breaks lowers psi_i by its share of
-    /// i's energy (1/2 w eta . A_i xi over the family's sum), and at least to the intact weighted
+    /// A_i = psi_i P_i K_i^-1, energy psi V W: a bond that breaks lowers psi_i by its energy over
+    /// i's (1/2 w eta . A_i xi over beta psi W), and at least to the intact weighted
     /// fraction (so the particle never stiffens), and releases V W (psi_old - psi_new),
     /// booked as dissipated (issue 13; docs/theory.md Sec. 14).
     scaled,
@@ -78,9 +79,10 @@ namespace shard::pd
   /// A bond breaks when the criterion of either end's material says so.
   struct BondBreaking
   {
-    /// Energy criterion (Foster, Silling & Chen 2011): the bond's energy w = 1/2 f . eta (f the
-    /// pair force density of the bond, eta = u_j - u_i; the secant form, exact for an elastic bond)
-    /// reaches w_c = 4 G_c / (pi delta^4) (3D) or 3 G_c / (2 t delta^3) (2D); 0 = none [J/m^6].
+    /// Energy criterion (Foster, Silling & Chen 2011): the bond's energy per lambda V_i V_j, the
+    /// energy its break releases (the two copies' shares 1/2 omega eta . A xi and their
+    /// stabilisation energies), reaches w_c = 4 G_c / (pi delta^4) (3D) or 3 G_c / (2 t delta^3)
+    /// (2D); 0 = none [J/m^6].
     double critical_energy  = 0;
     double critical_stretch = 0; ///< s_c; 0 = no stretch criterion
     bool   damage_driven    = false; ///< break when the law's damage at an end reaches the threshold
@@ -115,7 +117,15 @@ namespace shard::pd
     double        minimum_intact_fraction = 0;
     PmbParameters pmb;
     BondBreaking  breaking;
+    /// Flaw statistics: every particle's breaking limits (s_c, s00, and w_c as f^2) are scaled by
+    /// f_i = (-ln U_i)^(1/m) / Gamma(1 + 1/m), a Weibull factor of mean 1 (Weibull 1951), U_i a
+    /// hash of the particle's reference lattice position and the seed; m = 0: f_i = 1.
+    double        weibull_modulus = 0;
+    std::uint64_t weibull_seed    = 1;
   };
+
+  /// The Weibull strength factor of a particle at reference position x (MaterialModel::weibull_modulus).
+  double weibull_factor(const Eigen::Vector3d &x, double dx, double modulus, std::uint64_t seed);
 
   struct ContactSettings
   {
@@ -363,6 +373,7 @@ namespace shard::pd
     std::vector<double>        stretch_limit;   ///< s_c per particle (infinity: none)
     std::vector<double>        damage_limit;    ///< D_crit per particle (infinity: none)
     std::vector<double>        energy_limit;    ///< w_c per particle (infinity: none)
+    std::vector<double>        strength;        ///< Weibull factor f_i of the limits (1: none)
     std::vector<std::uint8_t>  tension_only;    ///< damage breaking of stretched bonds only
     std::vector<double>        Bpk;             ///< A - (G_s c / delta) F per particle (force-pass scratch)
     std::vector<double>        beta;            ///< blending weight per particle (empty: 1)

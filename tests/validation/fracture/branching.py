@@ -75,10 +75,23 @@ def run_model(a, model):
         f"Particle set bottom/upper corner=0.101, {0.999 * dx!r}",
         f"Particle set bottom/value=0; {-SIGMA / dx!r}",
     ]
+    if a.shear:
+        # Mixed mode: a shear traction tau on all four edges (top +x, bottom -x, right +y, left
+        # -y; the outermost rows and columns, the corners left to the rows), in equilibrium with
+        # no net moment, on top of the tension.
+        keys += [f"Particle set top/value={a.shear / dx!r}; {SIGMA / dx!r}",
+                 f"Particle set bottom/value={-a.shear / dx!r}; {-SIGMA / dx!r}",
+                 "Particle set top/components=", "Particle set bottom/components="]
+        for side, lo, hi, sign in (("left", -0.001, 0.999 * dx, -1), ("right", 0.1 - 0.999 * dx, 0.101, 1)):
+            with open(deck, "a") as f:
+                f.write(f"subsection Particle set {side}\n  set shape = box\n  set lower corner = {lo!r}, {1.001 * dx!r}\n"
+                        f"  set upper corner = {hi!r}, {0.04 - 1.001 * dx!r}\n  set type = body-force\n"
+                        f"  set value = 0; {sign * a.shear / dx!r}\nend\n")
     if model in ("stretch", "renormalised"):
         keys.append("Material 1/Peridynamics/bond failure=stretch")
     if model == "renormalised":
         keys += ["Material 1/Peridynamics/thinned family=renormalised", "Material 1/Peridynamics/minimum intact fraction=0.5"]
+    keys += a.set
     subprocess.run([os.path.join(a.root, "scripts/set-key"), deck] + keys, check=True)
     log = subprocess.run([a.shard, "run", deck], check=True, capture_output=True, text=True).stdout
     balance = float(re.search(r"balance error (\S+) \(relative\)", log).group(1))
@@ -171,13 +184,18 @@ def main():
     ap.add_argument("--m", type=float, default=3)
     ap.add_argument("--models", default="pmb,correspondence")
     ap.add_argument("--end-time", type=float, default=43e-6, help="[s]; the paper's run ends at 43 us")
+    ap.add_argument("--shear", type=float, default=0.0,
+                    help="shear traction tau on the four edges with the tension (mixed mode) [Pa]")
+    ap.add_argument("--set", action="append", default=[], metavar="SECTION/KEY=VALUE",
+                    help="another key of the deck for every model (scripts/set-key form; repeatable)")
     ap.add_argument("--check", action="store_true")
     ap.add_argument("--dissipated-tolerance", type=float, default=TARGETS["dissipated_vs_gc"],
                     help="|dissipated / (G_c L t) - 1| allowed by --check (issue 13's target: 0.10)")
     a = ap.parse_args()
     os.makedirs(a.workdir, exist_ok=True)
     cR = rayleigh_speed(E, NU, RHO)
-    print(f"branching benchmark: delta {a.horizon * 1e3:g} mm, m {a.m:g}, Rayleigh speed {cR:.0f} m/s (plane stress)")
+    print(f"branching benchmark: delta {a.horizon * 1e3:g} mm, m {a.m:g}, shear {a.shear / 1e6:g} MPa, Rayleigh speed "
+          f"{cR:.0f} m/s (plane stress)")
     results = {m: analyse(a, m) for m in a.models.split(",")}
     for r in results.values():
         where = "none"
