@@ -119,8 +119,14 @@ namespace shard::app
         {
           const double safe = input.safety_factor * stable_dt;
           n                 = std::max(std::ceil(input.end_time / safe - 1e-9), 1.0);
-          plan.dt           = input.end_time / n;
+          // An end time so large that the count overflows (only 'max steps' can bound such a run)
+          // would give dt = 0: keep the safe step.
+          plan.dt = std::isfinite(n) ? input.end_time / n : safe;
         }
+      if (!(plan.dt > 0) || !std::isnormal(plan.dt))
+        throw InputError(input.file, "Time/end time",
+                         "the planned time step is " + number_text(plan.dt) + " s, not a positive normal number "
+                         "(end time " + number_text(input.end_time) + " s): check the units of 'Time/end time'");
       if (input.max_steps > 0)
         n = std::min(n, static_cast<double>(input.max_steps));
       if (!(n <= max_planned_steps))

@@ -510,19 +510,21 @@ namespace shard::pd
         return;
       }
     mat(Kinv, i) = K.inverse();
-    // Scaled families: the particle's stored energy beta psi V W drops by the energy of the
-    // copies it lost, V e_b (e_b = 1/2 w eta . A_i xi at the break: the energy the breaking
-    // criterion weighed), so psi drops by e_b / (beta W); and at least to the intact weighted
-    // fraction (stiffening_cap), so that the particle never stiffens; the energy of the lost share
-    // is released. W, not the family's share sum S_i = 1/2 A_i : H_i, is the reference: the law
-    // integrates its strain from increments (no jump when K changes), so after earlier breaks the
-    // F of the intact bonds shows less strain than W holds, and e_b / S_i would release more
-    // than the bond's energy (39 % more on the branching plate). If W is not positive, S_i.
+    // Scaled families: psi drops by the energy share of the copies the particle lost, e_b over
+    // its energy (e_b = 1/2 w eta . A_i xi at the break: the energy the breaking criterion
+    // weighed), and at least to the intact weighted fraction (stiffening_cap), so that the
+    // particle never stiffens; the energy of the lost share is released. The particle's energy is
+    // the larger of its stored elastic energy beta psi W and the family's share sum S_i = 1/2
+    // A_i : H_i. For an elastic law they agree until bonds break; then the law, which integrates
+    // its strain from increments (no jump when K changes), holds more than the F of the intact
+    // bonds shows, and e_b / S_i would release more than the bond's energy (39 % more on the
+    // branching plate). For an inelastic law S_i holds the plastic work as well, and e_b / W
+    // would empty psi at one break.
     if (m.thinned_family == ThinnedFamily::scaled && weighted_volume0[i] > 0)
       {
         const double by_weight = w / weighted_volume0[i];
         const double stored    = energy_weight(i) * psi[i] * (std::isfinite(W_i) ? W_i : 0.0);
-        const double reference = stored > 0 ? stored : share_sum[i];
+        const double reference = std::max(stored, share_sum[i]);
         double       psi_new   = psi[i];
         if (reference > 0 && share_lost[i] > 0)
           psi_new = psi[i] * (1.0 - std::min(1.0, share_lost[i] / reference));

@@ -12,6 +12,8 @@ shard_regression(tiny_fixed_step INPUT ${IN}/hard_tiny_step.prm EXIT 2
                  REGEX "key 'Time/end time': the run needs 5e\\+294 steps .*more than 1e\\+09")
 shard_regression(huge_end_time INPUT ${IN}/hard_huge_end_time.prm EXIT 2
                  REGEX "key 'Time/end time': the run needs [0-9.]+e\\+31[0-9] steps|the run needs inf steps")
+shard_regression(huge_end_time_max_steps INPUT ${IN}/hard_huge_end_time_max_steps.prm EXIT 0
+                 REGEX "used [0-9.e-]+ s \\(safety 0\\.5[0-9]*\\), 5 steps to t = ")
 shard_regression(many_steps_warning COMMAND check INPUT ${IN}/hard_many_steps.prm EXIT 0
                  REGEX "warning +the run needs [0-9.]+e\\+07 steps")
 # --- Constants whose stable step is 0 or huge --------------------------------------------------

@@ -17,9 +17,12 @@ Per snapshot (1 us apart) and per variant, on the tile's particles (reference po
   crack front     the largest x (distance from the impact face along the axis, |y| < 5 mm) of a
                   particle with bond damage phi >= 0.3
   comminution     the same for the JH-2 damage D >= 0.99
-  wave front      the same for |pressure| >= 20 MPa
+  pressure peak   the x of the largest pressure there in the glass with D < 0.5 (the pulse
+                  ahead of the comminuted zone; the contact zone has the largest pressure of all)
+  20 MPa front    the same for |pressure| >= 20 MPa (the foot of the pulse, about 1 % of its
+                  peak: not the wave speed, which the peak's arrival gives)
 The speeds are straight-line fits of the fronts over the snapshots from 3 us until the front is
-within 2 horizons of the far edge. 'cracked ahead' counts particles with phi >= 0.3 and D < 0.5
+within 2 horizons of the far edge or first moves back. 'cracked ahead' counts particles with phi >= 0.3 and D < 0.5
 (tensile cracks, not comminution), 'fragments without damage' free fragments with phi < 0.5.
 The picture (gnuplot) shows phi on the lattice layer next to the mid-plane at 5, 10 and 15 us.
 """
@@ -77,7 +80,12 @@ def front(points, test):
 
 
 def fit(times, xs):
-    pts = [(t, x) for t, x in zip(times, xs) if t >= 3e-6 - 1e-12 and 0 < x < LENGTH - 2 * DELTA]
+    pts = []
+    for t, x in zip(times, xs):
+        if pts and x < pts[-1][1]:
+            break  # a reflection from the far edge
+        if t >= 3e-6 - 1e-12 and 0 < x < LENGTH - 2 * DELTA:
+            pts.append((t, x))
     if len(pts) < 3:
         return math.nan
     mt = sum(t for t, _ in pts) / len(pts)
@@ -87,7 +95,7 @@ def fit(times, xs):
 
 def analyse(a, name, out):
     snaps = sorted(f for f in os.listdir(out) if f.startswith("particles_") and f.endswith(".vtp"))
-    times, crack, comm, wave, layers = [], [], [], [], {}
+    times, crack, comm, wave, peak, layers = [], [], [], [], [], {}
     last = None
     for k, s in enumerate(snaps):
         pts = read(a.shard, os.path.join(out, s))
@@ -96,6 +104,8 @@ def analyse(a, name, out):
         crack.append(front(pts, lambda p: p[3] >= 0.3))
         comm.append(front(pts, lambda p: p[4] >= 0.99))
         wave.append(front(pts, lambda p: abs(p[5]) >= 20e6))
+        axis = [p for p in pts if abs(p[1]) < 5e-3 and p[4] < 0.5]  # the pulse in the intact glass
+        peak.append(max(axis, key=lambda p: p[5])[0] if axis and max(p[5] for p in axis) > 0 else 0.0)
         if k in (5, 10, 15):
             layers[k] = [(p[0], p[1], p[3]) for p in pts if abs(p[2] - 0.5 * DX) < 1e-6]
         last = pts
@@ -104,8 +114,9 @@ def analyse(a, name, out):
         "crack_front_speed": fit(times, crack),
         "comminution_front_speed": fit(times, comm),
         "wave_front_speed": fit(times, wave),
-        "fronts_mm": {f"{t * 1e6:.0f}us": [round(1e3 * c, 2), round(1e3 * d, 2), round(1e3 * w, 2)]
-                      for t, c, d, w in zip(times, crack, comm, wave)},
+        "pressure_peak_speed": fit(times, peak),
+        "fronts_mm": {f"{t * 1e6:.0f}us": [round(1e3 * c, 2), round(1e3 * d, 2), round(1e3 * q, 2), round(1e3 * w, 2)]
+                      for t, c, d, q, w in zip(times, crack, comm, peak, wave)},
         "cracked_ahead": sum(1 for p in last if p[3] >= 0.3 and p[4] < 0.5),
         "comminuted": sum(1 for p in last if p[4] >= 0.99),
         "damaged": sum(1 for p in last if p[3] > 0),
@@ -162,12 +173,13 @@ def main():
         results[name], layers[name] = analyse(a, name, run(a, name))
         r = results[name]
         print(f"{name:9s} crack front {r['crack_front_speed']:6.0f} m/s, comminution front "
-              f"{r['comminution_front_speed']:6.0f} m/s, wave front {r['wave_front_speed']:6.0f} m/s; at the end "
+              f"{r['comminution_front_speed']:6.0f} m/s, pressure peak {r['pressure_peak_speed']:6.0f} m/s, 20 MPa front "
+              f"{r['wave_front_speed']:6.0f} m/s; at the end "
               f"{r['damaged']} of {r['particles']} tile particles damaged, {r['comminuted']} comminuted, "
               f"{r['cracked_ahead']} cracked outside the comminuted zone, {r['fragments']} fragments "
               f"({r['fragments_without_damage']} with phi < 0.5)")
-        print("          fronts (crack, comminution, wave) [mm]: " +
-              ", ".join(f"{t} {v[0]:.0f}/{v[1]:.0f}/{v[2]:.0f}" for t, v in r["fronts_mm"].items()))
+        print("          fronts (crack, comminution, pressure peak, 20 MPa) [mm]: " +
+              ", ".join(f"{t} {v[0]:.0f}/{v[1]:.0f}/{v[2]:.0f}/{v[3]:.0f}" for t, v in r["fronts_mm"].items()))
     with open(os.path.join(a.workdir, "results.json"), "w") as f:
         json.dump(results, f, indent=1)
     if a.picture:
