@@ -190,6 +190,11 @@ Expressions::operator()(const Vector3d &x, const double t) const
         model.breaking.damage_driven    = m.pd.damage_breaking;
         model.breaking.damage_threshold = m.pd.damage_threshold;
         model.breaking.tension_only     = m.pd.tension_only;
+        // Below 1 the factors spread over decades and Gamma(1 + 1/m) overflows near m = 0.006.
+        if (m.pd.weibull_modulus > 0 && m.pd.weibull_modulus < 1)
+          throw InputError(file, section + "/Weibull modulus",
+                           "expected 0 (uniform strength) or at least 1 (brittle solids: about 5-20), got " +
+                             number_text(m.pd.weibull_modulus));
         model.weibull_modulus           = m.pd.weibull_modulus;
         model.weibull_seed              = m.pd.weibull_seed;
         const double c_default = pd::pmb_micromodulus(K, G, settings);

@@ -1066,7 +1066,7 @@ namespace shard::io
                         "and w_c as its square) are scaled by a factor drawn from a Weibull distribution of "
                         "this modulus m with mean 1, f = (-ln U)^(1/m) / Gamma(1 + 1/m), U uniform from the "
                         "particle's reference position and 'Weibull seed' (the same on any number of ranks "
-                        "and after a restart); 0 = every particle has the mean limit [-]");
+                        "and after a restart); 0 = every particle has the mean limit, else at least 1 [-]");
       prm.declare_entry("Weibull seed", "1", Patterns::Integer(0, 2147483647),
                         "Seed of the flaw distribution: another seed, another sample of the same statistics");
       prm.declare_entry("damage breaking", "false", Patterns::Bool(),

@@ -175,6 +175,8 @@ shard_regression(pd_pre_crack_2d INPUT ${IN}/pd_pre_crack_2d.prm EXIT 0 REGEX "p
                  OPTIONS -DCHECK_OUTPUT_FOLDER=out)
 shard_regression(pd_pre_crack_3d INPUT ${IN}/pd_pre_crack_3d.prm EXIT 0 REGEX "pre-cracks +1, 2608 bonds cut"
                  OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+shard_regression(pd_weibull_modulus_small INPUT ${IN}/pd_weibull_modulus_small.prm EXIT 2
+                 REGEX "key 'Material 1/Peridynamics/Weibull modulus': expected 0 \\(uniform strength\\) or at least 1")
 shard_regression(pd_pre_crack_misses INPUT ${IN}/pd_pre_crack_misses.prm EXIT 2
                  REGEX "key 'Pre-crack notch/points': the pre-crack cuts no bond")
 shard_regression(pd_pre_crack_3d_points INPUT ${IN}/pd_pre_crack_3d_points.prm EXIT 2

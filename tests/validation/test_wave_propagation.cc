@@ -108,6 +108,35 @@ namespace
   }
 } // namespace
 
+namespace
+{
+  /// The V1 bar of 0.2 m (200 cells) under the raised-cosine velocity pulse at x = 0, a
+  /// non-reflecting far end, probed at x = 0.1 m: the arrival of the velocity peak (minus half
+  /// the pulse), the peak velocity and the peak |sigma_xx|.
+  struct PulseFigures
+  {
+    double arrival, v_peak, s_peak;
+  };
+
+  PulseFigures
+  run_pulse(const int dim, const int degree, const std::string &name, const bool plane_stress = false)
+  {
+    std::string text = bar(dim, 0.2, 200, degree, 3.2e-5, name) +
+                       boundary(0, "velocity", "x", raised_cosine + (dim == 3 ? "; 0; 0" : "; 0")) +
+                       boundary(1, "non-reflecting") + probe("p", 0.1, dim);
+    if (plane_stress)
+      text.replace(text.find(" set end time"), 0, " set 2D model = plane stress\n");
+    std::ostringstream log;
+    app::run(deck(text), MPI_COMM_WORLD, log);
+    const Series series = read_probe("output/" + name, "p");
+    EXPECT_GT(series.t.size(), 100u);
+    const auto [t_peak, v_peak] = peak(series, series.v, 0, 3.2e-5);
+    const auto [t_speak, s_peak] = peak(series, series.s, 0, 3.2e-5);
+    (void)t_speak;
+    return {t_peak - pulse / 2, v_peak, s_peak};
+  }
+} // namespace
+
 class V1 : public ::testing::TestWithParam<std::tuple<int, int>>
 {};
 
@@ -117,30 +146,18 @@ TEST_P(V1, PulseArrivalTimeAndAmplitude)
   // x = 0; under uniaxial strain it travels undistorted at c_p, so at x = 0.1 m the velocity
   // peaks at t = T/2 + x / c_p with v0, and sigma_xx = -rho c_p v0 (d'Alembert).
   const auto [dim, degree] = GetParam();
-  const double x_probe = 0.1, length = 0.2;
-  const std::string name = "v1_" + std::to_string(dim) + "d_q" + std::to_string(degree);
-  const std::string text = bar(dim, length, 200, degree, 3.2e-5, name) +
-                           boundary(0, "velocity", "x", raised_cosine + (dim == 3 ? "; 0; 0" : "; 0")) +
-                           boundary(1, "non-reflecting") + probe("p", x_probe, dim);
-  std::ostringstream log;
-  app::run(deck(text), MPI_COMM_WORLD, log);
-  const Series series = read_probe("output/" + name, "p");
-  ASSERT_GT(series.t.size(), 100u);
-
-  const auto [t_peak, v_peak]     = peak(series, series.v, 0, 3.2e-5);
-  const auto [t_speak, s_peak]    = peak(series, series.s, 0, 3.2e-5);
-  const double arrival            = t_peak - pulse / 2;
-  const double arrival_error      = std::abs(arrival - x_probe / c_p) / (x_probe / c_p);
-  const double amplitude_error    = std::abs(v_peak - v0) / v0;
-  const double stress_error       = std::abs(s_peak - rho * c_p * v0) / (rho * c_p * v0);
+  const double x_probe = 0.1;
+  const auto   r = run_pulse(dim, degree, "v1_" + std::to_string(dim) + "d_q" + std::to_string(degree));
+  const double arrival_error   = std::abs(r.arrival - x_probe / c_p) / (x_probe / c_p);
+  const double amplitude_error = std::abs(r.v_peak - v0) / v0;
+  const double stress_error    = std::abs(r.s_peak - rho * c_p * v0) / (rho * c_p * v0);
   if (root())
-    std::cout << "  V1 " << dim << "D Q" << degree << ": arrival " << arrival << " s vs " << x_probe / c_p
-              << " s (error " << arrival_error << "), amplitude " << v_peak << " m/s (error "
-              << amplitude_error << "), |sigma_xx| " << s_peak << " Pa (error " << stress_error << ")\n";
+    std::cout << "  V1 " << dim << "D Q" << degree << ": arrival " << r.arrival << " s vs " << x_probe / c_p
+              << " s (error " << arrival_error << "), amplitude " << r.v_peak << " m/s (error "
+              << amplitude_error << "), |sigma_xx| " << r.s_peak << " Pa (error " << stress_error << ")\n";
   EXPECT_LT(arrival_error, 0.005);
   EXPECT_LT(amplitude_error, 0.01);
   EXPECT_LT(stress_error, 0.01);
-  (void)t_speak;
 }
 
 TEST(V1PlaneStress, PulseTravelsAtThePlaneStressPWaveSpeed)
@@ -149,30 +166,18 @@ TEST(V1PlaneStress, PulseTravelsAtThePlaneStressPWaveSpeed)
   // plane (eps_yy = 0) and sigma_zz = 0, so the pulse travels at c = sqrt(E / (rho (1 - nu^2)))
   // (the plane-stress P-wave modulus lambda* + 2 mu, lambda* = 2 lambda mu / (lambda + 2 mu);
   // Timoshenko & Goodier, Sec. 7), 9.6 % slower than the plane-strain c_p at nu = 0.3, with sigma_xx = rho c v0.
-  const double      c_ps = std::sqrt(E / (rho * (1 - nu * nu)));
-  const double      x_probe = 0.1, length = 0.2;
-  const std::string name = "v1_2d_plane_stress";
-  std::string       text = bar(2, length, 200, 2, 3.2e-5, name) +
-                           boundary(0, "velocity", "x", raised_cosine + "; 0") + boundary(1, "non-reflecting") +
-                           probe("p", x_probe, 2);
-  text.replace(text.find(" set end time"), 0, " set 2D model = plane stress\n");
-  std::ostringstream log;
-  app::run(deck(text), MPI_COMM_WORLD, log);
-  const Series series = read_probe("output/" + name, "p");
-  ASSERT_GT(series.t.size(), 100u);
-  const auto [t_peak, v_peak] = peak(series, series.v, 0, 3.2e-5);
-  const auto [t_speak, s_peak] = peak(series, series.s, 0, 3.2e-5);
-  const double arrival         = t_peak - pulse / 2;
-  const double arrival_error   = std::abs(arrival - x_probe / c_ps) / (x_probe / c_ps);
-  const double stress_error    = std::abs(s_peak - rho * c_ps * v0) / (rho * c_ps * v0);
+  const double c_ps = std::sqrt(E / (rho * (1 - nu * nu)));
+  const double x_probe = 0.1;
+  const auto   r = run_pulse(2, 2, "v1_2d_plane_stress", true);
+  const double arrival_error = std::abs(r.arrival - x_probe / c_ps) / (x_probe / c_ps);
+  const double stress_error  = std::abs(r.s_peak - rho * c_ps * v0) / (rho * c_ps * v0);
   if (root())
-    std::cout << "  V1 2D plane stress Q2: arrival " << arrival << " s vs " << x_probe / c_ps << " s (error "
-              << arrival_error << "; plane strain would be " << x_probe / c_p << " s), amplitude " << v_peak
-              << " m/s, |sigma_xx| " << s_peak << " Pa (error " << stress_error << ")\n";
+    std::cout << "  V1 2D plane stress Q2: arrival " << r.arrival << " s vs " << x_probe / c_ps << " s (error "
+              << arrival_error << "; plane strain would be " << x_probe / c_p << " s), amplitude " << r.v_peak
+              << " m/s, |sigma_xx| " << r.s_peak << " Pa (error " << stress_error << ")\n";
   EXPECT_LT(arrival_error, 0.005);
-  EXPECT_LT(std::abs(v_peak - v0) / v0, 0.01);
+  EXPECT_LT(std::abs(r.v_peak - v0) / v0, 0.01);
   EXPECT_LT(stress_error, 0.01);
-  (void)t_speak;
 }
 
 INSTANTIATE_TEST_SUITE_P(FarField, V1,
