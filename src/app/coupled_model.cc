@@ -48,7 +48,7 @@ namespace shard::app
     class CoupledModel : public RunModel
     {
     public:
-      CoupledModel(const io::Input &input_, const MPI_Comm comm_)
+      CoupledModel(const io::Input &input_, const MPI_Comm comm_, const std::string &restart)
         : input(input_)
         , fe_input(with_reference_moduli(input_))
         , comm(comm_)
@@ -56,7 +56,7 @@ namespace shard::app
         , probes(input_)
       {
         const std::string &file = input.file;
-        io::create_mesh(input, tria);
+        io::create_mesh(input, tria, restart.empty() ? "" : checkpoint_mesh_file(restart));
         const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
         const auto  &in    = input.peridynamics;
         const double delta = in.delta();
@@ -235,6 +235,21 @@ namespace shard::app
       void record(const double t) override { probes.record(t, field->probe_values()); }
       void flush() const override { probes.flush(); }
       std::string side_files() const override { return probes.side_files(); }
+      std::vector<std::size_t> table_rows() const override { return {probes.n_rows()}; }
+      void restore_tables(const std::vector<std::size_t> &rows) override { probes.restore(rows.at(0)); }
+
+      std::vector<double>
+      save_checkpoint(const std::string &folder) override
+      {
+        pd_system->save_checkpoint(folder);
+        return field->save_checkpoint(checkpoint_mesh_file(folder));
+      }
+      void
+      load_checkpoint(const std::string &folder, const std::vector<double> &scalars) override
+      {
+        pd_system->load_checkpoint(folder);
+        field->load_checkpoint(scalars);
+      }
 
       std::string
       write_snapshot(const std::string &folder, const unsigned int counter, const double t) override
@@ -431,10 +446,10 @@ namespace shard::app
   } // namespace
 
   std::unique_ptr<RunModel>
-  make_coupled_model(const io::Input &input, const MPI_Comm comm)
+  make_coupled_model(const io::Input &input, const MPI_Comm comm, const std::string &restart)
   {
     if (input.dimension == 2)
-      return std::make_unique<CoupledModel<2>>(input, comm);
-    return std::make_unique<CoupledModel<3>>(input, comm);
+      return std::make_unique<CoupledModel<2>>(input, comm, restart);
+    return std::make_unique<CoupledModel<3>>(input, comm, restart);
   }
 } // namespace shard::app

@@ -36,7 +36,7 @@ commands:
 
 exit codes: 0 success, 1 internal failure, 2 bad input (also a problem too large for the
 machine's memory), 3 numerical blow-up, 4 output could not be written (disk full, quota),
-130 / 143 interrupted by SIGINT / SIGTERM (history.csv and run.json say how far it got)
+130 / 143 interrupted by SIGINT / SIGTERM (a checkpoint is written: shard run INPUT --restart)
 )";
 
   /// `shard <command> --help`: the usage of one command.
@@ -44,13 +44,23 @@ machine's memory), 3 numerical blow-up, 4 output could not be written (disk full
   command_usage(const std::string &command)
   {
     if (command == "run")
-      return R"(usage: shard run [INPUT]
+      return R"(usage: shard run [INPUT] [--restart [FOLDER]]
 
 Run the simulation of INPUT (.prm or .json; every key: shard print-parameters). Without INPUT,
 the embedded default example (examples/wave_bar/wave_bar.prm). Output goes to Output/folder
 (default output/<input name>): solution.pvd (ParaView), history.csv, parameters.prm, run.json.
-In parallel: mpirun -np N shard run INPUT. SIGINT / SIGTERM stop the run cleanly after the
-current step (exit 130 / 143, run.json status "interrupted").
+In parallel: mpirun -np N shard run INPUT.
+
+Checkpoints: 'Output/checkpoint interval' (simulated time) and 'Output/checkpoint wall
+interval' (wall-clock time) write FOLDER/checkpoints/step-N, the last two kept. SIGINT /
+SIGTERM stop the run cleanly after the current step, with a checkpoint (exit 130 / 143,
+run.json status "interrupted").
+
+--restart [FOLDER]  continue the run of INPUT from the newest complete checkpoint in FOLDER
+                    (default: the input's Output/folder) on any number of ranks, appending to
+                    its history.csv, probes.csv / bodies.csv and solution.pvd. The input must
+                    pose the same problem: only the end time, 'Time/max steps' and the Output
+                    keys may differ (else exit 2, naming the key).
 )";
     if (command == "check")
       return R"(usage: shard check INPUT
@@ -161,19 +171,38 @@ shard material input.
       }
     if (command == "run" || command == "check")
       {
-        if (args.size() > 2)
-          throw shard::InputError("", args[2], "unexpected argument; usage: shard " + command + " INPUT");
-        if (command == "check" && args.size() < 2)
+        // run [INPUT] [--restart [FOLDER]]
+        std::vector<std::string> positional;
+        shard::app::RunOptions   options;
+        for (std::size_t i = 1; i < args.size(); ++i)
+          if (args[i] == "--restart" && command == "run")
+            {
+              options.restart = true;
+              if (i + 1 < args.size() && args[i + 1].rfind("--", 0) != 0)
+                options.restart_folder = args[++i];
+            }
+          else if (args[i].rfind("--restart=", 0) == 0 && command == "run")
+            options.restart = true, options.restart_folder = args[i].substr(10);
+          else if (args[i].rfind("--", 0) == 0)
+            throw shard::InputError("", args[i], "unknown option; usage: shard " + command +
+                                                   (command == "run" ? " [INPUT] [--restart [FOLDER]]" : " INPUT"));
+          else
+            positional.push_back(args[i]);
+        if (positional.size() > 1)
+          throw shard::InputError("", positional[1], "unexpected argument; usage: shard " + command + " INPUT");
+        if (command == "check" && positional.empty())
           throw shard::InputError("", "", "usage: shard check INPUT");
+        if (options.restart && positional.empty())
+          throw shard::InputError("", "--restart", "a restart needs the run's input: shard run INPUT --restart [FOLDER]");
         const shard::io::Input input =
-          args.size() == 2 ? shard::io::read_input(args[1]) :
-                             shard::io::read_input_from_string(shard::app::default_example(), "wave_bar.prm");
+          !positional.empty() ? shard::io::read_input(positional[0]) :
+                                shard::io::read_input_from_string(shard::app::default_example(), "wave_bar.prm");
         std::ostream null_stream(nullptr);
         std::ostream &log = root ? std::cout : null_stream;
         if (command == "check")
           shard::app::check(input, comm, log);
         else
-          shard::app::run(input, comm, log);
+          shard::app::run(input, comm, log, options);
         return shard::exit_code::success;
       }
     throw shard::InputError("", "", "unknown command '" + command + "'; see shard --help");

@@ -711,6 +711,20 @@ Expressions::operator()(const Vector3d &x, const double t) const
 
       void flush() const override { bodies_table.flush(); }
       std::string side_files() const override { return ", bodies.csv"; }
+      std::vector<std::size_t> table_rows() const override { return {bodies_table.n_rows()}; }
+      void restore_tables(const std::vector<std::size_t> &rows) override { bodies_table.restore(rows.at(0)); }
+
+      std::vector<double>
+      save_checkpoint(const std::string &folder) override
+      {
+        pd_system->save_checkpoint(folder);
+        return {};
+      }
+      void
+      load_checkpoint(const std::string &folder, const std::vector<double> &) override
+      {
+        pd_system->load_checkpoint(folder);
+      }
 
       std::string
       write_snapshot(const std::string &folder, const unsigned int counter, const double t) override

@@ -45,6 +45,15 @@ namespace shard::app
 
     /// Write the snapshot `counter` at time t (collective); returns the file the .pvd names.
     virtual std::string write_snapshot(const std::string &folder, unsigned int counter, double t) = 0;
+
+    /// Checkpoint (collective): the state of every system into `folder` (which exists and is
+    /// empty); returns the replicated scalars the driver stores with it.
+    virtual std::vector<double> save_checkpoint(const std::string &folder) = 0;
+    /// Restore (collective) a model constructed with that folder as its restart folder.
+    virtual void load_checkpoint(const std::string &folder, const std::vector<double> &scalars) = 0;
+    /// Rows of the side tables (probes.csv, bodies.csv), and their restoration at a restart.
+    virtual std::vector<std::size_t> table_rows() const { return {}; }
+    virtual void                     restore_tables(const std::vector<std::size_t> &rows) { (void)rows; }
   };
 
   /// probes.csv: the values of the input's probes per recorded time (rank 0 writes), shared by
@@ -56,6 +65,8 @@ namespace shard::app
     void        record(double t, const std::vector<fem::ProbeValues> &values);
     void        flush() const;
     std::string side_files() const { return input.probes.empty() ? "" : ", probes.csv"; }
+    std::size_t n_rows() const { return table.n_rows(); }
+    void        restore(std::size_t rows) { table.restore(rows); }
 
   private:
     const io::Input &input;
@@ -64,6 +75,10 @@ namespace shard::app
 
   /// The all-peridynamic model of Problem/model = pd (src/app/pd_model.cc).
   std::unique_ptr<RunModel> make_pd_model(const io::Input &input, MPI_Comm comm);
-  /// The FE far field with a blended peridynamic core of Problem/model = coupled (coupled_model.cc).
-  std::unique_ptr<RunModel> make_coupled_model(const io::Input &input, MPI_Comm comm);
+  /// The FE far field with a blended peridynamic core of Problem/model = coupled (coupled_model.cc);
+  /// `restart` (a checkpoint folder, or empty): its mesh is the one saved there.
+  std::unique_ptr<RunModel> make_coupled_model(const io::Input &input, MPI_Comm comm, const std::string &restart);
+
+  /// The file of a checkpoint folder that holds the mesh and the FE vectors (Triangulation::save).
+  inline std::string checkpoint_mesh_file(const std::string &folder) { return folder + "/mesh"; }
 } // namespace shard::app

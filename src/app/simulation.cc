@@ -1,3 +1,4 @@
+#include "checkpoint.h"
 #include "run_model.h"
 #include "size_estimate.h"
 
@@ -21,6 +22,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <sstream>
@@ -235,13 +237,13 @@ namespace shard::app
     class FeModel : public RunModel
     {
     public:
-      FeModel(const io::Input &input_, const MPI_Comm comm_)
+      FeModel(const io::Input &input_, const MPI_Comm comm_, const std::string &restart)
         : input(input_)
         , comm(comm_)
         , tria(comm_)
         , probes(input_)
       {
-        io::create_mesh(input, tria);
+        io::create_mesh(input, tria, restart.empty() ? "" : checkpoint_mesh_file(restart));
         field = std::make_unique<fem::ElasticFarField<dim>>(input, tria);
         mass  = field->total_mass(); // collective: here, on every rank, not in report()
       }
@@ -291,6 +293,19 @@ namespace shard::app
         return field->write_vtu(folder, counter, t);
       }
 
+      std::vector<double>
+      save_checkpoint(const std::string &folder) override
+      {
+        return field->save_checkpoint(checkpoint_mesh_file(folder));
+      }
+      void
+      load_checkpoint(const std::string &, const std::vector<double> &scalars) override
+      {
+        field->load_checkpoint(scalars);
+      }
+      std::vector<std::size_t> table_rows() const override { return {probes.n_rows()}; }
+      void restore_tables(const std::vector<std::size_t> &rows) override { probes.restore(rows.at(0)); }
+
     private:
       const io::Input                           &input;
       MPI_Comm                                   comm;
@@ -301,34 +316,38 @@ namespace shard::app
     };
 
     std::unique_ptr<RunModel>
-    make_model(const io::Input &input, const MPI_Comm comm)
+    make_model(const io::Input &input, const MPI_Comm comm, const std::string &restart)
     {
       if (input.model == "pd")
         return make_pd_model(input, comm);
       if (input.model == "coupled")
-        return make_coupled_model(input, comm);
+        return make_coupled_model(input, comm, restart);
       if (input.dimension == 2)
-        return std::make_unique<FeModel<2>>(input, comm);
-      return std::make_unique<FeModel<3>>(input, comm);
+        return std::make_unique<FeModel<2>>(input, comm, restart);
+      return std::make_unique<FeModel<3>>(input, comm, restart);
     }
 
     class Driver
     {
     public:
-      Driver(const io::Input &input_, const MPI_Comm comm_, std::ostream &log_)
+      /// `restart`: the checkpoint folder to continue from and its driver state (empty: a new run).
+      Driver(const io::Input &input_, const MPI_Comm comm_, std::ostream &log_, std::string restart_ = "",
+             DriverState saved_ = {})
         : input(input_)
         , comm(comm_)
         , rank(Utilities::MPI::this_mpi_process(comm_))
         , log(log_)
+        , restart(std::move(restart_))
+        , saved(std::move(saved_))
       {
         const auto start = Clock::now();
         check_end_time(input);
         check_wave_speeds(input);
         size = estimate_size(input, comm);
         check_size(input, size); // before anything large is allocated
-        model = make_model(input, comm);
+        model = make_model(input, comm, restart);
         const double stable = model->system().stable_time_step();
-        plan                = plan_steps(input, stable);
+        plan                = restart.empty() ? plan_steps(input, stable) : plan_restart();
         summary.dimension     = input.dimension;
         model->summarise(summary);
         summary.stable_dt     = stable;
@@ -345,6 +364,9 @@ namespace shard::app
         if (rank != 0)
           return;
         log << "input       " << input.file << "\n";
+        if (!restart.empty())
+          log << "restart     from " << restart << " (step " << saved.step << ", t = " << saved.time << " s, "
+              << saved.ranks << " rank(s))\n";
         model->report(log);
         report_size(log, size);
         log << plan.warning;
@@ -363,24 +385,45 @@ namespace shard::app
         auto                &system = model->system();
         time::VelocityVerlet integrator(system);
         const auto           start_stepping = Clock::now();
-        try
+        const bool           restarted      = !restart.empty();
+        if (restarted)
           {
-            // Before any file is written: a non-finite initial state is the input's doing.
-            integrator.initialise(0.0);
+            model->load_checkpoint(restart, saved.model_scalars);
+            integrator.restore(saved.time, saved.step, saved.initial_stored);
+            const auto &e = saved.initial_energies;
+            if (e.size() != 5)
+              throw InputError(restart + "/driver.txt", "", "unreadable checkpoint: 5 initial energies expected");
+            summary.initial.kinetic = e[0], summary.initial.strain = e[1], summary.initial.external_work = e[2];
+            summary.initial.work_magnitude = e[3], summary.initial.dissipated = e[4];
           }
-        catch (const NumericalError &e)
-          {
-            throw InputError(input.file, "", e.what());
-          }
-        summary.initial = system.energies();
+        else
+          try
+            {
+              // Before any file is written: a non-finite initial state is the input's doing.
+              integrator.initialise(0.0);
+              summary.initial = system.energies();
+            }
+          catch (const NumericalError &e)
+            {
+              throw InputError(input.file, "", e.what());
+            }
 
         prepare_output_folder(input, comm);
         const std::string folder = input.output_folder;
         if (rank == 0)
-          write_file_atomically(folder + "/parameters.prm", input.parameters_prm);
+          {
+            // A new run replaces the tables of an earlier one in this folder, so that run's
+            // checkpoints no longer match them.
+            if (!restarted)
+              {
+                std::error_code ec;
+                std::filesystem::remove_all(checkpoints_folder(folder), ec);
+              }
+            write_file_atomically(folder + "/parameters.prm", input.parameters_prm);
+          }
         // Replaces the run.json of an earlier run in this folder at once; a run killed by
         // SIGKILL leaves "running", the last snapshot and the rows flushed with it.
-        write_run_json(0, "running");
+        write_run_json(integrator.n_steps(), "running");
 
         io::PvdSeries            series(folder + "/solution.pvd");
         std::vector<std::string> columns{"step",          "time",          "dt", "kinetic_energy", "strain_energy",
@@ -389,10 +432,11 @@ namespace shard::app
           columns.push_back(c);
         io::CsvTable history(folder + "/history.csv", columns);
 
-        unsigned int counter      = 0;
-        double       next_output  = 0;
-        double       next_history = 0;
-        const double tolerance    = 1e-6 * plan.dt;
+        unsigned int counter         = 0;
+        double       next_output     = 0;
+        double       next_history    = 0;
+        double       next_checkpoint = input.checkpoint_interval;
+        const double tolerance       = 1e-6 * plan.dt;
         Progress     progress(log, plan.steps * plan.dt, rank == 0);
 
         unsigned long recorded_step = 0;
@@ -439,31 +483,136 @@ namespace shard::app
             cursor += std::max(interval, plan.dt);
         };
 
+        // What the output has reached. A run's last step records a row and a snapshot whether or
+        // not their interval is due; a checkpoint of the last step counts only the due ones, so
+        // that a restart with a later end time writes what the longer run would have.
+        struct Cursors
+        {
+          unsigned int             counter = 0;
+          std::size_t              pvd_entries = 0, history_rows = 0;
+          std::vector<std::size_t> table_rows;
+          unsigned long            recorded_step = 0;
+        };
+        auto cursors = [&]() {
+          return Cursors{counter, series.entries().size(), history.n_rows(), model->table_rows(), recorded_step};
+        };
+        // A checkpoint of the state after the current step (collective): the tables are flushed
+        // first, so the rows it counts are on disk.
+        auto checkpoint = [&](const Cursors &c) {
+          const auto start = Clock::now();
+          flush_tables();
+          MPI_Barrier(comm);
+          const std::string where = write_checkpoint(folder, integrator.n_steps(), comm, [&](const std::string &dir) {
+            DriverState s;
+            s.model_scalars   = model->save_checkpoint(dir);
+            s.ranks           = static_cast<int>(Utilities::MPI::n_mpi_processes(comm));
+            s.step            = integrator.n_steps();
+            s.time            = integrator.time();
+            s.dt              = plan.dt;
+            s.planned_steps   = plan.steps;
+            s.end_time        = input.end_time;
+            s.max_steps       = input.max_steps;
+            s.initial_stored  = integrator.initial_stored_energy();
+            s.counter         = c.counter;
+            s.next_output     = next_output;
+            s.next_history    = next_history;
+            s.next_checkpoint = next_checkpoint;
+            s.recorded_step   = c.recorded_step;
+            s.history_rows    = c.history_rows;
+            s.table_rows      = c.table_rows;
+            const auto &e     = summary.initial;
+            s.initial_energies = {e.kinetic, e.strain, e.external_work, e.work_magnitude, e.dissipated};
+            s.pvd.assign(series.entries().begin(), series.entries().begin() + c.pvd_entries);
+            s.parameters      = input.parameters_prm;
+            return s;
+          });
+          wall_output += seconds_since(start);
+          last_checkpoint_wall = Clock::now();
+          return where;
+        };
+        // The wall-clock interval is decided by rank 0's clock, so every rank writes together.
+        auto wall_checkpoint_due = [&]() {
+          if (!(input.checkpoint_wall_interval > 0))
+            return false;
+          int due = seconds_since(last_checkpoint_wall) >= input.checkpoint_wall_interval ? 1 : 0;
+          MPI_Bcast(&due, 1, MPI_INT, 0, comm);
+          return due != 0;
+        };
+        const bool checkpoints = input.checkpoint_interval > 0 || input.checkpoint_wall_interval > 0;
+
         InterruptGuard interrupts;
         try
           {
-            record_history();
-            next_history += input.history_interval;
-            write_output();
-            next_output += input.output_interval;
+            if (restarted)
+              {
+                // The output of the run up to its checkpoint, as it was then.
+                std::string error;
+                if (rank == 0)
+                  try
+                    {
+                      history.restore(saved.history_rows);
+                      model->restore_tables(saved.table_rows);
+                      series.restore(saved.pvd);
+                    }
+                  catch (const InputError &e)
+                    {
+                      error = e.what();
+                    }
+                error = Utilities::MPI::broadcast(comm, error, 0);
+                if (!error.empty())
+                  throw InputError("", "", error + " (the output folder no longer matches its checkpoint)");
+                counter         = saved.counter;
+                next_output     = saved.next_output;
+                next_history    = saved.next_history;
+                next_checkpoint = saved.next_checkpoint;
+                recorded_step   = saved.recorded_step;
+              }
+            else
+              {
+                record_history();
+                next_history += input.history_interval;
+                write_output();
+                next_output += input.output_interval;
+              }
+            Cursors due_only; // at the last step: the output without the forced row and snapshot
             while (integrator.n_steps() < plan.steps)
               {
                 integrator.step(plan.dt);
-                const bool last = integrator.n_steps() == plan.steps;
-                if (integrator.time() >= next_history - tolerance || last)
+                const bool last        = integrator.n_steps() == plan.steps;
+                const bool history_due = integrator.time() >= next_history - tolerance;
+                const bool output_due  = input.output_interval > 0 && integrator.time() >= next_output - tolerance;
+                if (history_due)
                   {
                     record_history();
                     advance(next_history, input.history_interval);
                   }
-                if ((input.output_interval > 0 && integrator.time() >= next_output - tolerance) || last)
+                if (output_due)
                   {
                     write_output();
                     advance(next_output, input.output_interval);
                   }
+                if (last)
+                  {
+                    due_only = cursors();
+                    if (!history_due)
+                      record_history();
+                    if (!output_due)
+                      write_output();
+                  }
+                const bool interval_due =
+                  input.checkpoint_interval > 0 && integrator.time() >= next_checkpoint - tolerance;
+                if (interval_due)
+                  advance(next_checkpoint, input.checkpoint_interval);
+                if ((interval_due || wall_checkpoint_due()) && !last)
+                  checkpoint(cursors());
                 progress.update(integrator.n_steps(), integrator.time());
                 if (const int signal = InterruptGuard::pending(comm); signal != 0 && !last)
                   {
-                    // The state is finite and complete: keep this step's row, say how far it got.
+                    // The state is finite and complete: keep this step's row, write a checkpoint,
+                    // say how far it got and how to go on.
+                    // (The checkpoint counts the rows that were due; this step's extra row is
+                    // for the reader of history.csv, a restart drops it.)
+                    const std::string where = checkpoint(cursors());
                     if (recorded_step != integrator.n_steps())
                       record_history();
                     flush_tables();
@@ -472,11 +621,14 @@ namespace shard::app
                     MPI_Barrier(comm);
                     std::ostringstream msg;
                     msg << "interrupted by " << InterruptGuard::name(signal) << " at step " << integrator.n_steps()
-                        << " of " << plan.steps << ", t = " << integrator.time() << " s; " << folder
-                        << "/history.csv and run.json (status \"interrupted\") record how far the run got";
+                        << " of " << plan.steps << " (t = " << integrator.time() << " s); checkpoint " << where
+                        << "; continue with: shard run " << input.file << " --restart " << folder;
                     throw Interrupted(msg.str(), signal);
                   }
               }
+            // The end of the run, for a restart with a later end time.
+            if (checkpoints && plan.steps > 0)
+              checkpoint(due_only);
           }
         catch (const NumericalError &)
           {
@@ -537,6 +689,38 @@ namespace shard::app
       SizeEstimate              size;
       Plan                      plan;
       double wall_setup = 0, wall_stepping = 0, wall_output = 0;
+      std::string               restart; ///< checkpoint folder of a restart, or empty
+      DriverState               saved;   ///< its driver state
+      Clock::time_point         last_checkpoint_wall = Clock::now();
+
+      /// The step plan of a restart: the checkpoint's step; its step count, or the count that
+      /// reaches a changed end time (or max steps) with that step.
+      Plan
+      plan_restart() const
+      {
+        Plan p;
+        p.dt = saved.dt;
+        if (input.end_time == saved.end_time && input.max_steps == saved.max_steps)
+          p.steps = saved.planned_steps;
+        else
+          {
+            double n = static_cast<double>(saved.step) + std::max(std::ceil((input.end_time - saved.time) / saved.dt - 1e-9), 0.0);
+            if (input.max_steps > 0)
+              n = std::min(n, static_cast<double>(input.max_steps));
+            if (!(n <= max_planned_steps))
+              throw InputError(input.file, "Problem/end time",
+                               "the restarted run would need " + number_text(n, 3) + " steps of " + number_text(saved.dt) +
+                                 " s, more than " + number_text(max_planned_steps, 3));
+            p.steps = static_cast<unsigned long>(n);
+          }
+        if (p.steps <= saved.step)
+          throw InputError(input.file, "Problem/end time",
+                           "the checkpoint is at step " + std::to_string(saved.step) + ", t = " + number_text(saved.time) +
+                             " s: with end time " + number_text(input.end_time) + " s" +
+                             (input.max_steps > 0 ? " and max steps " + std::to_string(input.max_steps) : std::string()) +
+                             " nothing is left to run; raise the end time to continue");
+        return p;
+      }
 
       void
       write_run_json(const unsigned long steps, const std::string &status) const
@@ -566,9 +750,10 @@ namespace shard::app
     };
 
     RunSummary
-    execute(const io::Input &input, const MPI_Comm comm, std::ostream &log, const bool check_only)
+    execute(const io::Input &input, const MPI_Comm comm, std::ostream &log, const bool check_only,
+            const std::string &restart = "", const DriverState &saved = {})
     {
-      Driver driver(input, comm, log);
+      Driver driver(input, comm, log, restart, saved);
       driver.report();
       log << std::flush; // a run that hangs or is killed later still leaves its start-up report
       if (check_only)
@@ -584,8 +769,39 @@ namespace shard::app
   }
 
   RunSummary
-  run(const io::Input &input, const MPI_Comm comm, std::ostream &log)
+  run(const io::Input &input_, const MPI_Comm comm, std::ostream &log, const RunOptions &options)
   {
-    return execute(input, comm, log, false);
+    if (!options.restart)
+      return execute(input_, comm, log, false);
+    // A restart: the newest complete checkpoint of the output folder, its driver state, and the
+    // check that this input poses the same problem (rank 0 reads, every rank gets the result).
+    io::Input input = input_;
+    if (!options.restart_folder.empty())
+      input.output_folder = options.restart_folder;
+    std::string where, text, error;
+    if (Utilities::MPI::this_mpi_process(comm) == 0)
+      {
+        where = newest_checkpoint(input.output_folder);
+        if (where.empty())
+          error = "no complete checkpoint in '" + checkpoints_folder(input.output_folder) +
+                  "' (set 'Output/checkpoint interval', or interrupt a run with SIGINT / SIGTERM, to write one)";
+        else
+          {
+            std::ifstream in(where + "/driver.txt", std::ios::binary);
+            std::ostringstream content;
+            content << in.rdbuf();
+            text = content.str();
+            if (!in)
+              error = "cannot read '" + where + "/driver.txt'";
+          }
+      }
+    error = Utilities::MPI::broadcast(comm, error, 0);
+    if (!error.empty())
+      throw InputError(input.file, "", error);
+    where = Utilities::MPI::broadcast(comm, where, 0);
+    text  = Utilities::MPI::broadcast(comm, text, 0);
+    const DriverState saved = parse_driver_state(text, where + "/driver.txt");
+    check_same_problem(saved.parameters, input.parameters_prm, input.file);
+    return execute(input, comm, log, false, where, saved);
   }
 } // namespace shard::app

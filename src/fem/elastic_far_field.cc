@@ -3,6 +3,7 @@
 #include <shard/fem/elastic_far_field.h>
 
 #include <deal.II/base/quadrature_lib.h>
+#include <deal.II/distributed/solution_transfer.h>
 #include <deal.II/dofs/dof_tools.h>
 #include <deal.II/fe/fe_q.h>
 #include <deal.II/fe/fe_values.h>
@@ -664,6 +665,62 @@ namespace shard::fem
     current_energies.external_work  = external_work;
     current_energies.work_magnitude = work_magnitude;
     v.update_ghost_values();
+  }
+
+  // The vectors that carry over a step boundary: u, v, a (the next half kick) and f_applied_old
+  // (the trapezoidal work of the next step); du, the forces and the coupling force are recomputed
+  // before they are read.
+  template <int dim>
+  std::vector<double>
+  ElasticFarField<dim>::save_checkpoint(const std::string &mesh_file) const
+  {
+    const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+    std::vector<VectorType> ghosted(4);
+    const VectorType       *state[] = {&u, &v, &a, &f_applied_old};
+    for (unsigned int k = 0; k < 4; ++k)
+      {
+        ghosted[k].reinit(dof_handler.locally_owned_dofs(), relevant, comm);
+        ghosted[k].copy_locally_owned_data_from(*state[k]);
+        ghosted[k].update_ghost_values();
+      }
+    parallel::distributed::SolutionTransfer<dim, VectorType> transfer(dof_handler);
+    transfer.prepare_for_serialization(std::vector<const VectorType *>{&ghosted[0], &ghosted[1], &ghosted[2], &ghosted[3]});
+    tria.save(mesh_file);
+    return {external_work,
+            work_magnitude,
+            current_energies.kinetic,
+            current_energies.strain,
+            current_energies.external_work,
+            current_energies.work_magnitude,
+            current_energies.dissipated};
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::load_checkpoint(const std::vector<double> &scalars)
+  {
+    if (scalars.size() != 7)
+      throw std::invalid_argument("far field checkpoint: 7 scalars expected, got " + std::to_string(scalars.size()));
+    // SolutionTransfer writes every dof of the owned cells, so the vectors need the ghost entries.
+    const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+    std::vector<VectorType> loaded(4);
+    for (auto &x : loaded)
+      x.reinit(dof_handler.locally_owned_dofs(), relevant, comm);
+    parallel::distributed::SolutionTransfer<dim, VectorType> transfer(dof_handler);
+    std::vector<VectorType *>                                 targets{&loaded[0], &loaded[1], &loaded[2], &loaded[3]};
+    transfer.deserialize(targets);
+    VectorType *state[] = {&u, &v, &a, &f_applied_old};
+    for (unsigned int k = 0; k < 4; ++k)
+      state[k]->copy_locally_owned_data_from(loaded[k]);
+    u.update_ghost_values();
+    v.update_ghost_values();
+    external_work                   = scalars[0];
+    work_magnitude                  = scalars[1];
+    current_energies.kinetic        = scalars[2];
+    current_energies.strain         = scalars[3];
+    current_energies.external_work  = scalars[4];
+    current_energies.work_magnitude = scalars[5];
+    current_energies.dissipated     = scalars[6];
   }
 
   template <int dim>

@@ -989,6 +989,13 @@ namespace shard::io
                         "step [s]");
       prm.declare_entry("write vtu", "true", Patterns::Bool(),
                         "Write the solution.pvd series (false: histories only)");
+      prm.declare_entry("checkpoint interval", "0", Patterns::Double(0, max_double),
+                        "Simulated time between checkpoints in <folder>/checkpoints (the last two are "
+                        "kept; `shard run INPUT --restart` continues from the newest); 0 = none but the "
+                        "one written when the run is interrupted [s]");
+      prm.declare_entry("checkpoint wall interval", "0", Patterns::Double(0, max_double),
+                        "Wall-clock time between checkpoints, for runs under a batch system's time "
+                        "limit; 0 = none [s]");
       prm.leave_subsection();
     }
 
@@ -1728,6 +1735,8 @@ namespace shard::io
       in.output_interval  = output.real("interval");
       in.history_interval = output.real("history interval");
       in.write_vtu        = output.flag("write vtu");
+      in.checkpoint_interval      = output.real("checkpoint interval");
+      in.checkpoint_wall_interval = output.real("checkpoint wall interval");
       prm.leave_subsection();
       if (in.output_folder.empty())
         in.output_folder = "output/" + in.base_name;

@@ -11,6 +11,7 @@
 #include <deal.II/grid/tria.h>
 
 #include <algorithm>
+#include <filesystem>
 #include <cmath>
 #include <map>
 #include <fstream>
@@ -153,7 +154,7 @@ namespace shard::io
 
   template <int dim>
   void
-  create_mesh(const Input &input, parallel::distributed::Triangulation<dim> &tria)
+  create_mesh(const Input &input, parallel::distributed::Triangulation<dim> &tria, const std::string &restore_from)
   {
     Triangulation<dim> coarse;
     if (input.mesh.source == "gmsh")
@@ -163,6 +164,22 @@ namespace shard::io
     check_ids(input, coarse);
 
     tria.copy_triangulation(coarse);
+    if (!restore_from.empty())
+      {
+        for (const std::string suffix : {"", ".info"})
+          if (!std::filesystem::exists(restore_from + suffix))
+            throw InputError(restore_from + suffix, "", "the checkpoint's mesh file is missing");
+        try
+          {
+            tria.load(restore_from);
+          }
+        catch (const std::exception &e)
+          {
+            throw InputError(restore_from, "",
+                             std::string("the checkpoint's mesh cannot be read for this input's coarse mesh: ") + e.what());
+          }
+        return;
+      }
     tria.refine_global(input.mesh.global_refinements);
     for (unsigned int r = 0; r < input.mesh.local_refinements; ++r)
       {
@@ -312,6 +329,6 @@ namespace shard::io
   lattice_points_in_cell<2>(const TriaActiveIterator<CellAccessor<2, 2>> &, const double[3], double, double);
   template std::vector<std::array<long long, 3>>
   lattice_points_in_cell<3>(const TriaActiveIterator<CellAccessor<3, 3>> &, const double[3], double, double);
-  template void create_mesh<2>(const Input &, parallel::distributed::Triangulation<2> &);
-  template void create_mesh<3>(const Input &, parallel::distributed::Triangulation<3> &);
+  template void create_mesh<2>(const Input &, parallel::distributed::Triangulation<2> &, const std::string &);
+  template void create_mesh<3>(const Input &, parallel::distributed::Triangulation<3> &, const std::string &);
 } // namespace shard::io

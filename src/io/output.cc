@@ -1,4 +1,5 @@
 #include <shard/base/atomic_file.h>
+#include <shard/base/errors.h>
 #include <shard/io/output.h>
 
 #include <cmath>
@@ -27,6 +28,20 @@ namespace shard::io
         << name << "\"/>\n";
     s << "  </Collection>\n</VTKFile>\n";
     out.commit();
+  }
+
+  void
+  PvdSeries::restore(std::vector<std::pair<double, std::string>> entries)
+  {
+    if (entries.empty())
+      {
+        list.clear();
+        return;
+      }
+    auto last = entries.back();
+    entries.pop_back();
+    list = std::move(entries);
+    add(last.first, last.second);
   }
 
   CsvTable::CsvTable(std::string path_, std::vector<std::string> columns_)
@@ -64,6 +79,29 @@ namespace shard::io
     for (const auto &r : rows)
       out.stream() << r << '\n';
     out.commit();
+  }
+
+  void
+  CsvTable::restore(const std::size_t n)
+  {
+    rows.clear();
+    if (n == 0)
+      return;
+    std::ifstream in(path);
+    if (!in)
+      throw InputError(path, "", "missing: the checkpoint needs its first " + std::to_string(n) + " rows");
+    std::string header, expected;
+    for (std::size_t i = 0; i < columns.size(); ++i)
+      expected += (i ? "," : "") + columns[i];
+    std::getline(in, header);
+    if (header != expected)
+      throw InputError(path, "", "its header is '" + header + "', this run writes '" + expected + "'");
+    std::string line;
+    while (rows.size() < n && std::getline(in, line))
+      rows.push_back(line);
+    if (rows.size() < n)
+      throw InputError(path, "", "it has " + std::to_string(rows.size()) + " rows, the checkpoint needs " +
+                                   std::to_string(n));
   }
 
   std::size_t

@@ -1,6 +1,8 @@
 #include <shard/pd/halo.h>
 #include <shard/pd/system.h>
 
+#include "contact_list.h"
+
 #include <Eigen/Dense>
 #include <Eigen/Eigenvalues>
 
@@ -167,28 +169,6 @@ namespace shard::pd
     return std::pow(-std::log(u), 1.0 / modulus) / std::tgamma(1.0 + 1.0 / modulus);
   }
 
-  // ---------------------------------------------------------------------------------------------
-  // Contact pairs: a Verlet list of particle pairs (i < j) within r_c + skin, from a cell list
-  // over the current positions, rebuilt when any particle has moved more than skin / 2 since the
-  // last build (checked every search_interval steps).
-  struct PeridynamicSystem::ContactList
-  {
-    std::vector<std::int32_t> first, second;
-    std::vector<std::int32_t> bond; ///< index of the bond i -> j in the families, -1 if none
-    std::vector<double>       distance; ///< contact distance d of the pair [m]
-    std::vector<double>       stiffness; ///< k_c V_i V_j, k_c = factor x max(c_i, c_j) [N]
-    std::array<std::vector<double>, 3> y_at_build;
-    // Contact ghosts of the current configuration (MPI, after large motion: pd/halo.h), with
-    // their own pair list (owned i, ghost k): static data per ghost and the current positions.
-    bool                      ghosts_active = false;
-    std::vector<double>       ghost_static;  ///< per ghost: x, y, z (reference), volume, c, body
-    std::vector<double>       ghost_current; ///< per ghost: current x, y, z
-    std::vector<std::int32_t> ghost_first, ghost_second;
-    std::vector<double>       ghost_distance, ghost_stiffness;
-    double        cutoff = 0, radius = 0, skin = 0;
-    unsigned long checks = 0, builds = 0;
-  };
-
   PeridynamicSystem::PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models_,
                                        std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds,
                                        const MPI_Comm comm, const std::vector<std::size_t> &partition)
@@ -294,6 +274,59 @@ namespace shard::pd
 
   PeridynamicSystem::~PeridynamicSystem() = default;
 
+  // Every per-particle array, once: name, components, role, initial value (pd/fields.h). The
+  // force-pass gather `ends` (a struct per particle, sized by the pass) is the only per-particle
+  // scratch outside the registry; beta and tied are given by set_blending (coupled model).
+  void
+  PeridynamicSystem::declare_fields()
+  {
+    using R             = FieldRole;
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    fields.add("x", p.x, 1, R::reference);
+    fields.add("y", p.y, 1, R::reference);
+    fields.add("z", p.z, 1, R::reference);
+    fields.add("volume", p.volume, 1, R::reference);
+    fields.add("body", p.body, 1, R::reference);
+    fields.add("material", p.material, 1, R::reference);
+    fields.add("u", u, R::state);
+    fields.add("v", v, R::state);
+    fields.add("a", a, R::state); // the first half kick after a restart uses a_n
+    fields.add("f", f, R::scratch);
+    fields.add("model_index", model_index, 1, R::derived);
+    fields.add("density", rho, 1, R::derived);
+    fields.add("bond_scale", bond_scale, 1, R::derived);
+    // rebuild_shape also lowers psi and books dissipation: K^-1 is saved, never recomputed.
+    fields.add("Kinv", Kinv, 9, R::state);
+    fields.add("F", Fdef, 9, R::state, 0.0);
+    fields.add("A", Apk, 9, R::state); // ghosts' A is read by the force pass
+    fields.add("law_state", state, state_stride, R::state);
+    fields.add("stab_vector", stab_vector, 1, R::derived);
+    fields.add("stab_axial", stab_axial, 1, R::derived);
+    fields.add("weighted_volume0", weighted_volume0, 1, R::derived);
+    fields.add("weighted_volume", weighted_volume, 1, R::state);
+    fields.add("psi", psi, 1, R::state, 1.0);
+    fields.add("share_sum", share_sum, 1, R::state);
+    fields.add("share_lost", share_lost, 1, R::state);
+    fields.add("dirty", dirty, 1, R::state, 1.0);
+    fields.add("fragment", fragment, 1, R::state);
+    fields.add("break_check", break_check, 1, R::derived);
+    fields.add("damage_now", damage_now, 1, R::state);
+    fields.add("stretch_limit", stretch_limit, 1, R::derived, inf);
+    fields.add("damage_limit", damage_limit, 1, R::derived, inf);
+    fields.add("energy_limit", energy_limit, 1, R::derived, inf);
+    fields.add("strength", strength, 1, R::derived, 1.0);
+    fields.add("tension_only", tension_only, 1, R::derived);
+    fields.add("Bpk", Bpk, 9, R::scratch);
+    fields.add("s0", s0, 1, R::state, std::numeric_limits<double>::max());
+    fields.add("s0_new", s0_new, 1, R::scratch);
+    fields.add("current", current, R::scratch);
+    fields.add("support_force_old", support_force_old, 3, R::state);
+    if (n_body_conditions > 0)
+      fields.add("body_force_old", body_force_old, 3 * n_body_conditions, R::state);
+    if (contact)
+      fields.add("contact_y_at_build", contact->y_at_build, R::state);
+  }
+
   void
   PeridynamicSystem::setup_particle_data()
   {
@@ -303,7 +336,7 @@ namespace shard::pd
       index_of[models[k].id] = static_cast<std::uint16_t>(k);
     model_index.resize(n);
     rho.resize(n);
-    std::map<int, ModelKind> body_kind;
+    std::map<int, ModelKind> body_kind; // (model_index and rho are registered below, sized already)
     for (std::size_t i = 0; i < n; ++i)
       {
         const auto it = index_of.find(p.material[i]);
@@ -318,31 +351,21 @@ namespace shard::pd
           throw std::invalid_argument("peridynamics: body " + std::to_string(p.body[i]) +
                                       " mixes correspondence and pmb materials");
       }
-    for (auto &c : u)
-      c.assign(n, 0.0);
-    for (auto &c : v)
-      c.assign(n, 0.0);
-    for (auto &c : a)
-      c.assign(n, 0.0);
-    for (auto &c : f)
-      c.assign(n, 0.0);
-
+    for (const auto &c : conditions)
+      n_body_conditions += c.type == ParticleCondition::Type::body_force ? 1 : 0;
     state_stride = materials::slot::n_common;
     for (const auto &m : models)
       if (m.law)
         state_stride = std::max(state_stride, m.law->n_state());
-    state.assign(n * state_stride, 0.0);
-    Kinv.assign(9 * n, 0.0);
-    Fdef.assign(9 * n, 0.0);
-    Apk.assign(9 * n, 0.0);
-    stab_vector.assign(n, 0.0);
-    stab_axial.assign(n, 0.0);
-    bond_scale.resize(n);
-    weighted_volume0.assign(n, 0.0);
-    weighted_volume.assign(n, 0.0);
-    dirty.assign(n, 1);
-    fragment.assign(n, 0);
-    s0.assign(n, std::numeric_limits<double>::max());
+    if (cfg.contact.enabled)
+      {
+        contact         = std::make_unique<ContactList>();
+        contact->radius = cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx;
+        contact->skin   = cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx;
+        contact->cutoff = contact->radius + contact->skin;
+      }
+    declare_fields();
+    fields.resize(n);
     // Particles whose bonds need the breaking test: their own model or a neighbour's has a
     // criterion (a bond breaks by the criteria of both ends).
     auto has_criterion = [&](const std::size_t k) {
@@ -350,16 +373,6 @@ namespace shard::pd
       return m.kind == ModelKind::correspondence &&
              (m.breaking.critical_stretch > 0 || m.breaking.critical_energy > 0 || (m.breaking.damage_driven && m.law));
     };
-    break_check.assign(n, 0);
-    damage_now.assign(n, 0.0);
-    stretch_limit.assign(n, std::numeric_limits<double>::infinity());
-    damage_limit.assign(n, std::numeric_limits<double>::infinity());
-    energy_limit.assign(n, std::numeric_limits<double>::infinity());
-    psi.assign(n, 1.0);
-    share_sum.assign(n, 0.0);
-    share_lost.assign(n, 0.0);
-    tension_only.assign(n, 0);
-    strength.assign(n, 1.0);
     for (std::size_t i = 0; i < n; ++i)
       {
         const auto &m = models[model_index[i]];
@@ -420,16 +433,6 @@ namespace shard::pd
             condition_particles[c].push_back(i);
         if (conditions[c].type != ParticleCondition::Type::fixed && !conditions[c].value)
           throw std::invalid_argument("particle condition '" + conditions[c].name + "' has no value");
-      }
-    constrained_force_old.clear();
-    body_force_old.clear();
-
-    if (cfg.contact.enabled)
-      {
-        contact         = std::make_unique<ContactList>();
-        contact->radius = cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx;
-        contact->skin   = cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx;
-        contact->cutoff = contact->radius + contact->skin;
       }
   }
 
@@ -943,7 +946,7 @@ namespace shard::pd
         umax2 = -halo->min(-umax2);
         c.ghosts_active = std::sqrt(umax2) > 0.5 * cfg.delta;
         if (c.ghosts_active)
-          build_contact_ghosts();
+          build_contact_ghosts(cx, cy, cz);
         else
           {
             halo->clear_contact_ghosts();
@@ -963,52 +966,7 @@ namespace shard::pd
             c.y_at_build[1][i] = p.y[i] + u[1][i];
             c.y_at_build[2][i] = p.z[i] + u[2][i];
           }
-        c.first.clear(), c.second.clear(), c.bond.clear(), c.distance.clear(), c.stiffness.clear();
-        const double h = c.cutoff;
-        HashedCells  cells(h, n);
-        for (std::size_t i = 0; i < n; ++i)
-          cells.insert(static_cast<std::int32_t>(i), c.y_at_build[0][i], c.y_at_build[1][i], c.y_at_build[2][i]);
-        std::vector<std::int32_t> near, candidates;
-        for (std::size_t i = 0; i < n; ++i)
-          {
-            cells.candidates(c.y_at_build[0][i], c.y_at_build[1][i], c.y_at_build[2][i], near);
-            candidates.clear();
-            for (const auto j : near)
-              if (static_cast<std::size_t>(j) > i && (is_owned(i) || is_owned(j)))
-                {
-                  const double dx = c.y_at_build[0][j] - c.y_at_build[0][i], dy = c.y_at_build[1][j] - c.y_at_build[1][i],
-                               dz = c.y_at_build[2][j] - c.y_at_build[2][i];
-                  if (dx * dx + dy * dy + dz * dz <= h * h)
-                    candidates.push_back(j);
-                }
-            for (const auto j : candidates)
-              {
-                // The bond i -> j if they share a family (families are sorted by index); seen
-                // from an owned end (a ghost's bond states are not kept on this rank).
-                std::int32_t bond = -1;
-                if (p.body[i] == p.body[j])
-                  {
-                    const std::size_t  from = is_owned(i) ? i : static_cast<std::size_t>(j);
-                    const std::int32_t to   = is_owned(i) ? j : static_cast<std::int32_t>(i);
-                    const auto begin = fam.neighbours.begin() + fam.offsets[from];
-                    const auto end   = fam.neighbours.begin() + fam.offsets[from + 1];
-                    const auto it    = std::lower_bound(begin, end, to);
-                    if (it != end && *it == to)
-                      bond = static_cast<std::int32_t>(it - fam.neighbours.begin());
-                  }
-                // d = r_c, or min(0.9 |xi|, r_c) for pairs of one body when bonded pairs count
-                // (LAMMPS: all pairs, from the creation positions).
-                double d = c.radius;
-                if (cfg.contact.bonded_pairs && p.body[i] == p.body[j])
-                  d = std::min(0.9 * (p.position(j) - p.position(i)).norm(), c.radius);
-                c.first.push_back(static_cast<std::int32_t>(i));
-                c.second.push_back(j);
-                c.bond.push_back(bond);
-                c.distance.push_back(d);
-                c.stiffness.push_back(cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]) *
-                                      p.volume[i] * p.volume[j]);
-              }
-          }
+        build_contact_pairs();
       }
 
     // Per pair and step: one distance test against the pair's contact distance d (from the
@@ -1062,14 +1020,66 @@ namespace shard::pd
     contact_energy = energy;
   }
 
-  // The contact ghosts and their pairs with the owned particles (collective): static data and
-  // current positions from the owners, then a cell search over the ghosts within the cut-off.
   void
-  PeridynamicSystem::build_contact_ghosts()
+  PeridynamicSystem::build_contact_pairs()
   {
     auto             &c = *contact;
     const std::size_t n = p.size();
-    const double     *cx = current[0].data(), *cy = current[1].data(), *cz = current[2].data();
+    c.first.clear(), c.second.clear(), c.bond.clear(), c.distance.clear(), c.stiffness.clear();
+    const double h = c.cutoff;
+    HashedCells  cells(h, n);
+    for (std::size_t i = 0; i < n; ++i)
+      cells.insert(static_cast<std::int32_t>(i), c.y_at_build[0][i], c.y_at_build[1][i], c.y_at_build[2][i]);
+    std::vector<std::int32_t> near, candidates;
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        cells.candidates(c.y_at_build[0][i], c.y_at_build[1][i], c.y_at_build[2][i], near);
+        candidates.clear();
+        for (const auto j : near)
+          if (static_cast<std::size_t>(j) > i && (is_owned(i) || is_owned(j)))
+            {
+              const double dx = c.y_at_build[0][j] - c.y_at_build[0][i], dy = c.y_at_build[1][j] - c.y_at_build[1][i],
+                           dz = c.y_at_build[2][j] - c.y_at_build[2][i];
+              if (dx * dx + dy * dy + dz * dz <= h * h)
+                candidates.push_back(j);
+            }
+        for (const auto j : candidates)
+          {
+            // The bond i -> j if they share a family (families are sorted by index); seen
+            // from an owned end (a ghost's bond states are not kept on this rank).
+            std::int32_t bond = -1;
+            if (p.body[i] == p.body[j])
+              {
+                const std::size_t  from = is_owned(i) ? i : static_cast<std::size_t>(j);
+                const std::int32_t to   = is_owned(i) ? j : static_cast<std::int32_t>(i);
+                const auto begin = fam.neighbours.begin() + fam.offsets[from];
+                const auto end   = fam.neighbours.begin() + fam.offsets[from + 1];
+                const auto it    = std::lower_bound(begin, end, to);
+                if (it != end && *it == to)
+                  bond = static_cast<std::int32_t>(it - fam.neighbours.begin());
+              }
+            // d = r_c, or min(0.9 |xi|, r_c) for pairs of one body when bonded pairs count
+            // (LAMMPS: all pairs, from the creation positions).
+            double d = c.radius;
+            if (cfg.contact.bonded_pairs && p.body[i] == p.body[j])
+              d = std::min(0.9 * (p.position(j) - p.position(i)).norm(), c.radius);
+            c.first.push_back(static_cast<std::int32_t>(i));
+            c.second.push_back(j);
+            c.bond.push_back(bond);
+            c.distance.push_back(d);
+            c.stiffness.push_back(cfg.contact.stiffness_factor * std::max(bond_scale[i], bond_scale[j]) *
+                                  p.volume[i] * p.volume[j]);
+          }
+      }
+  }
+
+  // The contact ghosts and their pairs with the owned particles (collective): static data and
+  // current positions from the owners, then a cell search over the ghosts within the cut-off.
+  void
+  PeridynamicSystem::build_contact_ghosts(const double *cx, const double *cy, const double *cz)
+  {
+    auto             &c = *contact;
+    const std::size_t n = p.size();
     halo->build_contact_ghosts(cx, cy, cz, c.cutoff);
     std::vector<double> body(n);
     for (std::size_t i = 0; i < n; ++i)
@@ -1281,52 +1291,54 @@ namespace shard::pd
           rigid_work_magnitude += std::abs(dW);
         }
 
-    // Body forces, and their work over the step at the mid-step velocity, trapezoidal in the force.
+    // Body forces, and their work over the step at the mid-step velocity, trapezoidal in the force
+    // (the last step's force per particle and condition is the field body_force_old).
     {
-      std::size_t         k = 0;
-      std::vector<double> f_body;
+      unsigned int k = 0; // body-force condition
       for (std::size_t c = 0; c < conditions.size(); ++c)
         if (conditions[c].type == ParticleCondition::Type::body_force)
-          for (const auto i : condition_particles[c])
-            {
-              const Vector3d b = conditions[c].value(p.position(i), t);
-              for (int d = 0; d < 3; ++d)
-                if (conditions[c].components[d])
-                  {
-                    const double F = p.volume[i] * b[d];
-                    f[d][i] += F;
-                    f_body.push_back(F);
-                    if (initialised)
-                      {
-                        const double dW = 0.5 * (body_force_old[k] + F) * v[d][i] * dt;
-                        body_force_work += dW;
-                        work_magnitude += std::abs(dW);
-                      }
-                    ++k;
-                  }
-            }
-      body_force_old.swap(f_body);
+          {
+            for (const auto i : condition_particles[c])
+              {
+                const Vector3d b = conditions[c].value(p.position(i), t);
+                for (int d = 0; d < 3; ++d)
+                  if (conditions[c].components[d])
+                    {
+                      const double F = p.volume[i] * b[d];
+                      f[d][i] += F;
+                      double &F_old = body_force_old[(static_cast<std::size_t>(i) * n_body_conditions + k) * 3 + d];
+                      if (initialised)
+                        {
+                          const double dW = 0.5 * (F_old + F) * v[d][i] * dt;
+                          body_force_work += dW;
+                          work_magnitude += std::abs(dW);
+                        }
+                      F_old = F;
+                    }
+              }
+            ++k;
+          }
     }
 
     // Work of prescribed-velocity supports: the reaction -f over the step at the mid-step
-    // velocity, trapezoidal in the force.
-    std::size_t k = 0;
-    std::vector<double> f_now;
-    for (std::size_t c = 0; c < conditions.size(); ++c)
-      for (const auto i : condition_particles[c])
-        for (int d = 0; d < 3; ++d)
-          if (conditions[c].components[d] && conditions[c].type != ParticleCondition::Type::body_force)
-            {
-              f_now.push_back(f[d][i]);
-              if (initialised && conditions[c].type == ParticleCondition::Type::velocity)
+    // velocity, trapezoidal in the force (the last step's force is the field support_force_old;
+    // it is updated after all conditions, as a particle may be in several).
+    if (initialised)
+      for (std::size_t c = 0; c < conditions.size(); ++c)
+        if (conditions[c].type == ParticleCondition::Type::velocity)
+          for (const auto i : condition_particles[c])
+            for (int d = 0; d < 3; ++d)
+              if (conditions[c].components[d])
                 {
-                  const double dW = -0.5 * (constrained_force_old[k] + f[d][i]) * v[d][i] * dt;
+                  const double dW = -0.5 * (support_force_old[3 * i + d] + f[d][i]) * v[d][i] * dt;
                   support_work += dW;
                   work_magnitude += std::abs(dW);
                 }
-              ++k;
-            }
-    constrained_force_old.swap(f_now);
+    for (std::size_t c = 0; c < conditions.size(); ++c)
+      if (conditions[c].type != ParticleCondition::Type::body_force)
+        for (const auto i : condition_particles[c])
+          for (int d = 0; d < 3; ++d)
+            support_force_old[3 * i + d] = f[d][i];
 
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {

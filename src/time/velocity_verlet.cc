@@ -32,6 +32,14 @@ namespace shard::time
       }
   }
 
+  void
+  VelocityVerlet::restore(const double time, const unsigned long n_steps, const double initial_stored_energy)
+  {
+    current_time   = time;
+    steps          = n_steps;
+    initial_stored = initial_stored_energy;
+  }
+
   bool
   energies_are_finite(const Energies &e)
   {

@@ -33,6 +33,8 @@ shard_add_pd_test(unit.pd.correspondence test_pd_correspondence.cc)
 shard_add_pd_test(unit.pd.planar test_pd_planar.cc)
 # Flaw statistics (issue 13): the Weibull factor of the breaking limits.
 shard_add_pd_test(unit.pd.flaws test_pd_flaws.cc)
+# The particle-field registry (issue 14): resize, permute, records, layout.
+shard_add_pd_test(unit.pd.fields test_pd_fields.cc)
 # Pre-cracks (issue 13): the crossing test against direct computations.
 shard_add_pd_test(unit.pd.precrack test_pd_precrack.cc)
 # The peridynamic system decomposed over MPI ranks against one rank (issue 4, "Parallel").

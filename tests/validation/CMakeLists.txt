@@ -31,6 +31,59 @@ shard_compare_ranks(coupled_impact ranks_coupled_impact.prm coupled)
 shard_compare_ranks(coupled_empty_rank ranks_coupled_empty_rank.prm coupled)
 shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
 
+# V12 (issue 14): checkpoint and restart. shard_restart(name input first second steps total
+# side...): the run stopped at step `steps` on `first` ranks and continued to step `total` on
+# `second` ranks against the uninterrupted run (bit-identical on the same rank count, 1e-10 on
+# another).
+function(shard_restart name input first second steps total)
+  string(LENGTH "${steps}" digits)
+  math(EXPR pad "10 - ${digits}")
+  string(REPEAT "0" ${pad} zeros)
+  set(test validation.v12_${name})
+  if(first GREATER 1 OR second GREATER 1)
+    set(test mpi.v12_${name})
+  endif()
+  add_test(NAME ${test}
+    COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
+            -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
+            -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_${name}
+            -DFIRST=${first} -DSECOND=${second} -DSTEPS=${steps} -DSTEPS_PADDED=${zeros}${steps} -DTOTAL=${total}
+            "-DSIDE=${ARGN}" -P ${CMAKE_CURRENT_SOURCE_DIR}/restart.cmake)
+  set(labels validation)
+  set(procs 1)
+  if(first GREATER 1 OR second GREATER 1)
+    set(labels mpi validation)
+    set(procs 2)
+  endif()
+  set_tests_properties(${test} PROPERTIES LABELS "${labels}" PROCESSORS ${procs})
+endfunction()
+shard_restart(fe_1 ranks_wave_bar.prm 1 1 80 200 probes.csv)
+shard_restart(fe_2 ranks_wave_bar.prm 2 2 80 200 probes.csv)
+shard_restart(fe_2_to_3 ranks_wave_bar.prm 2 3 80 200 probes.csv)
+shard_restart(pd_1 ranks_pd_impact.prm 1 1 300 434 bodies.csv)
+shard_restart(pd_2 ranks_pd_impact.prm 2 2 300 434 bodies.csv)
+shard_restart(pd_2_to_3 ranks_pd_impact.prm 2 3 300 434)
+shard_restart(coupled_1 ranks_coupled_impact.prm 1 1 60 120 probes.csv)
+shard_restart(coupled_2 ranks_coupled_impact.prm 2 2 60 120 probes.csv)
+shard_restart(coupled_2_to_3 ranks_coupled_impact.prm 2 3 60 120 probes.csv)
+add_test(NAME validation.v12_refusals
+  COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
+          -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/restart_errors.cmake)
+set_tests_properties(validation.v12_refusals PROPERTIES LABELS "validation")
+# SIGTERM during a run, on 1 and 2 ranks: exit 143, a checkpoint, and a bit-identical restart.
+foreach(ranks 1 2)
+  set(test validation.interrupt_restart)
+  if(ranks GREATER 1)
+    set(test mpi.interrupt_restart)
+  endif()
+  add_test(NAME ${test}
+    COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
+            -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/interrupt_${ranks}
+            -DRANKS=${ranks} -DDELAY=1 -DEXTRA=100 -P ${CMAKE_CURRENT_SOURCE_DIR}/interrupt.cmake)
+  set_tests_properties(${test} PROPERTIES LABELS "validation" PROCESSORS ${ranks})
+endforeach()
+
 # Peridynamic core (issue 4): V2, V6, bond breaking. Eigen only.
 add_executable(validation.pd test_pd_validation.cc)
 target_link_libraries(validation.pd shard_pd GTest::gtest GTest::gtest_main)

@@ -33,8 +33,16 @@ namespace shard::app
   /// Parse-level checks done; load the mesh, set up, report sizes and the time step.
   RunSummary check(const io::Input &input, MPI_Comm comm, std::ostream &log);
 
-  /// Run the simulation. Throws InputError (bad input, unwritable folder) or NumericalError.
-  RunSummary run(const io::Input &input, MPI_Comm comm, std::ostream &log);
+  /// How a run starts: from the input, or from the newest checkpoint of an earlier run.
+  struct RunOptions
+  {
+    bool        restart = false;
+    std::string restart_folder; ///< the earlier run's output folder; empty: the input's
+  };
+
+  /// Run the simulation. Throws InputError (bad input, unwritable folder, unusable checkpoint),
+  /// NumericalError, OutputError or Interrupted (after writing a checkpoint).
+  RunSummary run(const io::Input &input, MPI_Comm comm, std::ostream &log, const RunOptions &options = {});
 
   /// The embedded default example (examples/wave_bar/wave_bar.prm).
   const std::string &default_example();

@@ -119,6 +119,15 @@ namespace shard::fem
     /// Cauchy stress (xx, yy, zz, xy, yz, xz) from a displacement gradient at a cell.
     static std::array<double, 6> stress(const ElasticMaterial &m, const dealii::Tensor<2, dim> &grad_u);
 
+    /// Checkpoint (collective): u, v, a and the last step's applied force are attached to the
+    /// cells and written with the refinement by Triangulation::save to `mesh_file` (deal.II's
+    /// SolutionTransfer serialisation: readable on any number of ranks); the accumulated work
+    /// and the energies are returned for the caller to store.
+    std::vector<double> save_checkpoint(const std::string &mesh_file) const;
+    /// Restore them into a far field built on a triangulation that io::create_mesh restored from
+    /// that file (collective). `scalars`: what save_checkpoint returned.
+    void load_checkpoint(const std::vector<double> &scalars);
+
   private:
     struct KinematicDof
     {

@@ -200,6 +200,8 @@ namespace shard::io
     double      output_interval  = 0; ///< simulated time between VTU files
     double      history_interval = 0; ///< simulated time between history rows
     bool        write_vtu        = true;
+    double      checkpoint_interval      = 0; ///< simulated time between checkpoints; 0: none
+    double      checkpoint_wall_interval = 0; ///< wall-clock time between checkpoints; 0: none
 
     std::string model = "fe"; ///< fe | pd | coupled
 

@@ -15,8 +15,12 @@
 
 namespace shard::io
 {
+  /// The mesh of the input: the coarse mesh, then its global and local refinement, or, with
+  /// `restore_from` (the mesh file of a checkpoint, written by Triangulation::save), the
+  /// refinement and partition saved there (deal.II load: any number of ranks).
   template <int dim>
-  void create_mesh(const Input &input, dealii::parallel::distributed::Triangulation<dim> &tria);
+  void create_mesh(const Input &input, dealii::parallel::distributed::Triangulation<dim> &tria,
+                   const std::string &restore_from = "");
 
   /// The lower corner of the whole mesh (the smallest vertex coordinates, reduced over the
   /// triangulation's ranks; collective); the third component 0 in 2D.

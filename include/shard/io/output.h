@@ -17,6 +17,8 @@ namespace shard::io
     /// Append an entry (file name relative to the .pvd) and rewrite the .pvd.
     void add(double time, const std::string &file);
     const std::vector<std::pair<double, std::string>> &entries() const { return list; }
+    /// Continue a restarted run: the entries it had at its checkpoint (rewrites the .pvd).
+    void restore(std::vector<std::pair<double, std::string>> entries);
 
   private:
     std::string                                 path;
@@ -33,6 +35,10 @@ namespace shard::io
     void add_row(const std::string &label, const std::vector<double> &values);
     void flush() const;
     std::size_t n_rows() const { return rows.size(); }
+    /// Continue a restarted run: the first `n` rows of the file on disk, as they were written
+    /// (the rows after a checkpoint are dropped). Throws InputError naming the file if it is
+    /// missing, has another header or fewer rows.
+    void restore(std::size_t n);
 
   private:
     std::string              path;

@@ -29,6 +29,7 @@
 #include <shard/materials/kinematics.h>
 #include <shard/materials/material.h>
 #include <shard/pd/families.h>
+#include <shard/pd/fields.h>
 #include <shard/pd/influence.h>
 #include <shard/pd/particles.h>
 #include <shard/time/explicit_system.h>
@@ -343,6 +344,19 @@ namespace shard::pd
     /// Set an affine deformation y = A x + c (u = (A - I) x + c) and velocity v = B x: for tests.
     void set_affine_state(const Eigen::Matrix3d &A, const Eigen::Vector3d &c, const Eigen::Matrix3d &B);
 
+    /// Every per-particle array of the system, declared once (pd/fields.h).
+    const ParticleFields &particle_fields() const { return fields; }
+
+    /// Checkpoint (src/pd/checkpoint.cc; collective): this rank's owned particles (global id,
+    /// the state fields, their bond states), the accumulated energies and the rigid bodies go to
+    /// `folder`/pd.<rank>.bin. The state after a complete step is saved.
+    void save_checkpoint(const std::string &folder) const;
+    /// Restore a checkpoint written by save_checkpoint on any number of ranks into a system
+    /// built from the same input (collective; before the first step, instead of the
+    /// integrator's initialise). Throws InputError (shard/base/errors.h) naming the file when
+    /// it is missing, truncated, corrupted or of another problem.
+    void load_checkpoint(const std::string &folder);
+
   private:
     Particles                      p;
     Settings                       cfg;
@@ -396,8 +410,9 @@ namespace shard::pd
     double strain_energy_stab = 0, strain_energy_hourglass = 0, strain_energy_pmb = 0;
     double support_work = 0, work_magnitude = 0; ///< of this rank's constrained particles
     double rigid_work_magnitude = 0;             ///< of the prescribed rigid bodies (global)
-    std::vector<double> constrained_force_old;  ///< forces on constrained particles at the last step
-    std::vector<double> body_force_old;         ///< body-force conditions' forces at the last step
+    std::vector<double> support_force_old;      ///< force on each particle at the last step (3 per particle)
+    std::vector<double> body_force_old;         ///< body-force conditions' forces at the last step (3 per condition)
+    unsigned int        n_body_conditions = 0;
     double              body_force_work = 0;    ///< their work on this rank's particles [J]
 
     std::unique_ptr<Halo> halo;     ///< null on one rank
@@ -408,6 +423,9 @@ namespace shard::pd
     std::unique_ptr<ContactList> contact;
     double contact_energy = 0;
 
+    ParticleFields fields;
+
+    void   declare_fields();
     void   setup_particle_data();
     void   rebuild_shape(std::size_t i);
     void   correspondence_kinematics(double dt);
@@ -429,6 +447,8 @@ namespace shard::pd
     }
     double law_damage(std::size_t i) const;
     double law_dissipation(std::size_t i) const; ///< [J]
-    void   build_contact_ghosts();
+    void   build_contact_ghosts(const double *cx, const double *cy, const double *cz);
+    /// The local contact pairs from the positions at the list build (ContactList::y_at_build).
+    void   build_contact_pairs();
   };
 } // namespace shard::pd

@@ -31,6 +31,12 @@ namespace shard::time
 
     double        time() const { return current_time; }
     unsigned long n_steps() const { return steps; }
+    /// Kinetic + strain energy of the initial state (the blow-up guard's reference) [J].
+    double        initial_stored_energy() const { return initial_stored; }
+
+    /// Continue from a checkpoint (instead of initialise): the system's state is already
+    /// restored; time, step count and the initial stored energy are the saved ones.
+    void restore(double time, unsigned long n_steps, double initial_stored_energy);
 
   private:
     ExplicitSystem &system;

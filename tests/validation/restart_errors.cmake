@@ -1,0 +1,46 @@
+# V12, refusals: a restart from a checkpoint that does not fit is bad input (exit 2, naming the
+# key or the file) and leaves the output folder as it was. INPUT runs STEPS steps with a checkpoint
+# (the first part of restart.cmake); then the restart is tried with a deck that changes a
+# material constant, with a truncated and with a corrupted particle file, and with no checkpoint.
+file(REMOVE_RECURSE ${WORKDIR})
+file(MAKE_DIRECTORY ${WORKDIR})
+file(READ ${INPUT} deck)
+string(REGEX REPLACE "\nsubsection Output[ \t]*\n" "\nsubsection Output\n  set checkpoint interval = 1e3\n" first "${deck}")
+string(APPEND first "\nsubsection Time\n  set max steps = ${STEPS}\nend\n")
+file(WRITE ${WORKDIR}/first.prm "${first}")
+string(REGEX REPLACE "set density( *)= *[0-9.e+]+" "set density\\1= 1234" changed "${deck}")
+file(WRITE ${WORKDIR}/changed.prm "${changed}")
+execute_process(COMMAND ${SHARD} run first.prm WORKING_DIRECTORY ${WORKDIR} RESULT_VARIABLE rc OUTPUT_QUIET ERROR_VARIABLE err)
+if(NOT rc EQUAL 0)
+  message(FATAL_ERROR "the first part failed (${rc}): ${err}")
+endif()
+set(out ${WORKDIR}/output/first)
+set(checkpoint ${out}/checkpoints/step-${STEPS_PADDED})
+file(SHA256 ${out}/history.csv history_before)
+
+# restart_refused(deck pattern): exit 2 within seconds, stderr matching pattern, history.csv intact.
+function(restart_refused deck pattern what)
+  execute_process(COMMAND ${SHARD} run ${deck} --restart ${out} WORKING_DIRECTORY ${WORKDIR} RESULT_VARIABLE rc
+                  OUTPUT_QUIET ERROR_VARIABLE err TIMEOUT 60)
+  if(NOT rc EQUAL 2)
+    message(FATAL_ERROR "${what}: exit ${rc}, expected 2:\n${err}")
+  endif()
+  if(NOT err MATCHES "${pattern}")
+    message(FATAL_ERROR "${what}: the message does not name '${pattern}':\n${err}")
+  endif()
+  file(SHA256 ${out}/history.csv now)
+  if(NOT now STREQUAL history_before)
+    message(FATAL_ERROR "${what}: history.csv changed")
+  endif()
+  message("${what}: refused: ${err}")
+endfunction()
+
+restart_refused(changed.prm "Material 1/density" "a changed density")
+file(COPY ${checkpoint}/pd.0.bin DESTINATION ${WORKDIR}/saved)
+execute_process(COMMAND truncate -s 200 ${checkpoint}/pd.0.bin)
+restart_refused(${INPUT} "pd\\.0\\.bin" "a truncated particle file")
+file(COPY ${WORKDIR}/saved/pd.0.bin DESTINATION ${checkpoint})
+execute_process(COMMAND sh -c "printf 'Z' | dd of=${checkpoint}/pd.0.bin bs=1 seek=300 conv=notrunc status=none")
+restart_refused(${INPUT} "checksum" "a corrupted particle file")
+file(REMOVE_RECURSE ${out}/checkpoints)
+restart_refused(${INPUT} "no complete checkpoint" "no checkpoint")
