@@ -57,15 +57,18 @@ function(shard_restart name input first second steps total)
   endif()
   set_tests_properties(${test} PROPERTIES LABELS "${labels}" PROCESSORS ${procs})
 endfunction()
+# The restart steps lie where the physics is under way: the wave is in the bar (fe), the sphere
+# is in contact with broken bonds since step 375 (pd), the projectile in contact with JH-2
+# dissipation and broken bonds (coupled, restart_coupled_impact.prm).
 shard_restart(fe_1 ranks_wave_bar.prm 1 1 80 200 probes.csv)
 shard_restart(fe_2 ranks_wave_bar.prm 2 2 80 200 probes.csv)
 shard_restart(fe_2_to_3 ranks_wave_bar.prm 2 3 80 200 probes.csv)
-shard_restart(pd_1 ranks_pd_impact.prm 1 1 300 434 bodies.csv)
-shard_restart(pd_2 ranks_pd_impact.prm 2 2 300 434 bodies.csv)
-shard_restart(pd_2_to_3 ranks_pd_impact.prm 2 3 300 434)
-shard_restart(coupled_1 ranks_coupled_impact.prm 1 1 60 120 probes.csv)
-shard_restart(coupled_2 ranks_coupled_impact.prm 2 2 60 120 probes.csv)
-shard_restart(coupled_2_to_3 ranks_coupled_impact.prm 2 3 60 120 probes.csv)
+shard_restart(pd_1 ranks_pd_impact.prm 1 1 400 434 bodies.csv)
+shard_restart(pd_2 ranks_pd_impact.prm 2 2 400 434 bodies.csv)
+shard_restart(pd_2_to_3 ranks_pd_impact.prm 2 3 400 434)
+shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv)
+shard_restart(coupled_2 restart_coupled_impact.prm 2 2 66 80 probes.csv)
+shard_restart(coupled_2_to_3 restart_coupled_impact.prm 2 3 66 80 probes.csv)
 add_test(NAME validation.v12_refusals
   COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
