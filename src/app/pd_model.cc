@@ -630,7 +630,9 @@ Expressions::operator()(const Vector3d &x, const double t) const
             << (input.bodies.size() == 1 ? " body, " : " bodies, ")
             << input.dimension << "D, dx " << input.peridynamics.lattice_spacing << " m, horizon "
             << pd_system->settings().delta << " m, " << last_totals.bonds << " bonds ("
-            << pd::PeridynamicSystem::bytes_per_bond << " bytes each)\n"
+            << pd::PeridynamicSystem::bytes_per_bond << " bytes each), "
+            << pd_system->particle_fields().bytes_per_particle() << " bytes per particle in "
+            << pd_system->particle_fields().n_fields() << " fields\n"
             << "mass        " << total_mass << " kg";
         if (!input.rigid_bodies.empty())
           log << ", " << input.rigid_bodies.size() << " rigid bod" << (input.rigid_bodies.size() == 1 ? "y" : "ies");

@@ -45,33 +45,44 @@ namespace shard::pd
 
     const double             delta2 = delta * delta;
     std::vector<std::int32_t> family;
+    // The sorted family of particle i (hash collisions can list a cell twice: each neighbour once).
+    auto find_family = [&](const std::size_t i) {
+      family.clear();
+      const auto c = cell_of(i);
+      for (long long a = -1; a <= 1; ++a)
+        for (long long b = -1; b <= 1; ++b)
+          for (long long d = -1; d <= 1; ++d)
+            {
+              const auto it = cells.find(key(c[0] + a, c[1] + b, c[2] + d));
+              if (it == cells.end())
+                continue;
+              for (const std::int32_t j : it->second)
+                {
+                  if (static_cast<std::size_t>(j) == i || p.body[j] != p.body[i])
+                    continue;
+                  const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
+                  if (dx * dx + dy * dy + dz * dz <= delta2)
+                    family.push_back(j);
+                }
+            }
+      std::sort(family.begin(), family.end());
+      family.erase(std::unique(family.begin(), family.end()), family.end());
+    };
+    // Two passes, counting then filling, so that the bond arrays are allocated once at their size
+    // (growing them by appending held up to twice the bonds at the peak of the set-up).
     for (std::size_t i = 0; i < n; ++i)
       {
-        family.clear();
-        const auto c = cell_of(i);
-        for (long long a = -1; a <= 1; ++a)
-          for (long long b = -1; b <= 1; ++b)
-            for (long long d = -1; d <= 1; ++d)
-              {
-                const auto it = cells.find(key(c[0] + a, c[1] + b, c[2] + d));
-                if (it == cells.end())
-                  continue;
-                for (const std::int32_t j : it->second)
-                  {
-                    if (static_cast<std::size_t>(j) == i || p.body[j] != p.body[i])
-                      continue;
-                    const double dx = p.x[j] - p.x[i], dy = p.y[j] - p.y[i], dz = p.z[j] - p.z[i];
-                    if (dx * dx + dy * dy + dz * dz <= delta2)
-                      family.push_back(j);
-                  }
-              }
-        // Hash collisions can list a cell twice: keep each neighbour once, in index order.
-        std::sort(family.begin(), family.end());
-        family.erase(std::unique(family.begin(), family.end()), family.end());
-        if (f.neighbours.size() + family.size() > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+        find_family(i);
+        if (static_cast<std::size_t>(f.offsets[i]) + family.size() >
+            static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
           throw std::invalid_argument("build_families: more bonds than int32 offsets can address");
-        f.neighbours.insert(f.neighbours.end(), family.begin(), family.end());
-        f.offsets[i + 1] = static_cast<std::int32_t>(f.neighbours.size());
+        f.offsets[i + 1] = f.offsets[i] + static_cast<std::int32_t>(family.size());
+      }
+    f.neighbours.resize(static_cast<std::size_t>(f.offsets[n]));
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        find_family(i);
+        std::copy(family.begin(), family.end(), f.neighbours.begin() + f.offsets[i]);
       }
     f.bond_state.assign(f.neighbours.size(), 1);
     return f;

@@ -295,32 +295,41 @@ namespace shard::pd
     fields.add("model_index", model_index, 1, R::derived);
     fields.add("density", rho, 1, R::derived);
     fields.add("bond_scale", bond_scale, 1, R::derived);
-    // rebuild_shape also lowers psi and books dissipation: K^-1 is saved, never recomputed.
-    fields.add("Kinv", Kinv, 9, R::state);
-    fields.add("F", Fdef, 9, R::state, 0.0);
-    fields.add("A", Apk, 9, R::state); // ghosts' A is read by the force pass
-    fields.add("law_state", state, state_stride, R::state);
-    fields.add("stab_vector", stab_vector, 1, R::derived);
-    fields.add("stab_axial", stab_axial, 1, R::derived);
     fields.add("weighted_volume0", weighted_volume0, 1, R::derived);
-    fields.add("weighted_volume", weighted_volume, 1, R::state);
-    fields.add("psi", psi, 1, R::state, 1.0);
-    fields.add("share_sum", share_sum, 1, R::state);
-    fields.add("share_lost", share_lost, 1, R::state);
     fields.add("dirty", dirty, 1, R::state, 1.0);
     fields.add("fragment", fragment, 1, R::state);
     fields.add("break_check", break_check, 1, R::derived);
-    fields.add("damage_now", damage_now, 1, R::state);
-    fields.add("stretch_limit", stretch_limit, 1, R::derived, inf);
-    fields.add("damage_limit", damage_limit, 1, R::derived, inf);
-    fields.add("energy_limit", energy_limit, 1, R::derived, inf);
     fields.add("strength", strength, 1, R::derived, 1.0);
-    fields.add("tension_only", tension_only, 1, R::derived);
-    fields.add("Bpk", Bpk, 9, R::scratch);
     fields.add("s0", s0, 1, R::state, std::numeric_limits<double>::max());
     fields.add("s0_new", s0_new, 1, R::scratch);
     fields.add("current", current, R::scratch);
-    fields.add("support_force_old", support_force_old, 3, R::state);
+    // The correspondence fields: allocated only when a correspondence model is used (a bond-based
+    // system leaves them empty; every reader checks the kind of model or the array).
+    if (has_correspondence)
+      {
+        // rebuild_shape also lowers psi and books dissipation: K^-1 is saved, never recomputed.
+        fields.add("Kinv", Kinv, 9, R::state);
+        fields.add("F", Fdef, 9, R::state);
+        fields.add("A", Apk, 9, R::state); // ghosts' A is read by the force pass
+        fields.add("law_state", state, state_stride, R::state);
+        fields.add("stab_vector", stab_vector, 1, R::derived);
+        fields.add("stab_axial", stab_axial, 1, R::derived);
+        fields.add("weighted_volume", weighted_volume, 1, R::state);
+        fields.add("psi", psi, 1, R::state, 1.0);
+        fields.add("share_sum", share_sum, 1, R::state);
+        fields.add("share_lost", share_lost, 1, R::state);
+        fields.add("damage_now", damage_now, 1, R::state);
+        fields.add("stretch_limit", stretch_limit, 1, R::derived, inf);
+        fields.add("damage_limit", damage_limit, 1, R::derived, inf);
+        fields.add("energy_limit", energy_limit, 1, R::derived, inf);
+        fields.add("tension_only", tension_only, 1, R::derived);
+        fields.add("Bpk", Bpk, 9, R::scratch);
+      }
+    bool supports = false;
+    for (const auto &c : conditions)
+      supports = supports || c.type != ParticleCondition::Type::body_force;
+    if (supports)
+      fields.add("support_force_old", support_force_old, 3, R::state);
     if (n_body_conditions > 0)
       fields.add("body_force_old", body_force_old, 3 * n_body_conditions, R::state);
     if (contact)
@@ -364,6 +373,9 @@ namespace shard::pd
         contact->skin   = cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx;
         contact->cutoff = contact->radius + contact->skin;
       }
+    // Which kinds of model are used (the correspondence fields are allocated only if one is).
+    for (const auto &m : models)
+      (m.kind == ModelKind::pmb ? has_pmb : has_correspondence) = true;
     declare_fields();
     fields.resize(n);
     // Particles whose bonds need the breaking test: their own model or a neighbour's has a
@@ -399,9 +411,12 @@ namespace shard::pd
       {
         const auto &m = models[model_index[i]];
         bond_scale[i] = micromodulus_scale(m, cfg);
-        mat(Fdef, i).setIdentity();
-        if (m.law)
-          m.law->initialise(state.data() + i * state_stride);
+        if (has_correspondence)
+          {
+            mat(Fdef, i).setIdentity();
+            if (m.law)
+              m.law->initialise(state.data() + i * state_stride);
+          }
         if (m.kind == ModelKind::correspondence)
           {
             if (m.stabilisation == Stabilisation::silling)
@@ -422,8 +437,6 @@ namespace shard::pd
         if (is_owned(i))
           rebuild_shape(i); // a ghost's family is incomplete here: its owner decides
       }
-    for (const auto &m : models)
-      (m.kind == ModelKind::pmb ? has_pmb : has_correspondence) = true;
 
     condition_particles.assign(conditions.size(), {});
     for (std::size_t c = 0; c < conditions.size(); ++c)
@@ -452,6 +465,8 @@ namespace shard::pd
   PeridynamicSystem::rebuild_shape(const std::size_t i)
   {
     dirty[i] = 0;
+    if (!has_correspondence)
+      return; // no shape tensor in a bond-based system
     const auto &m = models[model_index[i]];
     Matrix3d    K = Matrix3d::Zero();
     double      w = 0;
@@ -684,6 +699,8 @@ namespace shard::pd
   void
   PeridynamicSystem::correspondence_forces()
   {
+    if (!has_correspondence)
+      return;
     const double inv_delta = 1.0 / cfg.delta;
     const double inf       = std::numeric_limits<double>::infinity();
     double       e_hourglass = 0;
@@ -1233,6 +1250,8 @@ namespace shard::pd
   {
     // The law's dissipation density over the particle's share of the energy (beta psi V); a
     // projectile (PMB-free correspondence outside the coupling) has beta = psi = 1.
+    if (state.empty())
+      return 0; // a bond-based system: its laws give densities only
     return energy_weight(i) * psi[i] * p.volume[i] * state[i * state_stride + materials::slot::dissipated_energy];
   }
 
@@ -1240,7 +1259,7 @@ namespace shard::pd
   PeridynamicSystem::law_damage(const std::size_t i) const
   {
     const auto &m = models[model_index[i]];
-    if (!m.law)
+    if (!m.law || state.empty())
       return 0;
     const double D = m.law->damage(state.data() + i * state_stride);
     return std::isfinite(D) ? D : 0.0;
@@ -1387,8 +1406,8 @@ namespace shard::pd
           throw std::invalid_argument("peridynamics: blending (beta < 1) needs a correspondence material");
         if (!tied_[i] && beta_[i] < 1)
           throw std::invalid_argument("peridynamics: a particle with beta < 1 must be tied to the elements");
-        stab_vector[i] *= beta_[i];
-        stab_axial[i] *= beta_[i];
+        if (has_correspondence)
+          stab_vector[i] *= beta_[i], stab_axial[i] *= beta_[i];
       }
     beta = std::move(beta_);
     tied = std::move(tied_);
@@ -1602,6 +1621,8 @@ namespace shard::pd
   Eigen::Matrix3d
   PeridynamicSystem::deformation_gradient(const std::size_t i) const
   {
+    if (Fdef.empty())
+      return Matrix3d::Identity(); // a bond-based system
     return mat(Fdef, i);
   }
 
@@ -1631,7 +1652,7 @@ namespace shard::pd
   PeridynamicSystem::material_damage(const std::size_t i) const
   {
     const auto &m = models[model_index[i]];
-    return m.law ? m.law->damage(state.data() + i * state_stride) : std::nan("");
+    return m.law && !state.empty() ? m.law->damage(state.data() + i * state_stride) : std::nan("");
   }
 
   double
@@ -1644,7 +1665,7 @@ namespace shard::pd
   PeridynamicSystem::plastic_strain(const std::size_t i) const
   {
     const auto &m = models[model_index[i]];
-    return m.law ? m.law->equivalent_plastic_strain(state.data() + i * state_stride) : std::nan("");
+    return m.law && !state.empty() ? m.law->equivalent_plastic_strain(state.data() + i * state_stride) : std::nan("");
   }
 
   Eigen::Vector3d
