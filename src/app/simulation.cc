@@ -654,6 +654,9 @@ namespace shard::app
         wall_stepping = seconds_since(start_stepping) - wall_output;
         summary.steps = integrator.n_steps();
         summary.final = system.energies();
+        // Every rank's peak resident memory (collective; only a completed run gathers it, as an
+        // error may stop one rank alone).
+        rank_peaks = Utilities::MPI::gather(comm, peak_resident_bytes(), 0);
         write_run_json(integrator.n_steps(), "completed");
         // Every file is complete when run() returns on any rank (readers on other ranks).
         MPI_Barrier(comm);
@@ -692,6 +695,7 @@ namespace shard::app
       std::string               restart; ///< checkpoint folder of a restart, or empty
       DriverState               saved;   ///< its driver state
       Clock::time_point         last_checkpoint_wall = Clock::now();
+      std::vector<double>       rank_peaks; ///< every rank's peak resident memory at completion [bytes]
 
       /// The step plan of a restart: the checkpoint's step; its step count, or the count that
       /// reaches a changed end time (or max steps) with that step.
@@ -744,7 +748,15 @@ namespace shard::app
           << ", \"output\": " << wall_output << ", \"total\": " << wall_setup + wall_stepping + wall_output
           << "},\n"
           << "  \"memory\": {\"estimate_bytes_per_rank\": " << size.bytes << ", \"peak_resident_bytes_rank0\": "
-          << peak_resident_bytes() << "}\n}\n";
+          << peak_resident_bytes();
+        if (!rank_peaks.empty())
+          {
+            j << ", \"peak_resident_bytes_per_rank\": [";
+            for (std::size_t r = 0; r < rank_peaks.size(); ++r)
+              j << (r ? ", " : "") << rank_peaks[r];
+            j << "]";
+          }
+        j << "}\n}\n";
         write_file_atomically(input.output_folder + "/run.json", j.str());
       }
     };
