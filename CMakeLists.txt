@@ -57,7 +57,7 @@ target_compile_options(shard_core PUBLIC ${SHARD_PLAIN_RELEASE_FLAGS})
 set_target_properties(shard_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # The peridynamic core: Eigen only as well (it must not know FE or coupling).
-file(GLOB_RECURSE SHARD_PD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/pd/*.cc)
+file(GLOB_RECURSE SHARD_PD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/pd/*.cc ${CMAKE_SOURCE_DIR}/src/contact/*.cc)
 add_library(shard_pd ${SHARD_PD_SOURCES})
 target_link_libraries(shard_pd PUBLIC shard_materials shard_core MPI::MPI_CXX)
 target_compile_options(shard_pd PRIVATE -Wall -Wextra -Wpedantic)
@@ -70,6 +70,7 @@ file(GLOB_RECURSE SHARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/src/*.cc)
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/app/main\\.cc$")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/materials/.*")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/pd/.*")
+list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/contact/.*")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/time/.*")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/base/errors\\.cc$")
 

@@ -24,7 +24,7 @@
 #include <shard/pd/halo.h>
 #include <shard/pd/system.h>
 
-#include "contact_list.h"
+#include "../contact/contact_list.h"
 
 #include <algorithm>
 #include <cstring>

@@ -31,44 +31,40 @@ shard_compare_ranks(coupled_impact ranks_coupled_impact.prm coupled)
 shard_compare_ranks(coupled_empty_rank ranks_coupled_empty_rank.prm coupled)
 shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
 
-# V12 (issue 14): checkpoint and restart. shard_restart(name input first second steps total
-# side...): the run stopped at step `steps` on `first` ranks and continued to step `total` on
-# `second` ranks against the uninterrupted run (bit-identical on the same rank count, 1e-10 on
-# another).
-function(shard_restart name input first second steps total)
+# V12 (issue 14): checkpoint and restart. shard_restart(name input first "seconds" steps total
+# side other_side): the run stopped at step `steps` on `first` ranks, continued to step `total` on
+# each rank count of `seconds`, against the uninterrupted run (bit-identical on `first` ranks for
+# history.csv and `side`, 1e-10 on another for history.csv and `other_side`).
+function(shard_restart name input first seconds steps total side other_side)
   string(LENGTH "${steps}" digits)
   math(EXPR pad "10 - ${digits}")
   string(REPEAT "0" ${pad} zeros)
   set(test validation.v12_${name})
-  if(first GREATER 1 OR second GREATER 1)
+  set(labels validation)
+  set(procs 1)
+  if(first GREATER 1 OR NOT seconds STREQUAL "1")
     set(test mpi.v12_${name})
+    set(labels mpi validation)
+    set(procs 2)
   endif()
   add_test(NAME ${test}
     COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
             -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
             -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_${name}
-            -DFIRST=${first} -DSECOND=${second} -DSTEPS=${steps} -DSTEPS_PADDED=${zeros}${steps} -DTOTAL=${total}
-            "-DSIDE=${ARGN}" -P ${CMAKE_CURRENT_SOURCE_DIR}/restart.cmake)
-  set(labels validation)
-  set(procs 1)
-  if(first GREATER 1 OR second GREATER 1)
-    set(labels mpi validation)
-    set(procs 2)
-  endif()
+            -DFIRST=${first} "-DSECOND=${seconds}" -DSTEPS=${steps} -DSTEPS_PADDED=${zeros}${steps} -DTOTAL=${total}
+            "-DSIDE=${side}" "-DSIDE_OTHER_RANKS=${other_side}" -P ${CMAKE_CURRENT_SOURCE_DIR}/restart.cmake)
   set_tests_properties(${test} PROPERTIES LABELS "${labels}" PROCESSORS ${procs})
 endfunction()
 # The restart steps lie where the physics is under way: the wave is in the bar (fe), the sphere
 # is in contact with broken bonds since step 375 (pd), the projectile in contact with JH-2
-# dissipation and broken bonds (coupled, restart_coupled_impact.prm).
-shard_restart(fe_1 ranks_wave_bar.prm 1 1 80 200 probes.csv)
-shard_restart(fe_2 ranks_wave_bar.prm 2 2 80 200 probes.csv)
-shard_restart(fe_2_to_3 ranks_wave_bar.prm 2 3 80 200 probes.csv)
-shard_restart(pd_1 ranks_pd_impact.prm 1 1 400 434 bodies.csv)
-shard_restart(pd_2 ranks_pd_impact.prm 2 2 400 434 bodies.csv)
-shard_restart(pd_2_to_3 ranks_pd_impact.prm 2 3 400 434)
-shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv)
-shard_restart(coupled_2 restart_coupled_impact.prm 2 2 66 80 probes.csv)
-shard_restart(coupled_2_to_3 restart_coupled_impact.prm 2 3 66 80 probes.csv)
+# dissipation and broken bonds (coupled, restart_coupled_impact.prm). bodies.csv holds a body's
+# summed force, round-off around zero: compared on the same rank count only (as in V11).
+shard_restart(fe_1 ranks_wave_bar.prm 1 1 80 200 probes.csv "")
+shard_restart(fe_2 ranks_wave_bar.prm 2 "2;3" 80 200 probes.csv probes.csv)
+shard_restart(pd_1 ranks_pd_impact.prm 1 1 400 434 bodies.csv "")
+shard_restart(pd_2 ranks_pd_impact.prm 2 "2;3" 400 434 bodies.csv "")
+shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv "")
+shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv probes.csv)
 add_test(NAME validation.v12_refusals
   COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
