@@ -244,6 +244,10 @@ namespace shard::app
         s.pvd.emplace_back(t, name);
       }
     const auto bytes = in.count("parameters");
+    const auto at    = static_cast<std::size_t>(in.in.tellg());
+    if (bytes > text.size() - std::min(at, text.size()))
+      in.fail("its deck is " + std::to_string(bytes) + " bytes long, the file has " +
+              std::to_string(text.size() - std::min(at, text.size())) + " left (truncated or corrupted)");
     s.parameters.resize(bytes);
     in.in.read(s.parameters.data(), static_cast<std::streamsize>(bytes));
     std::string rest, last;

@@ -227,16 +227,6 @@ namespace shard::pd
     return bytes;
   }
 
-  std::string
-  ParticleFields::memory_table() const
-  {
-    std::ostringstream out;
-    for (const auto &c : columns)
-      out << c->name << ' ' << role_name(c->role) << ' ' << c->components << ' ' << c->components * c->value_bytes()
-          << '\n';
-    return out.str();
-  }
-
 #define SHARD_FIELD_TYPE(T)                                                                                       \
   template void ParticleFields::add<T>(const std::string &, std::vector<T> &, unsigned int, FieldRole, double);    \
   template void ParticleFields::add<T>(const std::string &, std::array<std::vector<T>, 3> &, FieldRole, double);

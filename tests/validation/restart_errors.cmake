@@ -1,7 +1,8 @@
 # V12, refusals: a restart from a checkpoint that does not fit is bad input (exit 2, naming the
 # key or the file) and leaves the output folder as it was. INPUT runs STEPS steps with a checkpoint
 # (the first part of restart.cmake); then the restart is tried with a deck that changes a
-# material constant, with a truncated and with a corrupted particle file, and with no checkpoint.
+# material constant, with a truncated and with a corrupted particle file, with a corrupted
+# driver.txt, and with no checkpoint.
 file(REMOVE_RECURSE ${WORKDIR})
 file(MAKE_DIRECTORY ${WORKDIR})
 file(READ ${INPUT} deck)
@@ -42,5 +43,10 @@ restart_refused(${INPUT} "pd\\.0\\.bin" "a truncated particle file")
 file(COPY ${WORKDIR}/saved/pd.0.bin DESTINATION ${checkpoint})
 execute_process(COMMAND sh -c "printf 'Z' | dd of=${checkpoint}/pd.0.bin bs=1 seek=300 conv=notrunc status=none")
 restart_refused(${INPUT} "checksum" "a corrupted particle file")
+file(READ ${checkpoint}/driver.txt driver)
+string(REGEX REPLACE "\nparameters [0-9]+\n" "\nparameters 999999999999999\n" bad "${driver}")
+file(WRITE ${checkpoint}/driver.txt "${bad}")
+restart_refused(${INPUT} "driver\\.txt.*deck is 999999999999999 bytes" "a driver.txt whose deck length is corrupted")
+file(WRITE ${checkpoint}/driver.txt "${driver}")
 file(REMOVE_RECURSE ${out}/checkpoints)
 restart_refused(${INPUT} "no complete checkpoint" "no checkpoint")

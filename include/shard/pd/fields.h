@@ -72,8 +72,6 @@ namespace shard::pd
     std::string layout(FieldRole role) const;
     /// Bytes per particle of all registered fields (the memory report).
     std::size_t bytes_per_particle() const;
-    /// One line per field: name, role, components, bytes per particle.
-    std::string memory_table() const;
 
   private:
     struct Column;
