@@ -92,9 +92,8 @@ namespace shard::app
         double stiffest = 0;
         const auto models = pd_material_models(input, stiffest);
         const std::vector<std::string> names = add_projectiles();
-        // Every rank's particles in rank order: the global set, partitioned as the mesh is.
-        auto gathered = coupling::gather_region(region, comm);
-        check_bodies_apart(gathered.particles, names, input.file, in.lattice_spacing);
+        // This rank's particles are its region (its mesh cells, and on the last rank the
+        // projectiles): the global order is the ranks' regions in rank order.
         pd::Settings settings = pd_settings(input);
         // The particle system's checks look at this rank's particles: a failure on one rank is
         // raised on every rank (its halo, the only collective, is built before them), as an
@@ -112,11 +111,16 @@ namespace shard::app
           });
         };
         peridynamics_check([&] {
-          pd_system = std::make_unique<pd::PeridynamicSystem>(
-            std::move(gathered.particles), settings, models, rigid_bodies_of(input, stiffest),
-            std::vector<pd::ParticleCondition>{}, ranks > 1 ? comm : MPI_COMM_NULL, gathered.counts);
+          pd_system = std::make_unique<pd::PeridynamicSystem>(region.particles, settings, models,
+                                                              rigid_bodies_of(input, stiffest),
+                                                              std::vector<pd::ParticleCondition>{},
+                                                              ranks > 1 ? comm : MPI_COMM_NULL);
         });
-        region.localise(*pd_system, gathered.beta); // internal invariants only: no input can fail here
+        collective_check(comm, [&] {
+          check_bodies_apart(pd_system->particles(), pd_system->owned_begin(), pd_system->owned_end(), names,
+                             input.file, in.lattice_spacing);
+        });
+        region.localise(*pd_system); // internal invariants only: no input can fail here
         region.assign_roles(*pd_system);
         peridynamics_check([&] { pd_system->set_blending(region.beta, region.tied); });
         pre_cracked = apply_pre_cracks(input, *pd_system, 1); // collective: the same error on every rank

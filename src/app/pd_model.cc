@@ -18,6 +18,7 @@
 #include <shard/io/particle_output.h>
 #include <shard/materials/linear_elastic.h>
 #include <shard/materials/material_library.h>
+#include <shard/pd/partition.h>
 #include <shard/pd/precrack.h>
 #include <shard/pd/system.h>
 
@@ -417,8 +418,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
   }
 
   void
-  check_bodies_apart(const pd::Particles &p, const std::vector<std::string> &names, const std::string &file,
-                     const double dx)
+  check_bodies_apart(const pd::Particles &p, const std::size_t begin, const std::size_t end,
+                     const std::vector<std::string> &names, const std::string &file, const double dx)
   {
     if (names.size() < 2)
       return;
@@ -431,7 +432,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
     };
     for (std::size_t i = 0; i < p.size(); ++i)
       cells[cell(i)].push_back(i);
-    for (std::size_t i = 0; i < p.size(); ++i)
+    for (std::size_t i = begin; i < end; ++i)
       {
         const auto c = cell(i);
         for (long long a = -1; a <= 1; ++a)
@@ -527,8 +528,13 @@ Expressions::operator()(const Vector3d &x, const double t) const
         double stiffest = 0; // micromodulus scale for automatic penalties
         const std::vector<pd::MaterialModel> models = pd_material_models(input, stiffest);
 
-        // Particles: each body fills its shape; body ids follow the input order.
+        // Particles: each body fills its shape; body ids follow the input order. Every rank
+        // generates its share of the lattice points (a sieve over the generation order), and
+        // morton_partition gives each its range of the global Morton order (pd/partition.h).
         pd::Particles particles;
+        pd::Sieve     sieve;
+        sieve.rank  = static_cast<int>(dealii::Utilities::MPI::this_mpi_process(comm));
+        sieve.ranks = static_cast<int>(ranks);
         const auto alignment = in.lattice == "origin" ? pd::LatticeAlignment::origin : pd::LatticeAlignment::centred;
         std::vector<Expressions> initial_velocity;
         for (std::size_t b = 0; b < input.bodies.size(); ++b)
@@ -539,11 +545,12 @@ Expressions::operator()(const Vector3d &x, const double t) const
             try
               {
                 if (body.shape.kind == "mesh")
-                  added = dim == 2 ? fill_from_mesh<2>(particles, body, static_cast<int>(b)) :
-                                     fill_from_mesh<3>(particles, body, static_cast<int>(b));
+                  added = dim == 2 ? fill_from_mesh<2>(particles, sieve, body, static_cast<int>(b)) :
+                                     fill_from_mesh<3>(particles, sieve, body, static_cast<int>(b));
                 else
                   added = pd::fill_shape(particles, shape_of(body.shape), in.lattice_spacing, alignment,
-                                         static_cast<int>(b), static_cast<int>(body.material_id), dim, in.thickness);
+                                         static_cast<int>(b), static_cast<int>(body.material_id), dim, in.thickness,
+                                         &sieve);
               }
             catch (const std::exception &e)
               {
@@ -555,8 +562,9 @@ Expressions::operator()(const Vector3d &x, const double t) const
             initial_velocity.emplace_back(body.initial_velocity, dim, false, file, section + "/initial velocity");
             names.push_back(body.name);
           }
-        check_bodies_apart(particles, names, file, in.lattice_spacing);
-        particles.permute(pd::morton_order(particles, delta));
+        pd::OwnedParticles owned = pd::morton_partition(ranks > 1 ? comm : MPI_COMM_NULL, particles, sieve.ids, delta);
+        particles = pd::Particles();
+        std::vector<std::int64_t>().swap(sieve.ids);
 
         const std::vector<pd::RigidBody> rigid = rigid_bodies_of(input, stiffest);
 
@@ -588,13 +596,17 @@ Expressions::operator()(const Vector3d &x, const double t) const
 
         try
           {
-            pd_system = std::make_unique<pd::PeridynamicSystem>(std::move(particles), settings, models, rigid, conditions,
-                                                                ranks > 1 ? comm : MPI_COMM_NULL);
+            pd_system = std::make_unique<pd::PeridynamicSystem>(std::move(owned.particles), settings, models, rigid,
+                                                                conditions, ranks > 1 ? comm : MPI_COMM_NULL);
           }
         catch (const std::invalid_argument &e)
           {
             throw InputError(file, "Peridynamics", e.what());
           }
+        collective_check(comm, [&] {
+          check_bodies_apart(pd_system->particles(), pd_system->owned_begin(), pd_system->owned_end(), names, file,
+                             in.lattice_spacing);
+        });
         pre_cracked = apply_pre_cracks(input, *pd_system, 0);
         const auto &p = pd_system->particles();
         for (std::size_t i = 0; i < p.size(); ++i)
@@ -617,6 +629,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
         for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
           mass += pd_system->mass(i);
         total_mass = pd_system->sum_over_ranks(std::vector<double>{mass})[0];
+        most_ghosts = dealii::Utilities::MPI::max(pd_system->size() - (pd_system->owned_end() - pd_system->owned_begin()), comm);
         history     = std::make_unique<PdHistory>(input, *pd_system);
         last_totals = history->last();
       }
@@ -634,6 +647,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
             << pd_system->particle_fields().bytes_per_particle() << " bytes per particle in "
             << pd_system->particle_fields().n_fields() << " fields\n"
             << "mass        " << total_mass << " kg";
+        if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1)
+          log << ", " << most_ghosts << " ghost particles on the rank with the most";
         if (!input.rigid_bodies.empty())
           log << ", " << input.rigid_bodies.size() << " rigid bod" << (input.rigid_bodies.size() == 1 ? "y" : "ies");
         log << "\n";
@@ -744,6 +759,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
       MPI_Comm                                comm;
       std::unique_ptr<pd::PeridynamicSystem>  pd_system;
       double                                  total_mass = 0;
+      std::size_t                             most_ghosts = 0; ///< ghosts of the rank with the most
       unsigned long                           pre_cracked = 0; ///< bonds cut by the pre-cracks
       std::unique_ptr<PdHistory>              history;
       mutable pd::Totals                      last_totals; ///< of the last collective totals() call
@@ -758,7 +774,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
       /// same set, in lattice-index order (the halo partition expects that).
       template <int dim>
       std::size_t
-      fill_from_mesh(pd::Particles &particles, const io::BodyInput &body, const int body_id) const
+      fill_from_mesh(pd::Particles &particles, pd::Sieve &sieve, const io::BodyInput &body, const int body_id) const
       {
         const auto  &in = input.peridynamics;
         const double dx = in.lattice_spacing;
@@ -787,31 +803,29 @@ Expressions::operator()(const Vector3d &x, const double t) const
             for (const auto &index : mine)
               points[index] = {static_cast<int>(cell->material_id()), share};
           }
-        // Gather (index, material, volume) from every rank (each index comes from one rank).
-        std::vector<double> local;
+        // This rank's points (each index comes from one rank), numbered in the lexicographic
+        // order of their lattice indices over the whole mesh, after the sieve's earlier bodies.
+        long long box[6] = {std::numeric_limits<long long>::max(), std::numeric_limits<long long>::max(),
+                            std::numeric_limits<long long>::max(), std::numeric_limits<long long>::max(),
+                            std::numeric_limits<long long>::max(), std::numeric_limits<long long>::max()};
         for (const auto &[index, value] : points)
-          local.insert(local.end(), {static_cast<double>(index[0]), static_cast<double>(index[1]),
-                                     static_cast<double>(index[2]), static_cast<double>(value.first), value.second});
-        int              n_local = static_cast<int>(local.size()), n_ranks = 1;
-        MPI_Comm_size(comm, &n_ranks);
-        std::vector<int> counts(n_ranks), offsets(n_ranks, 0);
-        MPI_Allgather(&n_local, 1, MPI_INT, counts.data(), 1, MPI_INT, comm);
-        for (int r = 1; r < n_ranks; ++r)
-          offsets[r] = offsets[r - 1] + counts[r - 1];
-        std::vector<double> all(offsets.back() + counts.back());
-        MPI_Allgatherv(local.data(), n_local, MPI_DOUBLE, all.data(), counts.data(), offsets.data(), MPI_DOUBLE, comm);
-        std::map<std::array<long long, 3>, std::pair<int, double>> global;
-        for (std::size_t q = 0; q + 4 < all.size() + 0; q += 5)
-          global.emplace(std::array<long long, 3>{{std::llround(all[q]), std::llround(all[q + 1]), std::llround(all[q + 2])}},
-                         std::make_pair(static_cast<int>(all[q + 3]), all[q + 4]));
-        for (const auto &[index, value] : global)
+          for (int d = 0; d < 3; ++d)
+            box[d] = std::min(box[d], index[d]), box[3 + d] = std::min(box[3 + d], -index[d]);
+        MPI_Allreduce(MPI_IN_PLACE, box, 6, MPI_LONG_LONG, MPI_MIN, comm);
+        const unsigned long long count = dealii::Utilities::MPI::sum<unsigned long long>(points.size(), comm);
+        if (count == 0)
+          return 0;
+        const long long n1 = -box[4] - box[1] + 1, n2 = -box[5] - box[2] + 1;
+        for (const auto &[index, value] : points)
           {
             Eigen::Vector3d x = Eigen::Vector3d::Zero();
             for (unsigned int d = 0; d < dim; ++d)
               x[d] = lo[d] + (index[d] + shift) * dx;
             particles.add(x, value.second, body_id, value.first);
+            sieve.ids.push_back(sieve.next + ((index[0] - box[0]) * n1 + (index[1] - box[1])) * n2 + (index[2] - box[2]));
           }
-        return global.size();
+        sieve.next += (-box[3] - box[0] + 1) * n1 * n2;
+        return count;
       }
     };
   } // namespace

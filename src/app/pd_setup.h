@@ -55,9 +55,11 @@ namespace shard::app
   /// The start-up report's line for the pre-cracks (nothing without any).
   void report_pre_cracks(std::ostream &log, const io::Input &input, unsigned long cut);
   /// Bodies must not overlap at the start: particles of different bodies (names by body index)
-  /// closer than 0.99 dx are an InputError naming both (contact would fire at full force).
-  void check_bodies_apart(const pd::Particles &p, const std::vector<std::string> &names, const std::string &file,
-                          double dx);
+  /// closer than 0.99 dx are an InputError naming both (contact would fire at full force). The
+  /// particles [begin, end) of `p` are checked against all of `p` (a rank's owned particles
+  /// against its owned and ghost ones: the ghosts reach farther than dx).
+  void check_bodies_apart(const pd::Particles &p, std::size_t begin, std::size_t end,
+                          const std::vector<std::string> &names, const std::string &file, double dx);
 
   /// Run a check that may fail on some ranks only (it looks at this rank's cells): if `check`
   /// throws InputError on any rank, every rank throws the error of the lowest such rank

@@ -22,6 +22,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <cstdlib>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -43,6 +44,19 @@ namespace shard::app
       struct rusage usage = {};
       ::getrusage(RUSAGE_SELF, &usage);
       return 1024.0 * static_cast<double>(usage.ru_maxrss);
+    }
+    /// Resident memory of this process backed by files now [bytes]: the pages of the shared
+    /// libraries (deal.II, Trilinos, VTK, MPI: ~140 MB), which the ranks of one node share
+    /// (/proc/self/status RssFile; 0 where it is not available).
+    double
+    file_resident_bytes()
+    {
+      std::ifstream status("/proc/self/status");
+      std::string   line;
+      while (std::getline(status, line))
+        if (line.rfind("RssFile:", 0) == 0)
+          return 1024.0 * std::atof(line.c_str() + 8);
+      return 0;
     }
     double
     seconds_since(const Clock::time_point start)
@@ -657,6 +671,7 @@ namespace shard::app
         // Every rank's peak resident memory (collective; only a completed run gathers it, as an
         // error may stop one rank alone).
         rank_peaks = Utilities::MPI::gather(comm, peak_resident_bytes(), 0);
+        rank_files = Utilities::MPI::gather(comm, file_resident_bytes(), 0);
         write_run_json(integrator.n_steps(), "completed");
         // Every file is complete when run() returns on any rank (readers on other ranks).
         MPI_Barrier(comm);
@@ -696,6 +711,7 @@ namespace shard::app
       DriverState               saved;   ///< its driver state
       Clock::time_point         last_checkpoint_wall = Clock::now();
       std::vector<double>       rank_peaks; ///< every rank's peak resident memory at completion [bytes]
+      std::vector<double>       rank_files; ///< every rank's file-backed resident memory at completion [bytes]
 
       /// The step plan of a restart: the checkpoint's step; its step count, or the count that
       /// reaches a changed end time (or max steps) with that step.
@@ -754,6 +770,11 @@ namespace shard::app
             j << ", \"peak_resident_bytes_per_rank\": [";
             for (std::size_t r = 0; r < rank_peaks.size(); ++r)
               j << (r ? ", " : "") << rank_peaks[r];
+            // The peak less the file-backed pages: the memory a rank holds of its own (heap,
+            // stacks), which is what falls with the rank count.
+            j << "], \"peak_private_bytes_per_rank\": [";
+            for (std::size_t r = 0; r < rank_peaks.size(); ++r)
+              j << (r ? ", " : "") << rank_peaks[r] - (r < rank_files.size() ? rank_files[r] : 0.0);
             j << "]";
           }
         j << "}\n}\n";

@@ -192,8 +192,8 @@ namespace shard::app
         e.bonds                = e.particles * std::min(per, std::max(e.particles - 1, 0.0));
       }
 
-    // Particles are replicated on every rank today (pd/halo.h); bonds and cells are split.
-    e.bytes = bytes_base + bytes_per_particle * e.particles + bytes_per_bond * e.bonds / ranks +
+    // Particles, bonds and cells are split over the ranks (pd/halo.h; the ghosts not counted).
+    e.bytes = bytes_base + bytes_per_particle * e.particles / ranks + bytes_per_bond * e.bonds / ranks +
               bytes_per_cell * e.cells / ranks;
     e.available = available_bytes(comm);
     return e;

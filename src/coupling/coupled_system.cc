@@ -86,54 +86,24 @@ namespace shard::coupling
   }
 
   void
-  BlendedRegion::localise(const pd::PeridynamicSystem &pd, const std::vector<double> &global_beta)
+  BlendedRegion::localise(const pd::PeridynamicSystem &pd)
   {
     if (!pd.distributed())
       return;
     const std::size_t n = pd.size(), lo = pd.owned_begin();
-    if (pd.owned_end() - lo > host_cell.size())
-      throw std::invalid_argument("coupled model: the particle system owns more particles than this rank's region");
+    if (pd.owned_end() - lo != host_cell.size())
+      throw std::invalid_argument("coupled model: the particle system does not own this rank's region");
     std::vector<unsigned int> cells(n, no_cell);
-    std::vector<double>       b(n);
-    for (std::size_t i = 0; i < n; ++i)
+    std::vector<double>       b(n, 0.0);
+    for (std::size_t i = lo; i < pd.owned_end(); ++i)
       {
-        b[i] = global_beta[pd.global_index(i)];
-        if (pd.is_owned(i))
-          cells[i] = host_cell[i - lo];
+        cells[i] = host_cell[i - lo];
+        b[i]     = beta[i - lo];
       }
+    pd.decomposition()->exchange({{b.data(), nullptr, 1}}); // the ghosts' beta from their owners
     host_cell = std::move(cells);
     beta      = std::move(b);
     particles = pd.particles();
-  }
-
-  GatheredRegion
-  gather_region(const BlendedRegion &owned, const MPI_Comm comm)
-  {
-    GatheredRegion g;
-    if (Utilities::MPI::n_mpi_processes(comm) == 1)
-      {
-        g.particles = owned.particles;
-        g.beta      = owned.beta;
-        g.counts    = {owned.particles.size()};
-        return g;
-      }
-    const auto         &p = owned.particles;
-    std::vector<double> mine;
-    mine.reserve(7 * p.size());
-    for (std::size_t i = 0; i < p.size(); ++i)
-      mine.insert(mine.end(), {p.x[i], p.y[i], p.z[i], p.volume[i], static_cast<double>(p.body[i]),
-                               static_cast<double>(p.material[i]), owned.beta[i]});
-    for (const auto &part : Utilities::MPI::all_gather(comm, mine))
-      {
-        g.counts.push_back(part.size() / 7);
-        for (std::size_t q = 0; q + 6 < part.size(); q += 7)
-          {
-            g.particles.add(Eigen::Vector3d(part[q], part[q + 1], part[q + 2]), part[q + 3],
-                            static_cast<int>(std::lround(part[q + 4])), static_cast<int>(std::lround(part[q + 5])));
-            g.beta.push_back(part[q + 6]);
-          }
-      }
-    return g;
   }
 
   template <int dim>

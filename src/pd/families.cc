@@ -10,11 +10,14 @@
 namespace shard::pd
 {
   Families
-  build_families(const Particles &p, const double delta)
+  build_families(const Particles &p, const double delta, const std::size_t begin, std::size_t end)
   {
     if (!(delta > 0 && std::isfinite(delta)))
       throw std::invalid_argument("build_families: the horizon delta must be positive");
     const std::size_t n = p.size();
+    end                 = std::min(end, n);
+    if (begin > end)
+      throw std::invalid_argument("build_families: the range of particles is empty or reversed");
     if (n > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
       throw std::invalid_argument("build_families: more particles than int32 indices can address");
 
@@ -72,6 +75,11 @@ namespace shard::pd
     // (growing them by appending held up to twice the bonds at the peak of the set-up).
     for (std::size_t i = 0; i < n; ++i)
       {
+        if (i < begin || i >= end)
+          {
+            f.offsets[i + 1] = f.offsets[i];
+            continue;
+          }
         find_family(i);
         if (static_cast<std::size_t>(f.offsets[i]) + family.size() >
             static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
@@ -79,7 +87,7 @@ namespace shard::pd
         f.offsets[i + 1] = f.offsets[i] + static_cast<std::int32_t>(family.size());
       }
     f.neighbours.resize(static_cast<std::size_t>(f.offsets[n]));
-    for (std::size_t i = 0; i < n; ++i)
+    for (std::size_t i = begin; i < end; ++i)
       {
         find_family(i);
         std::copy(family.begin(), family.end(), f.neighbours.begin() + f.offsets[i]);

@@ -18,70 +18,109 @@ namespace shard::pd
     }
   } // namespace
 
-  Halo::Halo(const MPI_Comm comm_, const Particles &global, const double width,
-             const std::vector<std::size_t> &partition)
+  namespace
+  {
+    /// A candidate ghost on the wire.
+    struct Candidate
+    {
+      std::int64_t global;
+      double       x, y, z, volume;
+      std::int32_t body, material;
+    };
+  } // namespace
+
+  Halo::Halo(const MPI_Comm comm_, const Particles &owned, const double width)
     : comm(comm_)
   {
     if (!(width > 0))
       throw std::invalid_argument("peridynamics halo: the width must be positive");
     check(MPI_Comm_rank(comm, &my_rank), "MPI_Comm_rank");
     check(MPI_Comm_size(comm, &size), "MPI_Comm_size");
-    const std::size_t n = global.size();
-    global_count        = n;
-    if (n > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
+
+    // Contiguous ranges of the global order, one per rank, of the ranks' owned counts.
+    const unsigned long long mine = owned.size();
+    std::vector<unsigned long long> counts(size);
+    check(MPI_Allgather(&mine, 1, MPI_UNSIGNED_LONG_LONG, counts.data(), 1, MPI_UNSIGNED_LONG_LONG, comm),
+          "MPI_Allgather");
+    starts.assign(size + 1, 0);
+    for (int r = 0; r < size; ++r)
+      starts[r + 1] = starts[r] + static_cast<std::int64_t>(counts[r]);
+    global_count = static_cast<std::size_t>(starts[size]);
+    if (global_count > static_cast<std::size_t>(std::numeric_limits<std::int32_t>::max()))
       throw std::invalid_argument("peridynamics halo: too many particles for int32 indices");
+    const std::int64_t first = starts[my_rank];
 
-    // Contiguous ranges of the global (Morton) order, balanced by count, or as given.
-    starts.resize(size + 1);
-    if (partition.empty())
-      for (int r = 0; r <= size; ++r)
-        starts[r] = static_cast<std::int64_t>(n) * r / size;
-    else
+    // Every rank's owned bounding box (empty: lo > hi).
+    std::vector<double> box(6 * size);
+    {
+      double b[6] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+                     std::numeric_limits<double>::max(), -std::numeric_limits<double>::max(),
+                     -std::numeric_limits<double>::max(), -std::numeric_limits<double>::max()};
+      for (std::size_t i = 0; i < owned.size(); ++i)
+        {
+          const double q[3] = {owned.x[i], owned.y[i], owned.z[i]};
+          for (int d = 0; d < 3; ++d)
+            b[d] = std::min(b[d], q[d]), b[3 + d] = std::max(b[3 + d], q[d]);
+        }
+      check(MPI_Allgather(b, 6, MPI_DOUBLE, box.data(), 6, MPI_DOUBLE, comm), "MPI_Allgather");
+    }
+
+    // Candidates: each rank sends the owned particles inside another rank's box grown by
+    // `width` to it (neighbour ranks only have any).
+    std::vector<std::vector<Candidate>> out(size);
+    for (std::size_t i = 0; i < owned.size(); ++i)
       {
-        if (partition.size() != static_cast<std::size_t>(size))
-          throw std::invalid_argument("peridynamics halo: the partition needs one count per rank");
-        starts[0] = 0;
+        const double q[3] = {owned.x[i], owned.y[i], owned.z[i]};
         for (int r = 0; r < size; ++r)
-          starts[r + 1] = starts[r] + static_cast<std::int64_t>(partition[r]);
-        if (starts[size] != static_cast<std::int64_t>(n))
-          throw std::invalid_argument("peridynamics halo: the partition's counts do not add up to the particles");
-      }
-    const std::int64_t first = starts[my_rank], last = starts[my_rank + 1];
-
-    // Ghosts: non-owned particles within `width` of an owned one (cell list of cell size width
-    // over the particles inside the owned bounding box grown by width).
-    std::vector<std::uint8_t> keep(n, 0);
-    for (std::int64_t i = first; i < last; ++i)
-      keep[i] = 1;
-    if (last > first)
-      {
-        double lo[3] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
-                        std::numeric_limits<double>::max()};
-        double hi[3] = {-lo[0], -lo[1], -lo[2]};
-        for (std::int64_t i = first; i < last; ++i)
           {
-            const double q[3] = {global.x[i], global.y[i], global.z[i]};
+            if (r == my_rank)
+              continue;
+            bool near = true;
             for (int d = 0; d < 3; ++d)
-              lo[d] = std::min(lo[d], q[d]), hi[d] = std::max(hi[d], q[d]);
+              near = near && q[d] >= box[6 * r + d] - width && q[d] <= box[6 * r + 3 + d] + width;
+            if (near)
+              out[r].push_back({first + static_cast<std::int64_t>(i), q[0], q[1], q[2], owned.volume[i],
+                                owned.body[i], owned.material[i]});
           }
+      }
+    std::vector<Candidate> in;
+    {
+      std::vector<int> sc(size), sd(size + 1, 0), rc(size), rd(size + 1, 0);
+      for (int r = 0; r < size; ++r)
+        {
+          if (out[r].size() * sizeof(Candidate) > static_cast<std::size_t>(std::numeric_limits<int>::max() / 2))
+            throw std::runtime_error("peridynamics halo: more than 1 GB of ghost candidates for one rank");
+          sc[r] = static_cast<int>(out[r].size() * sizeof(Candidate));
+        }
+      check(MPI_Alltoall(sc.data(), 1, MPI_INT, rc.data(), 1, MPI_INT, comm), "MPI_Alltoall");
+      for (int r = 0; r < size; ++r)
+        sd[r + 1] = sd[r] + sc[r], rd[r + 1] = rd[r] + rc[r];
+      std::vector<Candidate> flat(static_cast<std::size_t>(sd[size]) / sizeof(Candidate));
+      for (int r = 0; r < size; ++r)
+        std::copy(out[r].begin(), out[r].end(), flat.begin() + sd[r] / static_cast<int>(sizeof(Candidate)));
+      std::vector<std::vector<Candidate>>().swap(out);
+      in.resize(static_cast<std::size_t>(rd[size]) / sizeof(Candidate));
+      check(MPI_Alltoallv(flat.data(), sc.data(), sd.data(), MPI_BYTE, in.data(), rc.data(), rd.data(), MPI_BYTE, comm),
+            "MPI_Alltoallv");
+    }
+
+    // Ghosts: the candidates within `width` of an owned particle (cell list of cell size width
+    // over the candidates), in global order.
+    std::vector<Candidate> ghosts;
+    if (owned.size() > 0 && !in.empty())
+      {
         auto cell = [&](const double q) { return static_cast<long long>(std::floor(q / width)); };
         auto key  = [](const long long a, const long long b, const long long c) {
           return (a * 73856093LL) ^ (b * 19349663LL) ^ (c * 83492791LL);
         };
         std::unordered_map<long long, std::vector<std::int32_t>> cells;
-        for (std::size_t j = 0; j < n; ++j)
+        for (std::size_t j = 0; j < in.size(); ++j)
+          cells[key(cell(in[j].x), cell(in[j].y), cell(in[j].z))].push_back(static_cast<std::int32_t>(j));
+        std::vector<std::uint8_t> keep(in.size(), 0);
+        const double              w2 = width * width;
+        for (std::size_t i = 0; i < owned.size(); ++i)
           {
-            const double q[3] = {global.x[j], global.y[j], global.z[j]};
-            bool         near = true;
-            for (int d = 0; d < 3; ++d)
-              near = near && q[d] >= lo[d] - width && q[d] <= hi[d] + width;
-            if (near && !keep[j])
-              cells[key(cell(q[0]), cell(q[1]), cell(q[2]))].push_back(static_cast<std::int32_t>(j));
-          }
-        const double w2 = width * width;
-        for (std::int64_t i = first; i < last; ++i)
-          {
-            const long long ci = cell(global.x[i]), cj = cell(global.y[i]), ck = cell(global.z[i]);
+            const long long ci = cell(owned.x[i]), cj = cell(owned.y[i]), ck = cell(owned.z[i]);
             for (long long a = -1; a <= 1; ++a)
               for (long long b = -1; b <= 1; ++b)
                 for (long long c = -1; c <= 1; ++c)
@@ -90,22 +129,40 @@ namespace shard::pd
                     if (it == cells.end())
                       continue;
                     for (const auto j : it->second)
-                      if (keep[j] != 2)
+                      if (!keep[j])
                         {
-                          const double dx = global.x[j] - global.x[i], dy = global.y[j] - global.y[i],
-                                       dz = global.z[j] - global.z[i];
+                          const double dx = in[j].x - owned.x[i], dy = in[j].y - owned.y[i], dz = in[j].z - owned.z[i];
                           if (dx * dx + dy * dy + dz * dz <= w2)
-                            keep[j] = 2;
+                            keep[j] = 1;
                         }
                   }
           }
+        for (std::size_t j = 0; j < in.size(); ++j)
+          if (keep[j])
+            ghosts.push_back(in[j]);
       }
-    for (std::size_t j = 0; j < n; ++j)
-      if (keep[j])
-        global_of_local.push_back(static_cast<std::int64_t>(j));
-    own_lo = static_cast<std::size_t>(std::lower_bound(global_of_local.begin(), global_of_local.end(), first) -
-                                      global_of_local.begin());
-    own_hi = own_lo + static_cast<std::size_t>(last - first);
+    std::vector<Candidate>().swap(in);
+    std::sort(ghosts.begin(), ghosts.end(), [](const Candidate &a, const Candidate &b) { return a.global < b.global; });
+
+    // The local set: owned and ghosts merged in global order.
+    const auto   split = std::lower_bound(ghosts.begin(), ghosts.end(), first,
+                                          [](const Candidate &g, const std::int64_t v) { return g.global < v; });
+    auto add_ghost = [&](const Candidate &g) {
+      global_of_local.push_back(g.global);
+      local_set.add(Eigen::Vector3d(g.x, g.y, g.z), g.volume, g.body, g.material);
+    };
+    global_of_local.reserve(owned.size() + ghosts.size());
+    for (auto g = ghosts.begin(); g != split; ++g)
+      add_ghost(*g);
+    own_lo = global_of_local.size();
+    for (std::size_t i = 0; i < owned.size(); ++i)
+      {
+        global_of_local.push_back(first + static_cast<std::int64_t>(i));
+        local_set.add(owned.position(i), owned.volume[i], owned.body[i], owned.material[i]);
+      }
+    own_hi = global_of_local.size();
+    for (auto g = split; g != ghosts.end(); ++g)
+      add_ghost(*g);
 
     // Ghosts grouped by owner; each owner learns which of its particles to send where.
     std::vector<std::vector<std::int64_t>> wanted(size);
@@ -165,12 +222,9 @@ namespace shard::pd
   }
 
   Particles
-  Halo::local_particles(const Particles &global) const
+  Halo::take_local_particles()
   {
-    Particles p;
-    for (const auto g : global_of_local)
-      p.add(global.position(g), global.volume[g], global.body[g], global.material[g]);
-    return p;
+    return std::move(local_set);
   }
 
   void

@@ -195,8 +195,15 @@ namespace shard::pd
 
   std::size_t
   fill_shape(Particles &p, const Shape &shape_in, const double dx, const LatticeAlignment alignment, const int body,
-             const int material, const unsigned int dimension, const double thickness)
+             const int material, const unsigned int dimension, const double thickness, Sieve *sieve)
   {
+    // Every lattice point of the shape is counted; the sieve (if any) decides which are kept.
+    std::size_t generated = 0;
+    auto        add       = [&](const Eigen::Vector3d &r, const double V) {
+      ++generated;
+      if (!sieve || sieve->take())
+        p.add(r, V, body, material);
+    };
     require_spacing(dx);
     // In 2D a box is a rectangle of the plane z = 0: its z extent (none, from 2-value corners) is
     // not part of it.
@@ -230,9 +237,9 @@ namespace shard::pd
                 if (dims == 2)
                   r[2] = 0;
                 if (shape.contains(r, tol))
-                  p.add(r, V, body, material);
+                  add(r, V);
               }
-        return p.size() - first;
+        return generated;
       }
     Eigen::Vector3i n = Eigen::Vector3i::Ones();
     Eigen::Vector3d h = Eigen::Vector3d::Constant(dx);
@@ -255,9 +262,9 @@ namespace shard::pd
             if (dims == 2)
               r[2] = 0;
             if (shape.kind == Shape::Kind::box || shape.contains(r))
-              p.add(r, 0.0, body, material);
+              add(r, 0.0);
           }
-    const std::size_t added = p.size() - first;
+    const std::size_t added = generated;
     // Exact total: the shape's volume (3D) or its cross-section area in the plane times the thickness.
     double exact = shape.volume();
     if (dims == 2)
@@ -271,7 +278,7 @@ namespace shard::pd
       }
     for (std::size_t q = first; q < p.size(); ++q)
       p.volume[q] = added > 0 ? exact / static_cast<double>(added) : 0.0;
-    return added;
+    return generated;
   }
 
   namespace
@@ -290,6 +297,14 @@ namespace shard::pd
     }
   } // namespace
 
+  std::uint64_t
+  morton_code(const Eigen::Vector3d &r, const Eigen::Vector3d &origin, const double cell)
+  {
+    return spread(static_cast<std::uint64_t>((r[0] - origin[0]) / cell)) |
+           spread(static_cast<std::uint64_t>((r[1] - origin[1]) / cell)) << 1 |
+           spread(static_cast<std::uint64_t>((r[2] - origin[2]) / cell)) << 2;
+  }
+
   std::vector<std::size_t>
   morton_order(const Particles &p, const double cell)
   {
@@ -298,14 +313,11 @@ namespace shard::pd
     std::iota(order.begin(), order.end(), 0);
     if (p.size() == 0)
       return order;
-    const double x0 = *std::min_element(p.x.begin(), p.x.end());
-    const double y0 = *std::min_element(p.y.begin(), p.y.end());
-    const double z0 = *std::min_element(p.z.begin(), p.z.end());
+    const Eigen::Vector3d origin(*std::min_element(p.x.begin(), p.x.end()), *std::min_element(p.y.begin(), p.y.end()),
+                                 *std::min_element(p.z.begin(), p.z.end()));
     std::vector<std::uint64_t> code(p.size());
     for (std::size_t i = 0; i < p.size(); ++i)
-      code[i] = spread(static_cast<std::uint64_t>((p.x[i] - x0) / cell)) |
-                spread(static_cast<std::uint64_t>((p.y[i] - y0) / cell)) << 1 |
-                spread(static_cast<std::uint64_t>((p.z[i] - z0) / cell)) << 2;
+      code[i] = morton_code(p.position(i), origin, cell);
     std::stable_sort(order.begin(), order.end(), [&code](std::size_t a, std::size_t b) { return code[a] < code[b]; });
     return order;
   }

@@ -12,6 +12,7 @@
 #include <map>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <unordered_map>
 
 namespace shard::pd
@@ -44,6 +45,26 @@ namespace shard::pd
       if (m.kind == ModelKind::pmb)
         return m.pmb.micromodulus;
       return correspondence_micromodulus(m.law->reference_bulk_modulus(), m.law->reference_shear_modulus(), s);
+    }
+
+    /// The message of the lowest rank whose `error` is not empty, on every rank (collective over
+    /// `comm`; the message itself without one).
+    std::string
+    first_error(const MPI_Comm comm, const std::string &error)
+    {
+      if (comm == MPI_COMM_NULL)
+        return error;
+      int rank = 0, first = 0;
+      MPI_Comm_rank(comm, &rank);
+      const int mine = error.empty() ? std::numeric_limits<int>::max() : rank;
+      MPI_Allreduce(&mine, &first, 1, MPI_INT, MPI_MIN, comm);
+      if (first == std::numeric_limits<int>::max())
+        return {};
+      int length = static_cast<int>(error.size());
+      MPI_Bcast(&length, 1, MPI_INT, first, comm);
+      std::string text = rank == first ? error : std::string(static_cast<std::size_t>(length), ' ');
+      MPI_Bcast(text.data(), length, MPI_CHAR, first, comm);
+      return text;
     }
   } // namespace
 
@@ -114,7 +135,7 @@ namespace shard::pd
 
   PeridynamicSystem::PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models_,
                                        std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds,
-                                       const MPI_Comm comm, const std::vector<std::size_t> &partition)
+                                       const MPI_Comm comm)
     : p(std::move(particles))
     , cfg(std::move(settings))
     , models(std::move(models_))
@@ -130,23 +151,38 @@ namespace shard::pd
             << " m, so no particle has a bond: use a horizon factor m = delta / dx above 1 (3 is usual)";
         throw std::invalid_argument(msg.str());
       }
-    if (p.size() > 0)
-      {
-        // A horizon beyond the extent of all particles bonds every particle to every other:
-        // no longer a local model, and its stable step degenerates (1.8e308 s for 1e308 m).
-        Vector3d lo = p.position(0), hi = p.position(0);
-        for (std::size_t i = 1; i < p.size(); ++i)
-          lo = lo.cwiseMin(p.position(i)), hi = hi.cwiseMax(p.position(i));
-        const double extent = (hi - lo).norm() + cfg.dx;
-        if (cfg.delta > extent)
-          {
-            std::ostringstream msg;
-            msg << "peridynamics: the horizon " << cfg.delta << " m exceeds the size of the bodies (" << extent
-                << " m across all particles): every particle would be bonded to every other; use a horizon "
-                   "of a few lattice spacings (m = delta / dx = 3 is usual)";
-            throw std::invalid_argument(msg.str());
-          }
-      }
+    int ranks = 1;
+    if (comm != MPI_COMM_NULL)
+      MPI_Comm_size(comm, &ranks);
+    const MPI_Comm shared = ranks > 1 ? comm : MPI_COMM_NULL;
+    {
+      // A horizon beyond the extent of all particles bonds every particle to every other:
+      // no longer a local model, and its stable step degenerates (1.8e308 s for 1e308 m).
+      double box[6] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+                       std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+                       std::numeric_limits<double>::max(), std::numeric_limits<double>::max()};
+      for (std::size_t i = 0; i < p.size(); ++i)
+        {
+          const Vector3d q = p.position(i);
+          for (int d = 0; d < 3; ++d)
+            box[d] = std::min(box[d], q[d]), box[3 + d] = std::min(box[3 + d], -q[d]);
+        }
+      if (shared != MPI_COMM_NULL)
+        MPI_Allreduce(MPI_IN_PLACE, box, 6, MPI_DOUBLE, MPI_MIN, shared);
+      if (box[0] <= -box[3])
+        {
+          const Vector3d lo(box[0], box[1], box[2]), hi(-box[3], -box[4], -box[5]);
+          const double   extent = (hi - lo).norm() + cfg.dx;
+          if (cfg.delta > extent)
+            {
+              std::ostringstream msg;
+              msg << "peridynamics: the horizon " << cfg.delta << " m exceeds the size of the bodies (" << extent
+                  << " m across all particles): every particle would be bonded to every other; use a horizon "
+                     "of a few lattice spacings (m = delta / dx = 3 is usual)";
+              throw std::invalid_argument(msg.str());
+            }
+        }
+    }
     if (cfg.dimension != 2 && cfg.dimension != 3)
       throw std::invalid_argument("peridynamics: the dimension must be 2 or 3");
     if (models.empty() || models.size() > 65535)
@@ -173,8 +209,10 @@ namespace shard::pd
         if (!(r.stiffness > 0))
           throw std::invalid_argument("rigid body '" + r.name + "': the penalty stiffness must be positive");
         // A body that starts inside the particles would push them out with the penalty energy
-        // of its overlap, energy from nothing (the particles are the global set here).
-        for (std::size_t i = 0; i < p.size(); ++i)
+        // of its overlap, energy from nothing (this rank's particles; the lowest failing rank's
+        // message on every rank).
+        std::string error;
+        for (std::size_t i = 0; i < p.size() && error.empty(); ++i)
           {
             Vector3d     normal;
             const double depth = r.penetration(p.position(i), normal);
@@ -184,29 +222,27 @@ namespace shard::pd
                 msg << "rigid body '" << r.name << "' starts inside the particles: the particle at (" << p.x[i] << ", "
                     << p.y[i] << ", " << p.z[i] << ") lies " << depth
                     << " m inside it; place the body outside the bodies (in contact at most)";
-                throw std::invalid_argument(msg.str());
+                error = msg.str();
               }
           }
+        error = first_error(shared, error);
+        if (!error.empty())
+          throw std::invalid_argument(error);
       }
     // More than one rank: keep this rank's owned particles and their ghosts (halo.h). No MPI
     // call at all without a communicator.
-    if (comm != MPI_COMM_NULL)
+    if (shared != MPI_COMM_NULL)
       {
-        int ranks = 1;
-        MPI_Comm_size(comm, &ranks);
-        if (ranks > 1)
-          {
-            double width = cfg.delta;
-            if (cfg.contact.enabled)
-              width += (cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx) +
-                       (cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx);
-            halo = std::make_unique<Halo>(comm, p, width, partition);
-            p    = halo->local_particles(p);
-          }
+        double width = cfg.delta;
+        if (cfg.contact.enabled)
+          width += (cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx) +
+                   (cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx);
+        halo = std::make_unique<Halo>(shared, p, width);
+        p    = halo->take_local_particles();
       }
     own_lo = halo ? halo->owned_begin() : 0;
     own_hi = halo ? halo->owned_end() : p.size();
-    fam = build_families(p, cfg.delta);
+    fam = build_families(p, cfg.delta, own_lo, own_hi); // ghosts: no bonds (their owners hold them)
     // Reference bond lengths |xi| per bond (8 bytes: a bond costs 13 in all).
     bond_length.resize(fam.n_bonds());
     for (std::size_t i = 0; i < p.size(); ++i)

@@ -39,6 +39,11 @@ shard_add_pd_test(unit.pd.fields test_pd_fields.cc)
 shard_add_pd_test(unit.pd.precrack test_pd_precrack.cc)
 # The peridynamic system decomposed over MPI ranks against one rank (issue 4, "Parallel").
 shard_add_gtest(unit.pd_mpi LABELS unit SOURCES test_pd_mpi.cc ALSO_ON_TWO_RANKS)
+# Three ranks: the sample sort of pd::morton_partition with uneven buckets, and a rank whose
+# neighbours are on both sides of the Morton curve.
+add_test(NAME unit.pd_mpi.mpi3 COMMAND ${SHARD_MPIEXEC} ${SHARD_MPIEXEC_FLAGS} -np 3 $<TARGET_FILE:unit.pd_mpi>)
+set_tests_properties(unit.pd_mpi.mpi3 PROPERTIES LABELS "unit;mpi" PROCESSORS 2
+  WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 # The coupled model (issue 5): blending, exact mass split, patch test, energy.
 shard_add_gtest(unit.coupling LABELS unit SOURCES test_coupling.cc)
 # The suite takes ~7 min on one core: two of its slowest groups run as their own CTest entries so

@@ -8,6 +8,7 @@
 // a free rigid sphere. Under one rank the test runs the same comparison trivially.
 #include <shard/materials/linear_elastic.h>
 #include <shard/pd/halo.h>
+#include <shard/pd/partition.h>
 #include <shard/pd/system.h>
 #include <shard/time/velocity_verlet.h>
 
@@ -62,11 +63,29 @@ namespace
     unsigned long contact_ghosts   = 0; ///< largest over the ranks, at the end
   };
 
+  /// One rank: the whole set in Morton order. Decomposed: every rank gives every p-th particle
+  /// (numbered by its index) to morton_partition, which must hand each rank its range of the same
+  /// Morton order (compare() matches the global indices against the one-rank numbering).
   std::unique_ptr<PeridynamicSystem>
   make(const Problem &pr, const MPI_Comm comm)
   {
     Particles p = pr.particles;
-    p.permute(morton_order(p, pr.settings.delta));
+    if (comm == MPI_COMM_NULL)
+      p.permute(morton_order(p, pr.settings.delta));
+    else
+      {
+        int rank = 0, size = 1;
+        MPI_Comm_rank(comm, &rank);
+        MPI_Comm_size(comm, &size);
+        Particles                 share;
+        std::vector<std::int64_t> ids;
+        for (std::size_t i = rank; i < p.size(); i += size)
+          {
+            share.add(p.position(i), p.volume[i], p.body[i], p.material[i]);
+            ids.push_back(static_cast<std::int64_t>(i));
+          }
+        p = morton_partition(comm, share, ids, pr.settings.delta).particles;
+      }
     return std::make_unique<PeridynamicSystem>(std::move(p), pr.settings, pr.models, pr.rigid, pr.conditions, comm);
   }
 
@@ -289,6 +308,7 @@ TEST(PdMpi, HaloHoldsEveryFamily)
   for (std::size_t i = parallel->owned_begin(); i < parallel->owned_end(); ++i)
     {
       const auto g = static_cast<std::size_t>(parallel->global_index(i));
+      ASSERT_EQ(parallel->particles().position(i), serial->particles().position(g));
       ASSERT_EQ(parallel->families().family_size(i), serial->families().family_size(g));
       for (auto b = parallel->families().offsets[i]; b < parallel->families().offsets[i + 1]; ++b)
         ASSERT_EQ(parallel->global_index(parallel->families().neighbours[b]),
@@ -312,7 +332,14 @@ TEST(PdMpi, GivenPartitionAndAccumulateIsTheTransposeOfExchange)
   std::size_t              given = 0;
   for (int r = 0; r < size; ++r)
     given += partition[r] = r + 1 < size ? global.size() / (2 * size) : global.size() - given;
-  const pd::Halo halo(MPI_COMM_WORLD, global, 3.1e-3, partition);
+  const std::size_t start = std::accumulate(partition.begin(), partition.begin() + rank, std::size_t(0));
+  pd::Particles     owned;
+  for (std::size_t i = start; i < start + partition[rank]; ++i)
+    owned.add(global.position(i), global.volume[i], global.body[i], global.material[i]);
+  pd::Halo halo(MPI_COMM_WORLD, owned, 3.1e-3);
+  const pd::Particles local = halo.take_local_particles();
+  for (std::size_t i = 0; i < local.size(); ++i)
+    ASSERT_EQ(local.position(i), global.position(halo.global_index(i)));
   EXPECT_EQ(halo.owned_end() - halo.owned_begin(), partition[rank]);
   EXPECT_EQ(halo.range_begin(rank), static_cast<std::int64_t>(std::accumulate(partition.begin(), partition.begin() + rank, std::size_t(0))));
   if (size > 1)

@@ -26,9 +26,9 @@
 // them is the growth path.
 //
 // MPI: the particle partition follows the mesh's (p4est) partition. Every rank fills its locally
-// owned cells (fill_blended_region); the global particle set is the ranks' regions in rank order
-// (gather_region), and the PeridynamicSystem is given that partition, so a particle is owned by
-// the rank that owns its host cell. The tie is then local: an owned tied particle reads the
+// owned cells (fill_blended_region) and gives that region to the PeridynamicSystem as its owned
+// particles (the global order is the ranks' regions in rank order; no rank holds the global
+// set), so a particle is owned by the rank that owns its host cell. The tie is then local: an owned tied particle reads the
 // ghosted FE vectors of its (owned) cell, its force goes into the cell's dofs (compress(add)
 // sums the shared ones), and the particle halo carries the tied particles' u and v to the ranks
 // that hold them as ghosts. No point search across ranks is needed, and the particles stay in
@@ -70,11 +70,11 @@ namespace shard::coupling
     /// The same for the particles of a (possibly distributed) system that holds this region in its
     /// local numbering (see localise): the ghosts take their owners' tied flags (collective).
     void assign_roles(const pd::PeridynamicSystem &pd);
-    /// Renumber this rank's region (its owned particles, in the order of gather_region) as `pd`
-    /// holds it: owned and ghost particles in pd's local order; beta from the gathered `beta`
-    /// (global index); ghosts get host_cell = no_cell until assign_roles gives them their owners'
+    /// Renumber this rank's region (the particles `pd` owns, in the same order) as `pd` holds
+    /// it: owned and ghost particles in pd's local order; the ghosts' beta from their owners (the
+    /// halo; collective), their host_cell = no_cell until assign_roles gives them their owners'
     /// tied flag. The identity on one rank.
-    void localise(const pd::PeridynamicSystem &pd, const std::vector<double> &global_beta);
+    void localise(const pd::PeridynamicSystem &pd);
     /// The FE weight of a cell: 1 for an FE cell, 0 for a PD cell.
     double fe_weight(unsigned int cell) const { return fe_cell.empty() ? 1.0 : fe_cell[cell]; }
   };
@@ -88,17 +88,6 @@ namespace shard::coupling
   template <int dim>
   BlendedRegion fill_blended_region(const dealii::Triangulation<dim> &tria, const Blending &blending, double dx,
                                     double thickness, int body, double skirt);
-
-  /// Collective over `comm`: the particles and beta of every rank's region in rank order (the
-  /// global particle set of the distributed PeridynamicSystem) and the number each rank gave (its
-  /// partition). One rank: a copy.
-  struct GatheredRegion
-  {
-    pd::Particles            particles;
-    std::vector<double>      beta;
-    std::vector<std::size_t> counts;
-  };
-  GatheredRegion gather_region(const BlendedRegion &owned, MPI_Comm comm);
 
   template <int dim>
   class CoupledSystem : public time::ExplicitSystem

@@ -25,7 +25,9 @@ namespace shard::pd
     static constexpr std::size_t bytes_per_bond = sizeof(std::int32_t) + sizeof(std::uint8_t);
   };
 
-  /// Families of every particle for horizon delta (> 0). Throws std::invalid_argument if the
-  /// particle count or a bond count does not fit int32.
-  Families build_families(const Particles &p, double delta);
+  /// Families for horizon delta (> 0) of the particles [begin, end) (all by default), from all of
+  /// `p`; the others get empty families (a rank's ghosts: their owners hold their bonds). Throws
+  /// std::invalid_argument if the particle count or a bond count does not fit int32.
+  Families build_families(const Particles &p, double delta, std::size_t begin = 0,
+                          std::size_t end = static_cast<std::size_t>(-1));
 } // namespace shard::pd

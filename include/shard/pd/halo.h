@@ -1,14 +1,15 @@
 // MPI domain decomposition of the peridynamic region (issue 4, "Parallel").
 //
-// Every rank holds the same global particle set, generated deterministically and in Morton
-// order. The partition gives each rank one contiguous range of that global order, balanced by
-// particle count (a space-filling-curve partition: the Morton curve keeps each range compact).
-// A rank keeps its owned particles plus ghosts: the non-owned particles whose reference position
-// lies within `width` (delta + contact cut-off) of an owned particle, found with a cell list. The
-// local arrays hold owned and ghosts merged in GLOBAL index order, so that the owned particles are
-// one contiguous local range [owned_begin, owned_end) and every family is summed in the same order
-// as on one rank; with current ghost values the owned particles then evolve bit for bit as in a
-// one-rank run.
+// Each rank owns one contiguous range of a global particle order (the Morton order of the all-PD
+// model, pd/partition.h; the mesh partition's rank order in the coupled model), and no rank holds
+// the global set. A rank keeps its owned particles plus ghosts: the particles of other ranks whose
+// reference position lies within `width` (delta + contact cut-off) of an owned particle. They are
+// found without a global copy: the ranks' owned bounding boxes are gathered, every rank sends
+// the owned particles inside another rank's box grown by `width` to it, and the receiver keeps
+// those within `width` of one of its own (a cell list). The local arrays hold owned and ghosts
+// merged in GLOBAL index order, so that the owned particles are one contiguous local range
+// [owned_begin, owned_end) and every family is summed in the same order as on one rank; with
+// current ghost values the owned particles then evolve bit for bit as in a one-rank run.
 //
 // Exchange: the owner of each ghost sends the requested fields (MPI_Neighbor_alltoallv over a
 // distributed-graph communicator of the ranks that share ghosts). Reductions: min / logical /
@@ -32,17 +33,17 @@ namespace shard::pd
   class Halo
   {
   public:
-    /// Collective over `comm`. `global` is the full particle set (identical on every rank);
-    /// `width` the halo width [m] in the reference configuration. `partition` (optional, the
-    /// same on every rank): the number of particles each rank owns, in global order (the
-    /// coupled model's follows the mesh partition); empty: ranges balanced by count.
-    Halo(MPI_Comm comm, const Particles &global, double width, const std::vector<std::size_t> &partition = {});
+    /// Collective over `comm`. `owned`: this rank's particles, the range of the global order
+    /// that follows the lower ranks' (global index = the lower ranks' counts + local index);
+    /// `width` the halo width [m] in the reference configuration.
+    Halo(MPI_Comm comm, const Particles &owned, double width);
     ~Halo();
     Halo(const Halo &) = delete;
     Halo &operator=(const Halo &) = delete;
 
-    /// The owned particles and the ghosts of this rank, in global index order.
-    Particles local_particles(const Particles &global) const;
+    /// The owned particles and the ghosts of this rank, in global index order (once: the halo
+    /// keeps no copy afterwards).
+    Particles take_local_particles();
 
     MPI_Comm     communicator() const { return comm; }
     int          rank() const { return my_rank; }
@@ -101,6 +102,7 @@ namespace shard::pd
     std::size_t               global_count = 0;
     std::vector<std::int64_t> starts;          ///< size + 1 range starts of the global order
     std::vector<std::int64_t> global_of_local; ///< sorted
+    Particles                 local_set;       ///< until take_local_particles
     std::size_t               own_lo = 0, own_hi = 0;
     // Per neighbour (the order of the graph's sources / destinations): local indices.
     std::vector<int>                       sources, destinations;

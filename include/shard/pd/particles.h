@@ -83,11 +83,39 @@ namespace shard::pd
     origin
   };
 
+  /// A share of a deterministic stream of generated particles, so that no rank holds them all:
+  /// of the points a generator visits, numbered 0, 1, 2, ... in generation order (`next`, which
+  /// runs on over several generators), this rank keeps those with number % ranks == rank and
+  /// records their numbers in `ids`. The numbers identify a particle whatever the rank count
+  /// (pd/partition.h orders particles by them within a Morton cell).
+  struct Sieve
+  {
+    int                       rank = 0, ranks = 1;
+    std::int64_t              next = 0;
+    std::vector<std::int64_t> ids;
+
+    /// Count the next point; true if this rank keeps it (its number is then in ids).
+    bool
+    take()
+    {
+      const bool keep = next % ranks == rank;
+      if (keep)
+        ids.push_back(next);
+      ++next;
+      return keep;
+    }
+  };
+
   /// Fill a shape with a cubic lattice (dimension 3), or a square lattice in the plane z = 0
-  /// (dimension 2, volume dx^2 * thickness). Returns the number of particles added.
+  /// (dimension 2, volume dx^2 * thickness). Returns the number of lattice points of the shape.
+  /// With a sieve, only its share of them is added to `p` (each with the volume it has when all
+  /// are generated); without one, all.
   std::size_t fill_shape(Particles &p, const Shape &shape, double dx, LatticeAlignment alignment, int body,
-                         int material, unsigned int dimension = 3, double thickness = 1.0);
+                         int material, unsigned int dimension = 3, double thickness = 1.0, Sieve *sieve = nullptr);
 
   /// Order of the particles along a Morton curve over cells of size `cell` (stable for ties).
   std::vector<std::size_t> morton_order(const Particles &p, double cell);
+  /// The Morton code of the cell (edge `cell`, from `origin`) that holds `r` (21 bits per axis),
+  /// the key of morton_order.
+  std::uint64_t morton_code(const Eigen::Vector3d &r, const Eigen::Vector3d &origin, double cell);
 } // namespace shard::pd

@@ -253,13 +253,13 @@ namespace shard::pd
   public:
     /// Builds the families (same body only) and the particle-set lists. Throws
     /// std::invalid_argument on inconsistent input (missing material model, delta <= 0, ...).
-    /// With a communicator of more than one rank (collective), `particles` is the global set,
-    /// identical on every rank, and the system keeps this rank's part of it (see above);
-    /// `partition` (optional) gives the number of particles each rank owns in global order
-    /// (Halo), empty balances the ranges by count.
+    /// With a communicator of more than one rank (collective), `particles` are the particles this
+    /// rank owns: its range of the global order (pd/halo.h; pd::morton_partition makes one), and
+    /// the system adds their ghosts. Every check is collective then: all ranks throw the same
+    /// error. Without one (or with one rank), `particles` is the whole set.
     PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models,
                       std::vector<RigidBody> rigid_bodies = {}, std::vector<ParticleCondition> conditions = {},
-                      MPI_Comm comm = MPI_COMM_NULL, const std::vector<std::size_t> &partition = {});
+                      MPI_Comm comm = MPI_COMM_NULL);
     ~PeridynamicSystem() override;
 
     // ExplicitSystem.

@@ -1,0 +1,36 @@
+// The particle partition of a distributed peridynamic body without a global copy (issue 14).
+//
+// The global order of the particles is the Morton order of their cells (edge `cell`, from the
+// lower corner of all particles), ties broken by a rank-independent generation number (the
+// order in which one rank would have generated them: pd::Sieve, or a lattice index). Each rank
+// owns one contiguous range of that order, of n r / p .. n (r + 1) / p, as the replicated set did.
+// The ranks' particles are put in that order by a parallel sample sort: sort locally, choose
+// p - 1 splitters from regular samples of every rank, exchange the buckets (MPI_Alltoallv), merge,
+// then shift the ends between ranks to the exact ranges. Nothing a rank holds grows with the
+// whole set but the samples (at most 64 per rank).
+#pragma once
+
+#include <shard/pd/particles.h>
+
+#include <mpi.h>
+
+#include <cstdint>
+#include <vector>
+
+namespace shard::pd
+{
+  struct OwnedParticles
+  {
+    Particles    particles;  ///< this rank's range of the global order, in that order
+    std::int64_t first  = 0; ///< global index of particles[0]
+    std::int64_t global = 0; ///< number of particles over all ranks
+  };
+
+  /// Collective over `comm` (or local if it is MPI_COMM_NULL or has one rank): the particles of
+  /// every rank's `mine`, with their generation numbers `ids` (distinct over all ranks), sorted
+  /// along the Morton curve over cells of edge `cell` (ties by id) and split into contiguous
+  /// ranges balanced by count; this rank's range. On one rank: `mine` permuted by morton_order
+  /// when the ids increase with the index.
+  OwnedParticles morton_partition(MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids,
+                                  double cell);
+} // namespace shard::pd

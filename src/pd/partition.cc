@@ -1,0 +1,158 @@
+#include <shard/pd/partition.h>
+
+#include <algorithm>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+namespace shard::pd
+{
+  namespace
+  {
+    /// One particle on the wire (plain bytes: the same layout on every rank of one run).
+    struct Record
+    {
+      std::uint64_t code;
+      std::int64_t  id;
+      double        x, y, z, volume;
+      std::int32_t  body, material;
+
+      bool
+      operator<(const Record &o) const
+      {
+        return code < o.code || (code == o.code && id < o.id);
+      }
+    };
+
+    void
+    check(const int code, const char *what)
+    {
+      if (code != MPI_SUCCESS)
+        throw std::runtime_error(std::string("particle partition: ") + what + " failed");
+    }
+
+    /// Send `out[r]` to rank r (all ranks), the received records in rank order.
+    std::vector<Record>
+    send_records(const MPI_Comm comm, const std::vector<std::vector<Record>> &out)
+    {
+      const int size = static_cast<int>(out.size());
+      std::vector<long long> send_n(size), recv_n(size);
+      for (int r = 0; r < size; ++r)
+        send_n[r] = static_cast<long long>(out[r].size() * sizeof(Record));
+      check(MPI_Alltoall(send_n.data(), 1, MPI_LONG_LONG, recv_n.data(), 1, MPI_LONG_LONG, comm), "MPI_Alltoall");
+      std::vector<int> sc(size), sd(size + 1, 0), rc(size), rd(size + 1, 0);
+      for (int r = 0; r < size; ++r)
+        {
+          if (sd[r] + send_n[r] > std::numeric_limits<int>::max() || rd[r] + recv_n[r] > std::numeric_limits<int>::max())
+            throw std::runtime_error("particle partition: more than 2 GB to exchange at once");
+          sc[r] = static_cast<int>(send_n[r]), rc[r] = static_cast<int>(recv_n[r]);
+          sd[r + 1] = sd[r] + sc[r], rd[r + 1] = rd[r] + rc[r];
+        }
+      std::vector<Record> flat(static_cast<std::size_t>(sd[size]) / sizeof(Record)),
+        in(static_cast<std::size_t>(rd[size]) / sizeof(Record));
+      for (int r = 0; r < size; ++r)
+        std::copy(out[r].begin(), out[r].end(), flat.begin() + sd[r] / static_cast<int>(sizeof(Record)));
+      check(MPI_Alltoallv(flat.data(), sc.data(), sd.data(), MPI_BYTE, in.data(), rc.data(), rd.data(), MPI_BYTE, comm),
+            "MPI_Alltoallv");
+      return in;
+    }
+  } // namespace
+
+  OwnedParticles
+  morton_partition(const MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids, const double cell)
+  {
+    if (ids.size() != mine.size())
+      throw std::invalid_argument("particle partition: one generation number per particle is needed");
+    if (!(cell > 0))
+      throw std::invalid_argument("particle partition: the cell size must be positive");
+    int size = 1, rank = 0;
+    if (comm != MPI_COMM_NULL)
+      {
+        check(MPI_Comm_size(comm, &size), "MPI_Comm_size");
+        check(MPI_Comm_rank(comm, &rank), "MPI_Comm_rank");
+      }
+
+    // The curve's origin: the lower corner of all particles.
+    double lo[3] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
+                    std::numeric_limits<double>::max()};
+    for (std::size_t i = 0; i < mine.size(); ++i)
+      lo[0] = std::min(lo[0], mine.x[i]), lo[1] = std::min(lo[1], mine.y[i]), lo[2] = std::min(lo[2], mine.z[i]);
+    if (size > 1)
+      check(MPI_Allreduce(MPI_IN_PLACE, lo, 3, MPI_DOUBLE, MPI_MIN, comm), "MPI_Allreduce");
+    const Eigen::Vector3d origin(lo[0], lo[1], lo[2]);
+
+    std::vector<Record> local(mine.size());
+    for (std::size_t i = 0; i < mine.size(); ++i)
+      local[i] = {morton_code(mine.position(i), origin, cell), ids[i], mine.x[i], mine.y[i], mine.z[i], mine.volume[i],
+                  mine.body[i], mine.material[i]};
+    std::sort(local.begin(), local.end());
+
+    if (size > 1)
+      {
+        // Splitters from up to 64 regular samples per rank.
+        const std::size_t   per_rank = std::min<std::size_t>(64, local.size());
+        std::vector<Record> samples;
+        for (std::size_t k = 0; k < per_rank; ++k)
+          samples.push_back(local[(2 * k + 1) * local.size() / (2 * per_rank)]);
+        int n_samples = static_cast<int>(samples.size() * sizeof(Record));
+        std::vector<int> counts(size), displs(size + 1, 0);
+        check(MPI_Allgather(&n_samples, 1, MPI_INT, counts.data(), 1, MPI_INT, comm), "MPI_Allgather");
+        for (int r = 0; r < size; ++r)
+          displs[r + 1] = displs[r] + counts[r];
+        std::vector<Record> all(static_cast<std::size_t>(displs[size]) / sizeof(Record));
+        check(MPI_Allgatherv(samples.data(), n_samples, MPI_BYTE, all.data(), counts.data(), displs.data(), MPI_BYTE,
+                             comm),
+              "MPI_Allgatherv");
+        std::sort(all.begin(), all.end());
+        std::vector<Record> splitters;
+        for (int r = 1; r < size && !all.empty(); ++r)
+          splitters.push_back(all[r * all.size() / size]);
+
+        // Buckets: rank r takes the keys in [splitter r-1, splitter r).
+        std::vector<std::vector<Record>> out(size);
+        for (const auto &rec : local)
+          out[std::upper_bound(splitters.begin(), splitters.end(), rec) - splitters.begin()].push_back(rec);
+        std::vector<Record>().swap(local);
+        local = send_records(comm, out);
+        std::sort(local.begin(), local.end());
+
+        // The exact ranges n r / p: the records at global positions [start, start + n) move to
+        // the ranks whose ranges they fall in (order kept: a rank's part is contiguous).
+        long long n = static_cast<long long>(local.size()), start = 0, total = 0;
+        check(MPI_Exscan(&n, &start, 1, MPI_LONG_LONG, MPI_SUM, comm), "MPI_Exscan");
+        if (rank == 0)
+          start = 0;
+        check(MPI_Allreduce(&n, &total, 1, MPI_LONG_LONG, MPI_SUM, comm), "MPI_Allreduce");
+        for (auto &o : out)
+          std::vector<Record>().swap(o);
+        for (long long k = 0; k < n; ++k)
+          {
+            const long long g     = start + k;
+            int             owner = static_cast<int>(g * size / total);
+            while (owner + 1 < size && total * (owner + 1) / size <= g)
+              ++owner;
+            while (owner > 0 && total * owner / size > g)
+              --owner;
+            out[owner].push_back(local[k]);
+          }
+        std::vector<Record>().swap(local);
+        local = send_records(comm, out);
+      }
+
+    OwnedParticles result;
+    long long      n = static_cast<long long>(local.size()), first = 0, total = n;
+    if (size > 1)
+      {
+        check(MPI_Exscan(&n, &first, 1, MPI_LONG_LONG, MPI_SUM, comm), "MPI_Exscan");
+        if (rank == 0)
+          first = 0;
+        check(MPI_Allreduce(&n, &total, 1, MPI_LONG_LONG, MPI_SUM, comm), "MPI_Allreduce");
+      }
+    result.first  = first;
+    result.global = total;
+    auto &p       = result.particles;
+    for (const auto &rec : local)
+      p.add(Eigen::Vector3d(rec.x, rec.y, rec.z), rec.volume, rec.body, rec.material);
+    return result;
+  }
+} // namespace shard::pd
