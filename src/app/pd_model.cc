@@ -597,7 +597,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
         try
           {
             pd_system = std::make_unique<pd::PeridynamicSystem>(std::move(owned.particles), settings, models, rigid,
-                                                                conditions, ranks > 1 ? comm : MPI_COMM_NULL);
+                                                                conditions, ranks > 1 ? comm : MPI_COMM_NULL,
+                                                                std::move(owned.ids));
           }
         catch (const std::invalid_argument &e)
           {

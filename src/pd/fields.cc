@@ -33,6 +33,7 @@ namespace shard::pd
     virtual ~Column()                                                   = default;
     virtual std::size_t value_bytes() const                             = 0;
     virtual void        resize(std::size_t n)                           = 0;
+    virtual void        clear()                                         = 0;
     virtual void        permute(const std::vector<std::size_t> &order) = 0;
     virtual void        pack(std::size_t i, std::vector<char> &out) const = 0;
     virtual const char *unpack(std::size_t i, const char *in)           = 0;
@@ -51,6 +52,12 @@ namespace shard::pd
     {
       for (auto *plane : planes)
         plane->resize(n * per_plane, initial);
+    }
+    void
+    clear() override
+    {
+      for (auto *plane : planes)
+        plane->clear();
     }
     void
     permute(const std::vector<std::size_t> &order) override
@@ -168,6 +175,17 @@ namespace shard::pd
   {
     for (auto &c : columns)
       c->resize(n);
+  }
+
+  void
+  ParticleFields::reset(const std::size_t n)
+  {
+    for (auto &c : columns)
+      {
+        if (c->role != FieldRole::reference)
+          c->clear();
+        c->resize(n);
+      }
   }
 
   void

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <unordered_map>
@@ -265,6 +266,33 @@ namespace shard::pd
     for (std::size_t k = 0; k < receive_from.size(); ++k)
       for (std::size_t m = 0; m < receive_from[k].size(); ++m)
         unpack(receive_from[k][m], rbuf.data() + rdispl[k] + m * stride);
+  }
+
+  void
+  Halo::exchange_records(char *records, const std::size_t bytes) const
+  {
+    std::vector<int> scount(send_to.size()), sdispl(send_to.size()), rcount(receive_from.size()),
+      rdispl(receive_from.size());
+    std::size_t total_s = 0, total_r = 0;
+    for (std::size_t k = 0; k < send_to.size(); ++k)
+      sdispl[k] = static_cast<int>(total_s), scount[k] = static_cast<int>(send_to[k].size() * bytes),
+      total_s += scount[k];
+    for (std::size_t k = 0; k < receive_from.size(); ++k)
+      rdispl[k] = static_cast<int>(total_r), rcount[k] = static_cast<int>(receive_from[k].size() * bytes),
+      total_r += rcount[k];
+    if (total_s > static_cast<std::size_t>(std::numeric_limits<int>::max()) ||
+        total_r > static_cast<std::size_t>(std::numeric_limits<int>::max()))
+      throw std::runtime_error("peridynamics halo: more than 2 GB of ghost records at once");
+    std::vector<char> sbuf(std::max<std::size_t>(total_s, 1)), rbuf(std::max<std::size_t>(total_r, 1));
+    for (std::size_t k = 0; k < send_to.size(); ++k)
+      for (std::size_t m = 0; m < send_to[k].size(); ++m)
+        std::memcpy(sbuf.data() + sdispl[k] + m * bytes, records + std::size_t(send_to[k][m]) * bytes, bytes);
+    check(MPI_Neighbor_alltoallv(sbuf.data(), scount.data(), sdispl.data(), MPI_BYTE, rbuf.data(), rcount.data(),
+                                 rdispl.data(), MPI_BYTE, graph),
+          "MPI_Neighbor_alltoallv");
+    for (std::size_t k = 0; k < receive_from.size(); ++k)
+      for (std::size_t m = 0; m < receive_from[k].size(); ++m)
+        std::memcpy(records + std::size_t(receive_from[k][m]) * bytes, rbuf.data() + rdispl[k] + m * bytes, bytes);
   }
 
   void

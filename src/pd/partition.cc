@@ -150,9 +150,71 @@ namespace shard::pd
       }
     result.first  = first;
     result.global = total;
+    result.origin = origin;
+    result.cell   = cell;
     auto &p       = result.particles;
     for (const auto &rec : local)
-      p.add(Eigen::Vector3d(rec.x, rec.y, rec.z), rec.volume, rec.body, rec.material);
+      {
+        p.add(Eigen::Vector3d(rec.x, rec.y, rec.z), rec.volume, rec.body, rec.material);
+        result.ids.push_back(rec.id);
+      }
+    // Every rank's first key, for owner().
+    const std::uint64_t code = local.empty() ? 0 : local.front().code;
+    const std::int64_t  id   = local.empty() ? 0 : local.front().id;
+    const int           has  = local.empty() ? 0 : 1;
+    std::vector<std::uint64_t> codes(size, code);
+    std::vector<std::int64_t>  idv(size, id);
+    std::vector<int>           hasv(size, has);
+    if (size > 1)
+      {
+        check(MPI_Allgather(&code, 1, MPI_UINT64_T, codes.data(), 1, MPI_UINT64_T, comm), "MPI_Allgather");
+        check(MPI_Allgather(&id, 1, MPI_INT64_T, idv.data(), 1, MPI_INT64_T, comm), "MPI_Allgather");
+        check(MPI_Allgather(&has, 1, MPI_INT, hasv.data(), 1, MPI_INT, comm), "MPI_Allgather");
+      }
+    for (int r = 0; r < size; ++r)
+      if (hasv[r])
+        {
+          result.first_code.push_back(codes[r]);
+          result.first_id.push_back(idv[r]);
+          result.first_rank.push_back(r);
+        }
     return result;
+  }
+
+  int
+  OwnedParticles::owner(const Eigen::Vector3d &r, const std::int64_t id) const
+  {
+    const std::uint64_t code = morton_code(r, origin, cell);
+    // The last rank whose first key is not above (code, id).
+    int owner = first_rank.empty() ? 0 : first_rank.front();
+    for (std::size_t k = 0; k < first_rank.size(); ++k)
+      if (first_code[k] < code || (first_code[k] == code && first_id[k] <= id))
+        owner = first_rank[k];
+      else
+        break;
+    return owner;
+  }
+
+  std::vector<char>
+  send_bytes(const MPI_Comm comm, const std::vector<std::vector<char>> &out)
+  {
+    const int size = static_cast<int>(out.size());
+    std::vector<int> sc(size), sd(size + 1, 0), rc(size), rd(size + 1, 0);
+    for (int r = 0; r < size; ++r)
+      {
+        if (out[r].size() > static_cast<std::size_t>(std::numeric_limits<int>::max() / 2))
+          throw std::runtime_error("particle partition: more than 1 GB to send to one rank");
+        sc[r] = static_cast<int>(out[r].size());
+      }
+    check(MPI_Alltoall(sc.data(), 1, MPI_INT, rc.data(), 1, MPI_INT, comm), "MPI_Alltoall");
+    for (int r = 0; r < size; ++r)
+      sd[r + 1] = sd[r] + sc[r], rd[r + 1] = rd[r] + rc[r];
+    std::vector<char> flat(std::max(sd[size], 1)), in(std::max(rd[size], 1));
+    for (int r = 0; r < size; ++r)
+      std::copy(out[r].begin(), out[r].end(), flat.begin() + sd[r]);
+    check(MPI_Alltoallv(flat.data(), sc.data(), sd.data(), MPI_BYTE, in.data(), rc.data(), rd.data(), MPI_BYTE, comm),
+          "MPI_Alltoallv");
+    in.resize(static_cast<std::size_t>(rd[size]));
+    return in;
   }
 } // namespace shard::pd

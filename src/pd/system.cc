@@ -135,7 +135,7 @@ namespace shard::pd
 
   PeridynamicSystem::PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models_,
                                        std::vector<RigidBody> rigid_bodies, std::vector<ParticleCondition> conds,
-                                       const MPI_Comm comm)
+                                       const MPI_Comm comm, std::vector<std::int64_t> owned_ids)
     : p(std::move(particles))
     , cfg(std::move(settings))
     , models(std::move(models_))
@@ -231,24 +231,57 @@ namespace shard::pd
       }
     // More than one rank: keep this rank's owned particles and their ghosts (halo.h). No MPI
     // call at all without a communicator.
+    build_layout(shared, std::move(owned_ids));
+    setup_particle_data();
+  }
+
+  double
+  PeridynamicSystem::halo_width() const
+  {
+    double width = cfg.delta;
+    if (cfg.contact.enabled)
+      width += (cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx) +
+               (cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx);
+    return width;
+  }
+
+  void
+  PeridynamicSystem::build_layout(const MPI_Comm shared, std::vector<std::int64_t> owned_ids)
+  {
+    if (!owned_ids.empty() && owned_ids.size() != p.size())
+      throw std::invalid_argument("peridynamics: " + std::to_string(owned_ids.size()) + " ids for " +
+                                  std::to_string(p.size()) + " particles");
+    for (const auto id : owned_ids)
+      if (id < 0 || id >= (std::int64_t(1) << 53))
+        throw std::invalid_argument("peridynamics: a particle id outside [0, 2^53)");
+    halo.reset();
     if (shared != MPI_COMM_NULL)
       {
-        double width = cfg.delta;
-        if (cfg.contact.enabled)
-          width += (cfg.contact.radius > 0 ? cfg.contact.radius : 0.9 * cfg.dx) +
-                   (cfg.contact.skin > 0 ? cfg.contact.skin : 0.5 * cfg.dx);
-        halo = std::make_unique<Halo>(shared, p, width);
+        halo = std::make_unique<Halo>(shared, p, halo_width());
         p    = halo->take_local_particles();
       }
     own_lo = halo ? halo->owned_begin() : 0;
     own_hi = halo ? halo->owned_end() : p.size();
+    // Ids: the owned ones as given (or the global index), the ghosts' from their owners.
+    ids.assign(p.size(), 0);
+    std::vector<double> id_values(p.size(), 0.0);
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      {
+        ids[i]       = owned_ids.empty() ? global_index(i) : owned_ids[i - own_lo];
+        id_values[i] = static_cast<double>(ids[i]);
+      }
+    if (halo)
+      {
+        halo->exchange({{id_values.data(), nullptr, 1}});
+        for (std::size_t i = 0; i < p.size(); ++i)
+          ids[i] = static_cast<std::int64_t>(id_values[i]);
+      }
     fam = build_families(p, cfg.delta, own_lo, own_hi); // ghosts: no bonds (their owners hold them)
     // Reference bond lengths |xi| per bond (8 bytes: a bond costs 13 in all).
     bond_length.resize(fam.n_bonds());
     for (std::size_t i = 0; i < p.size(); ++i)
       for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
         bond_length[b] = (p.position(fam.neighbours[b]) - p.position(i)).norm();
-    setup_particle_data();
   }
 
   PeridynamicSystem::~PeridynamicSystem() = default;
@@ -267,6 +300,7 @@ namespace shard::pd
     fields.add("volume", p.volume, 1, R::reference);
     fields.add("body", p.body, 1, R::reference);
     fields.add("material", p.material, 1, R::reference);
+    fields.add("id", ids, 1, R::reference);
     fields.add("u", u, R::state);
     fields.add("v", v, R::state);
     fields.add("a", a, R::state); // the first half kick after a restart uses a_n
@@ -318,27 +352,6 @@ namespace shard::pd
   void
   PeridynamicSystem::setup_particle_data()
   {
-    const std::size_t n = p.size();
-    std::map<int, std::uint16_t> index_of;
-    for (std::size_t k = 0; k < models.size(); ++k)
-      index_of[models[k].id] = static_cast<std::uint16_t>(k);
-    model_index.resize(n);
-    rho.resize(n);
-    std::map<int, ModelKind> body_kind; // (model_index and rho are registered below, sized already)
-    for (std::size_t i = 0; i < n; ++i)
-      {
-        const auto it = index_of.find(p.material[i]);
-        if (it == index_of.end())
-          throw std::invalid_argument("peridynamics: particles of material " + std::to_string(p.material[i]) +
-                                      " have no material model");
-        model_index[i] = it->second;
-        rho[i]         = models[it->second].density;
-        const auto kind = models[it->second].kind;
-        const auto [b, inserted] = body_kind.emplace(p.body[i], kind);
-        if (!inserted && b->second != kind)
-          throw std::invalid_argument("peridynamics: body " + std::to_string(p.body[i]) +
-                                      " mixes correspondence and pmb materials");
-      }
     for (const auto &c : conditions)
       n_body_conditions += c.type == ParticleCondition::Type::body_force ? 1 : 0;
     state_stride = materials::slot::n_common;
@@ -356,7 +369,32 @@ namespace shard::pd
     for (const auto &m : models)
       (m.kind == ModelKind::pmb ? has_pmb : has_correspondence) = true;
     declare_fields();
-    fields.resize(n);
+    initialise_particles();
+  }
+
+  void
+  PeridynamicSystem::initialise_particles()
+  {
+    const std::size_t n = p.size();
+    fields.reset(n);
+    std::map<int, std::uint16_t> index_of;
+    for (std::size_t k = 0; k < models.size(); ++k)
+      index_of[models[k].id] = static_cast<std::uint16_t>(k);
+    std::map<int, ModelKind> body_kind;
+    for (std::size_t i = 0; i < n; ++i)
+      {
+        const auto it = index_of.find(p.material[i]);
+        if (it == index_of.end())
+          throw std::invalid_argument("peridynamics: particles of material " + std::to_string(p.material[i]) +
+                                      " have no material model");
+        model_index[i] = it->second;
+        rho[i]         = models[it->second].density;
+        const auto kind = models[it->second].kind;
+        const auto [b, inserted] = body_kind.emplace(p.body[i], kind);
+        if (!inserted && b->second != kind)
+          throw std::invalid_argument("peridynamics: body " + std::to_string(p.body[i]) +
+                                      " mixes correspondence and pmb materials");
+      }
     // Particles whose bonds need the breaking test: their own model or a neighbour's has a
     // criterion (a bond breaks by the criteria of both ends).
     auto has_criterion = [&](const std::size_t k) {

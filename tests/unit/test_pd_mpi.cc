@@ -89,36 +89,16 @@ namespace
     return std::make_unique<PeridynamicSystem>(std::move(p), pr.settings, pr.models, pr.rigid, pr.conditions, comm);
   }
 
-  /// Run the problem on one rank (locally) and decomposed over MPI_COMM_WORLD; compare on rank 0.
-  Result
-  compare(const Problem &pr, const unsigned int steps)
+  /// The largest difference of the owned particles' u, v, f (each relative to the one-rank
+  /// system's largest magnitude) of a decomposed system against the one-rank system, matched by
+  /// global index (every particle owned exactly once); on every rank (collective).
+  double
+  state_difference(const PeridynamicSystem &one, const PeridynamicSystem &decomposed)
   {
-    int rank = 0;
+    const PeridynamicSystem *serial = &one, *parallel = &decomposed;
+    int                      rank   = 0;
     MPI_Comm_rank(MPI_COMM_WORLD, &rank);
-    auto serial   = make(pr, MPI_COMM_NULL);
-    auto parallel = make(pr, MPI_COMM_WORLD);
-    const double dt_serial = serial->stable_time_step(), dt_parallel = parallel->stable_time_step();
-    EXPECT_EQ(dt_serial, dt_parallel);
-    const double dt    = 0.5 * dt_serial;
-    const double speed = pr.speed_factor * pr.settings.delta / (steps * dt);
-    for (auto *s : {serial.get(), parallel.get()})
-      for (std::size_t i = 0; i < s->size(); ++i)
-        {
-          const Vector3d v = speed * pr.velocity(s->particles().position(i));
-          for (int d = 0; d < 3; ++d)
-            s->v[d][i] = v[d];
-        }
-    time::VelocityVerlet a(*serial), b(*parallel);
-    a.initialise(0.0), b.initialise(0.0);
     Result r;
-    for (unsigned int k = 0; k < steps; ++k)
-      {
-        a.step(dt), b.step(dt);
-        for (const auto &body : serial->rigid_bodies())
-          r.peak_rigid_force = std::max(r.peak_rigid_force, body.force.norm());
-      }
-
-    r.n_global = parallel->global_size();
     // Owned states to rank 0: global index and u, v, f.
     std::vector<double> mine;
     for (std::size_t i = parallel->owned_begin(); i < parallel->owned_end(); ++i)
@@ -139,22 +119,6 @@ namespace
     MPI_Gatherv(mine.data(), count, MPI_DOUBLE, all.data(), counts.data(), displs.data(), MPI_DOUBLE, 0,
                 MPI_COMM_WORLD);
 
-    const auto   ea = serial->energies(), eb = parallel->energies();
-    const auto   ta = serial->totals(), tb = parallel->totals();
-    r.broken_serial   = ta.broken_bonds;
-    r.broken_parallel = tb.broken_bonds;
-    r.contact_energy  = ta.contact_energy;
-    const double escale = std::max({std::abs(ea.kinetic), std::abs(ea.strain), 1e-300});
-    r.energy_relative   = std::max({std::abs(ea.kinetic - eb.kinetic), std::abs(ea.strain - eb.strain),
-                                    std::abs(ea.total() - eb.total())}) /
-                        escale;
-    for (std::size_t k = 0; k < pr.rigid.size(); ++k)
-      {
-        const auto &ra = serial->rigid_bodies()[k], &rb = parallel->rigid_bodies()[k];
-        const double s = std::max(ra.force.norm(), 1e-300);
-        r.rigid_relative = std::max({r.rigid_relative, (ra.force - rb.force).norm() / s,
-                                     (ra.position - rb.position).norm() / std::max(ra.position.norm(), 1e-300)});
-      }
     if (rank == 0)
       {
         const std::size_t n = serial->size();
@@ -188,6 +152,58 @@ namespace
           r.max_relative = std::max(r.max_relative, scale[q] > 0 ? worst[q] / scale[q] : worst[q]);
       }
     MPI_Bcast(&r.max_relative, 1, MPI_DOUBLE, 0, MPI_COMM_WORLD);
+    return r.max_relative;
+  }
+
+  /// Run the problem on one rank (locally) and decomposed over MPI_COMM_WORLD; compare on rank 0.
+  Result
+  compare(const Problem &pr, const unsigned int steps)
+  {
+    int rank = 0;
+    MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+    auto serial   = make(pr, MPI_COMM_NULL);
+    auto parallel = make(pr, MPI_COMM_WORLD);
+    const double dt_serial = serial->stable_time_step(), dt_parallel = parallel->stable_time_step();
+    EXPECT_EQ(dt_serial, dt_parallel);
+    const double dt    = 0.5 * dt_serial;
+    const double speed = pr.speed_factor * pr.settings.delta / (steps * dt);
+    for (auto *s : {serial.get(), parallel.get()})
+      for (std::size_t i = 0; i < s->size(); ++i)
+        {
+          const Vector3d v = speed * pr.velocity(s->particles().position(i));
+          for (int d = 0; d < 3; ++d)
+            s->v[d][i] = v[d];
+        }
+    time::VelocityVerlet a(*serial), b(*parallel);
+    a.initialise(0.0), b.initialise(0.0);
+    Result r;
+    for (unsigned int k = 0; k < steps; ++k)
+      {
+        a.step(dt), b.step(dt);
+        for (const auto &body : serial->rigid_bodies())
+          r.peak_rigid_force = std::max(r.peak_rigid_force, body.force.norm());
+      }
+
+    r.n_global = parallel->global_size();
+    const auto   ea = serial->energies(), eb = parallel->energies();
+    const auto   ta = serial->totals(), tb = parallel->totals();
+    r.broken_serial   = ta.broken_bonds;
+    r.broken_parallel = tb.broken_bonds;
+    r.contact_energy  = ta.contact_energy;
+    const double escale = std::max({std::abs(ea.kinetic), std::abs(ea.strain), 1e-300});
+    r.energy_relative   = std::max({std::abs(ea.kinetic - eb.kinetic), std::abs(ea.strain - eb.strain),
+                                    std::abs(ea.total() - eb.total())}) /
+                        escale;
+    for (std::size_t k = 0; k < pr.rigid.size(); ++k)
+      {
+        const auto &ra = serial->rigid_bodies()[k], &rb = parallel->rigid_bodies()[k];
+        const double s = std::max(ra.force.norm(), 1e-300);
+        r.rigid_relative = std::max({r.rigid_relative, (ra.force - rb.force).norm() / s,
+                                     (ra.position - rb.position).norm() / std::max(ra.position.norm(), 1e-300)});
+      }
+    r.max_relative = state_difference(*serial, *parallel);
+    int ranks      = 1;
+    MPI_Comm_size(MPI_COMM_WORLD, &ranks);
     const unsigned long ghosts = parallel->n_contact_ghosts();
     MPI_Allreduce(&ghosts, &r.contact_ghosts, 1, MPI_UNSIGNED_LONG, MPI_MAX, MPI_COMM_WORLD);
     if (rank == 0)
@@ -399,4 +415,82 @@ TEST(PdMpi, ContactAfterLargeMotionMatchesOneRank)
   std::printf("  contact ghosts at the end (largest over the ranks): %lu\n", r.contact_ghosts);
   if (ranks > 1)
     EXPECT_GT(r.contact_ghosts, 0u);
+}
+
+TEST(PdMpi, InsertionAtStep50EvolvesAsTheBodyBuiltWhole)
+{
+  // A correspondence block with bond breaking in uniform motion (its velocity support moves with
+  // it), built whole on one rank, and built on every rank of MPI_COMM_WORLD from every other
+  // particle with the others inserted at step 50 (u from the same 50 drifts, v the same). Then both
+  // get the same velocity perturbation and run 60 steps more: the inserted body must evolve bit for
+  // bit as the whole one (its families, K, weighted volumes, limits and the order of every sum as
+  // if it had been built whole), on any number of ranks.
+  const Problem  pr = correspondence_block(true);
+  const Vector3d v0(-1e-3, 2e-3, 0.5e-3); // x as the support's prescribed velocity
+  int            rank = 0, size = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  auto whole = make(pr, MPI_COMM_NULL);
+
+  // Every rank's share of the even particles (ids: the index in pr.particles, the generation
+  // order), then of the odd ones.
+  auto share = [&](const int parity, Particles &out, std::vector<std::int64_t> &out_ids) {
+    for (std::size_t i = parity; i < pr.particles.size(); i += 2)
+      if (static_cast<int>((i / 2) % size) == rank)
+        {
+          out.add(pr.particles.position(i), pr.particles.volume[i], pr.particles.body[i], pr.particles.material[i]);
+          out_ids.push_back(static_cast<std::int64_t>(i));
+        }
+  };
+  Particles                 half, rest;
+  std::vector<std::int64_t> half_ids, rest_ids;
+  share(0, half, half_ids);
+  share(1, rest, rest_ids);
+  auto owned    = morton_partition(MPI_COMM_WORLD, half, half_ids, pr.settings.delta);
+  auto inserted = std::make_unique<PeridynamicSystem>(std::move(owned.particles), pr.settings, pr.models, pr.rigid,
+                                                      pr.conditions, MPI_COMM_WORLD, std::move(owned.ids));
+  EXPECT_EQ(inserted->global_size() + pr.particles.size() / 2, pr.particles.size());
+
+  const double dt = 0.5 * whole->stable_time_step();
+  for (auto *s : {whole.get(), inserted.get()})
+    for (std::size_t i = 0; i < s->size(); ++i)
+      for (int d = 0; d < 3; ++d)
+        s->v[d][i] = v0[d];
+  time::VelocityVerlet a(*whole), b(*inserted);
+  a.initialise(0.0), b.initialise(0.0);
+  Vector3d u50 = Vector3d::Zero(); // the drifts of the integrator, added the same way
+  for (int k = 0; k < 50; ++k)
+    {
+      a.step(dt), b.step(dt);
+      for (int d = 0; d < 3; ++d)
+        u50[d] += dt * v0[d];
+    }
+  const std::size_t added = inserted->insert(rest, rest_ids, [&](const std::size_t i) {
+    for (int d = 0; d < 3; ++d)
+      inserted->u[d][i] = u50[d], inserted->v[d][i] = v0[d];
+  });
+  EXPECT_EQ(added, pr.particles.size() / 2);
+  ASSERT_EQ(inserted->global_size(), whole->global_size());
+  EXPECT_EQ(inserted->totals().bonds, whole->totals().bonds);
+  EXPECT_EQ(state_difference(*whole, *inserted), 0.0) << "at the insertion";
+
+  const double speed = pr.speed_factor * pr.settings.delta / (60 * dt);
+  for (auto *s : {whole.get(), inserted.get()})
+    for (std::size_t i = 0; i < s->size(); ++i)
+      {
+        const Vector3d dv = speed * pr.velocity(s->particles().position(i));
+        for (int d = 0; d < 3; ++d)
+          s->v[d][i] += dv[d];
+      }
+  for (int k = 0; k < 60; ++k)
+    a.step(dt), b.step(dt);
+  const double difference = state_difference(*whole, *inserted);
+  const auto   tw = whole->totals(), ti = inserted->totals();
+  if (rank == 0)
+    std::printf("  %zu particles (%zu inserted at step 50) on %d rank(s): after 110 steps max relative difference of "
+                "u, v, f %.3g; broken bonds %lu whole, %lu inserted\n",
+                whole->size(), added, size, difference, tw.broken_bonds, ti.broken_bonds);
+  EXPECT_GT(tw.broken_bonds, 0u);
+  EXPECT_EQ(ti.broken_bonds, tw.broken_bonds);
+  EXPECT_EQ(difference, 0.0);
 }

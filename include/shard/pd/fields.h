@@ -57,6 +57,9 @@ namespace shard::pd
     /// Every field to n particles: the values of particles below min(n, old size) are kept, new
     /// ones get their field's initial value.
     void resize(std::size_t n);
+    /// n particles with every field but the reference ones at its initial value (a new layout:
+    /// the reference fields, set by the caller, are only sized to n).
+    void reset(std::size_t n);
     /// Particles reordered: particle k of the result is particle order[k] before.
     void permute(const std::vector<std::size_t> &order);
 

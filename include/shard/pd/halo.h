@@ -66,6 +66,8 @@ namespace shard::pd
     };
     /// Overwrite the ghost entries of the fields with the owners' values (collective).
     void exchange(const std::vector<Field> &fields) const;
+    /// The same for records of `bytes` bytes per local particle (records + i * bytes).
+    void exchange_records(char *records, std::size_t bytes) const;
     /// The transpose of exchange: add the ghost entries of `values` (`stride` per local particle)
     /// to their owners' entries, in the order of the neighbour ranks, and zero them (collective).
     void accumulate(double *values, unsigned int stride) const;

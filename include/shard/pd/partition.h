@@ -21,9 +21,21 @@ namespace shard::pd
 {
   struct OwnedParticles
   {
-    Particles    particles;  ///< this rank's range of the global order, in that order
-    std::int64_t first  = 0; ///< global index of particles[0]
-    std::int64_t global = 0; ///< number of particles over all ranks
+    Particles                 particles;  ///< this rank's range of the global order, in that order
+    std::vector<std::int64_t> ids;        ///< their generation numbers
+    std::int64_t              first  = 0; ///< global index of particles[0]
+    std::int64_t              global = 0; ///< number of particles over all ranks
+
+    /// The rank that owns the particle of reference position r and generation number id (one
+    /// of the particles partitioned, or a point of the same curve).
+    int owner(const Eigen::Vector3d &r, std::int64_t id) const;
+
+    // The curve and every rank's first key (code, id); ranks without particles have none.
+    Eigen::Vector3d              origin = Eigen::Vector3d::Zero();
+    double                       cell   = 0;
+    std::vector<std::uint64_t>   first_code;
+    std::vector<std::int64_t>    first_id;
+    std::vector<int>             first_rank;
   };
 
   /// Collective over `comm` (or local if it is MPI_COMM_NULL or has one rank): the particles of
@@ -33,4 +45,7 @@ namespace shard::pd
   /// when the ids increase with the index.
   OwnedParticles morton_partition(MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids,
                                   double cell);
+
+  /// Collective: send out[r] (bytes) to rank r; the bytes received, in rank order.
+  std::vector<char> send_bytes(MPI_Comm comm, const std::vector<std::vector<char>> &out);
 } // namespace shard::pd

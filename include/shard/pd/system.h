@@ -257,9 +257,12 @@ namespace shard::pd
     /// rank owns: its range of the global order (pd/halo.h; pd::morton_partition makes one), and
     /// the system adds their ghosts. Every check is collective then: all ranks throw the same
     /// error. Without one (or with one rank), `particles` is the whole set.
+    /// `ids` (optional, one per particle given): their stable identities, distinct over all
+    /// ranks and below 2^53 (the pd model's generation numbers, pd::OwnedParticles::ids); empty:
+    /// the global index.
     PeridynamicSystem(Particles particles, Settings settings, std::vector<MaterialModel> models,
                       std::vector<RigidBody> rigid_bodies = {}, std::vector<ParticleCondition> conditions = {},
-                      MPI_Comm comm = MPI_COMM_NULL);
+                      MPI_Comm comm = MPI_COMM_NULL, std::vector<std::int64_t> ids = {});
     ~PeridynamicSystem() override;
 
     // ExplicitSystem.
@@ -288,6 +291,23 @@ namespace shard::pd
     bool         is_owned(std::size_t i) const { return i >= own_lo && i < own_hi; }
     std::int64_t global_index(std::size_t i) const;
     std::size_t  global_size() const;
+    /// The stable identity of local particle i (see the constructor): insertion keys on it.
+    std::int64_t particle_id(std::size_t i) const { return ids[i]; }
+
+    /// Insertion at run time (collective: every rank calls it with its share of the new
+    /// particles, possibly none; between steps). Adds `added` with their stable ids (distinct
+    /// from every existing one), re-partitions all particles along the Morton curve of their
+    /// reference positions, ties by id, as a system built whole from the same particles is
+    /// (pd/partition.h), and rebuilds the halo, the families and the derived fields. Every
+    /// existing particle keeps its state and its broken bonds; one whose family grew has its shape
+    /// tensor rebuilt at the next step (its weighted volume and limits are recomputed now). New
+    /// particles start with their fields' initial values and an intact family, then
+    /// `initialise(i)` is called for each owned new one (local index i) to set its u, v, a or law
+    /// state; the ghosts then get their owners' state, and the contact list is rebuilt. Returns
+    /// the number of particles added over all ranks. Not in a coupled system yet (beta and the
+    /// tie are set once: std::logic_error).
+    std::size_t insert(const Particles &added, const std::vector<std::int64_t> &added_ids,
+                       const std::function<void(std::size_t)> &initialise = {});
     /// Sums over the ranks in rank order (the identity on one rank; collective).
     std::vector<double> sum_over_ranks(const std::vector<double> &partial) const;
     unsigned long       sum_over_ranks(unsigned long partial) const;
@@ -403,6 +423,7 @@ namespace shard::pd
     std::array<std::vector<double>, 3> current; ///< current positions x + u (scratch of a step)
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
     std::vector<std::vector<std::size_t>> condition_particles;
+    std::vector<std::int64_t>  ids;             ///< stable identity per particle (reference)
 
     double last_time = 0;
     bool   initialised = false;
@@ -427,6 +448,13 @@ namespace shard::pd
 
     void   declare_fields();
     void   setup_particle_data();
+    /// From `p` = this rank's owned particles with their `owned_ids` (empty: the global index):
+    /// the halo and the local set, the ids of the ghosts, the families and bond lengths.
+    void   build_layout(MPI_Comm comm, std::vector<std::int64_t> owned_ids);
+    /// Every field of a new layout at its initial value, then the derived fields and the shape
+    /// tensors of the owned particles, and the particle-set lists.
+    void   initialise_particles();
+    double halo_width() const;
     void   rebuild_shape(std::size_t i);
     void   correspondence_kinematics(double dt);
     double plane_stress_update(const MaterialModel &m, Eigen::Matrix3d F_old, Eigen::Matrix3d F_new, double fzz_old,

@@ -1,0 +1,178 @@
+// Insertion of particles at run time (issue 14; docs/architecture.md, "Particle fields").
+//
+// The system is rebuilt around the new particle set rather than patched: every owned particle
+// packs its state fields (the registry's `state` role) and the ids of the neighbours of its broken
+// bonds into a record; the identities of the old and the new particles are partitioned along the
+// Morton curve again (pd::morton_partition, ties by id), so the global order is the one a system
+// built whole from the same particles has; the records travel to the new owners; the halo, the
+// families, the bond lengths and every derived field are rebuilt (build_layout,
+// initialise_particles, the same functions as the set-up), and the records are unpacked. A
+// particle whose family changed keeps its state but has its shape tensor rebuilt at the next
+// step, from its new family and its restored broken bonds. The ghosts then receive their owners'
+// state records (Halo::exchange_records). Migration and rebalancing will use the same path with
+// another key.
+#include <shard/pd/halo.h>
+#include <shard/pd/partition.h>
+#include <shard/pd/system.h>
+
+#include "../contact/contact_list.h"
+
+#include <algorithm>
+#include <cstring>
+#include <stdexcept>
+#include <unordered_map>
+
+namespace shard::pd
+{
+  namespace
+  {
+    template <typename T>
+    void
+    put(std::vector<char> &out, const T &value)
+    {
+      const auto *b = reinterpret_cast<const char *>(&value);
+      out.insert(out.end(), b, b + sizeof(T));
+    }
+    template <typename T>
+    T
+    get(const char *&in)
+    {
+      T value;
+      std::memcpy(&value, in, sizeof(T));
+      in += sizeof(T);
+      return value;
+    }
+  } // namespace
+
+  std::size_t
+  PeridynamicSystem::insert(const Particles &added, const std::vector<std::int64_t> &added_ids,
+                            const std::function<void(std::size_t)> &initialise)
+  {
+    if (added_ids.size() != added.size())
+      throw std::invalid_argument("peridynamics: insert needs one id per new particle");
+    if (!beta.empty() || !tied.empty())
+      throw std::logic_error("peridynamics: insertion into a coupled system (blending weights, tie) is not supported "
+                             "yet");
+    const MPI_Comm comm  = halo ? halo->communicator() : MPI_COMM_NULL;
+    const int      ranks = halo ? halo->n_ranks() : 1;
+
+    // The union of the owned and the new particles' identities.
+    Particles                 all;
+    std::vector<std::int64_t> all_ids;
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      {
+        all.add(p.position(i), p.volume[i], p.body[i], p.material[i]);
+        all_ids.push_back(ids[i]);
+      }
+    for (std::size_t k = 0; k < added.size(); ++k)
+      {
+        all.add(added.position(k), added.volume[k], added.body[k], added.material[k]);
+        all_ids.push_back(added_ids[k]);
+      }
+    unsigned long n_added = added.size();
+    if (halo)
+      n_added = halo->sum(n_added);
+    OwnedParticles next = morton_partition(comm, all, all_ids, cfg.delta);
+    all = Particles();
+    std::vector<std::int64_t>().swap(all_ids);
+
+    // Records of the owned particles, to their new owners: id, state fields, family size, the ids
+    // of the neighbours of the broken bonds.
+    std::vector<std::vector<char>> out(ranks);
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      {
+        auto &o = out[halo ? next.owner(p.position(i), ids[i]) : 0];
+        put(o, ids[i]);
+        fields.pack(FieldRole::state, i, o);
+        std::uint32_t broken = 0;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          broken += fam.bond_state[b] ? 0 : 1;
+        put(o, static_cast<std::uint32_t>(fam.family_size(i)));
+        put(o, broken);
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          if (!fam.bond_state[b])
+            put(o, ids[fam.neighbours[b]]);
+      }
+    std::vector<char> records;
+    if (halo)
+      records = send_bytes(comm, out);
+    else
+      records.swap(out[0]);
+    std::vector<std::vector<char>>().swap(out);
+
+    // The new layout, every field at its initial value, the derived fields from the set-up.
+    p = std::move(next.particles);
+    build_layout(comm, std::move(next.ids));
+    initialise_particles();
+
+    // The records onto their particles.
+    std::unordered_map<std::int64_t, std::size_t> local_of;
+    local_of.reserve(p.size());
+    for (std::size_t i = 0; i < p.size(); ++i)
+      local_of.emplace(ids[i], i);
+    std::vector<std::uint8_t>  restored(p.size(), 0);
+    std::vector<std::int64_t>  broken_ids;
+    const std::size_t          record = fields.record_bytes(FieldRole::state);
+    for (const char *in = records.data(), *end = records.data() + records.size(); in < end;)
+      {
+        const auto id = get<std::int64_t>(in);
+        const auto it = local_of.find(id);
+        if (it == local_of.end() || !is_owned(it->second))
+          throw std::logic_error("peridynamics: insert sent a particle's record to a rank that does not own it");
+        const std::size_t i = it->second;
+        in                  = fields.unpack(FieldRole::state, i, in);
+        const auto family_size = get<std::uint32_t>(in);
+        const auto broken      = get<std::uint32_t>(in);
+        broken_ids.resize(broken);
+        for (auto &b : broken_ids)
+          b = get<std::int64_t>(in);
+        std::sort(broken_ids.begin(), broken_ids.end());
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+          fam.bond_state[b] = std::binary_search(broken_ids.begin(), broken_ids.end(), ids[fam.neighbours[b]]) ? 0 : 1;
+        if (family_size != fam.family_size(i))
+          dirty[i] = 1; // K from the new family at the next step
+        restored[i] = 1;
+      }
+    std::vector<char>().swap(records);
+
+    // The new particles' own state, then every ghost from its owner.
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      if (!restored[i])
+        {
+          if (initialise)
+            initialise(i);
+          if (contact)
+            for (int d = 0; d < 3; ++d)
+              contact->y_at_build[d][i] = (d == 0 ? p.x[i] : d == 1 ? p.y[i] : p.z[i]) + u[d][i];
+        }
+    if (halo)
+      {
+        std::vector<char> all_records(p.size() * record);
+        std::vector<char> one;
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          {
+            one.clear();
+            fields.pack(FieldRole::state, i, one);
+            std::memcpy(all_records.data() + i * record, one.data(), record);
+          }
+        halo->exchange_records(all_records.data(), record);
+        for (std::size_t i = 0; i < p.size(); ++i)
+          if (!is_owned(i))
+            fields.unpack(FieldRole::state, i, all_records.data() + i * record);
+      }
+
+    // The contact list of the new set, from the positions of the last build (the new particles':
+    // their current ones).
+    if (contact)
+      {
+        auto &c = *contact;
+        c.ghost_first.clear(), c.ghost_second.clear(), c.ghost_distance.clear(), c.ghost_stiffness.clear();
+        if (halo)
+          halo->clear_contact_ghosts();
+        if (halo && c.ghosts_active)
+          build_contact_ghosts(c.y_at_build[0].data(), c.y_at_build[1].data(), c.y_at_build[2].data());
+        build_contact_pairs();
+      }
+    return n_added;
+  }
+} // namespace shard::pd
