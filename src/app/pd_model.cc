@@ -131,6 +131,11 @@ Expressions::operator()(const Vector3d &x, const double t) const
     settings.dx                       = in.lattice_spacing;
     settings.delta                    = in.delta();
     settings.partial_volume           = in.partial_volume;
+    if (input.model != "pd" && in.repartition_distance > 0)
+      throw InputError(input.file, "Peridynamics/repartition distance",
+                       "migration is for 'Problem/model = pd' (the coupled model's particles stay with their "
+                       "mesh cells): set it to 0");
+    settings.repartition_distance     = in.repartition_distance;
     settings.contact.enabled          = in.contact;
     settings.contact.radius           = in.contact_radius;
     settings.contact.stiffness_factor = in.contact_stiffness_factor;
@@ -458,12 +463,21 @@ Expressions::operator()(const Vector3d &x, const double t) const
   {
     if (input.peridynamics.damage_region.kind == "none")
       return;
-    const pd::Shape   region = shape_of(input.peridynamics.damage_region);
-    const auto       &p      = system.particles();
+    with_region = true;
+    region      = shape_of(input.peridynamics.damage_region);
+    tolerance   = 1e-9 * input.peridynamics.lattice_spacing;
+    make_mask();
+    part = system.totals(&mask);
+  }
+
+  void
+  PdHistory::make_mask() const
+  {
+    const auto &p = system.particles();
     mask.resize(p.size());
     for (std::size_t i = 0; i < p.size(); ++i)
-      mask[i] = region.contains(p.position(i), 1e-9 * input.peridynamics.lattice_spacing) ? 1 : 0;
-    part = system.totals(&mask);
+      mask[i] = region.contains(p.position(i), tolerance) ? 1 : 0;
+    layout = system.layout_version();
   }
 
   std::vector<std::string>
@@ -473,6 +487,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
                                "damaged_fraction", "fragments"};
     if (has_region())
       c.insert(c.end(), {"region_broken_bonds", "region_damaged_fraction"});
+    if (system.settings().repartition_distance > 0)
+      c.push_back("repartitions"); // the same on any rank count (the particles moved are in run.json)
     return c;
   }
 
@@ -488,9 +504,13 @@ Expressions::operator()(const Vector3d &x, const double t) const
                           static_cast<double>(all.fragments)};
     if (has_region())
       {
+        if (layout != system.layout_version())
+          make_mask(); // the particles were renumbered (migration)
         part = system.totals(&mask);
         v.insert(v.end(), {static_cast<double>(part.broken_bonds), part.damaged_fraction});
       }
+    if (system.settings().repartition_distance > 0)
+      v.push_back(static_cast<double>(system.repartitions()));
     return v;
   }
 
@@ -675,6 +695,9 @@ Expressions::operator()(const Vector3d &x, const double t) const
           << "  \"broken_bonds\": " << t.broken_bonds << ",\n"
           << region_json(*history)
           << "  \"bytes_per_bond\": " << pd::PeridynamicSystem::bytes_per_bond << ",\n";
+        if (pd_system->settings().repartition_distance > 0)
+          j << "  \"repartitions\": " << pd_system->repartitions() << ",\n"
+            << "  \"migrated_particles\": " << pd_system->migrated() << ",\n";
       }
 
       std::vector<std::string> history_columns() const override { return history->columns(); }

@@ -67,8 +67,9 @@ namespace shard::app
   void collective_check(MPI_Comm comm, const std::function<void()> &check);
 
   /// The history columns of a peridynamic run: contact and dissipated energy, broken bonds (count,
-  /// fraction), damaged fraction, fragments, and with a Peridynamics/Damage region the same
-  /// count and fraction over its particles (region_broken_bonds, region_damaged_fraction).
+  /// fraction), damaged fraction, fragments, with a Peridynamics/Damage region the same count
+  /// and fraction over its particles (region_broken_bonds, region_damaged_fraction), and with
+  /// migration the number of repartitions so far.
   class PdHistory
   {
   public:
@@ -77,12 +78,17 @@ namespace shard::app
     std::vector<double>      values() const; ///< collective
     const pd::Totals        &last() const { return all; }        ///< of the last values() call
     const pd::Totals        &last_region() const { return part; } ///< likewise, over the region
-    bool                     has_region() const { return !mask.empty(); }
+    bool                     has_region() const { return with_region; }
 
   private:
-    const pd::PeridynamicSystem &system;
-    std::vector<std::uint8_t>    mask; ///< per local particle: in the damage region (empty: none)
-    mutable pd::Totals           all, part;
+    const pd::PeridynamicSystem      &system;
+    pd::Shape                         region;
+    bool                              with_region = false;
+    double                            tolerance = 0;
+    mutable std::vector<std::uint8_t> mask; ///< per local particle: in the damage region (empty: none)
+    mutable unsigned long             layout = 0; ///< the system's layout_version when mask was made
+    mutable pd::Totals                all, part;
+    void                              make_mask() const;
   };
 
   /// The region figures of the last history row as JSON members ("" without a region).

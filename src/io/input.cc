@@ -768,6 +768,12 @@ namespace shard::io
       prm.declare_entry("partial volume", "true", Patterns::Bool(),
                         "Scale neighbours cut by the horizon sphere by their volume fraction inside it "
                         "(linear rule of Hu, Ha & Bobaru 2010, as LAMMPS)");
+      prm.declare_entry("repartition distance", "0", Patterns::Double(0, max_double),
+                        "Migration: when a particle has moved this far since the last partition, the "
+                        "particles are partitioned again along the Morton curve of their current positions "
+                        "(fragments and projectiles go to the rank that owns their region, every rank gets "
+                        "the same count); on any number of ranks at the same steps, so 1 and N ranks agree; "
+                        "0: never (all-PD model only) [m]");
       prm.declare_entry("lattice", "centred", Patterns::Selection("centred|origin"),
                         "centred: points at (i + 1/2) dx in each shape's bounding box, volumes scaled to the "
                         "exact volume of the shape; origin: points at integer multiples of dx with surface "
@@ -1437,6 +1443,7 @@ namespace shard::io
       pd.horizon         = keys.real("horizon");
       pd.horizon_factor  = keys.real("horizon factor");
       pd.partial_volume  = keys.flag("partial volume");
+      pd.repartition_distance = keys.real("repartition distance");
       pd.lattice         = keys.text("lattice");
       pd.thickness       = keys.real("thickness");
       prm.enter_subsection("Contact");

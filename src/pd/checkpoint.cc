@@ -7,7 +7,8 @@
 //   scalars  the energies this rank accumulated (dissipated by bonds and thinned families,
 //            stabilisation / PMB / contact energy of the last step, support and body-force work,
 //            |work|), the replicated values (time of the last force evaluation, the contact
-//            list's check and build counters and whether contact ghosts are active, the work of
+//            list's check and build counters and whether contact ghosts are active, the number of
+//            repartitions and of particles they moved, the work of
 //            the prescribed rigid bodies) and every rigid body's position, velocity, force,
 //            penalty energy and work
 //   records  per owned particle: its reference position and body (the identity of a particle on
@@ -38,7 +39,7 @@ namespace shard::pd
   namespace
   {
     constexpr char          magic[8]       = {'S', 'H', 'A', 'R', 'D', 'P', 'D', '\0'};
-    constexpr std::uint32_t format_version = 1;
+    constexpr std::uint32_t format_version = 2; // 2: the repartition counters
 
     std::uint64_t
     fnv1a(const char *data, const std::size_t n)
@@ -199,6 +200,8 @@ namespace shard::pd
     w.put(static_cast<std::uint64_t>(contact ? contact->checks : 0));
     w.put(static_cast<std::uint64_t>(contact ? contact->builds : 0));
     w.put(static_cast<std::uint8_t>(contact && contact->ghosts_active));
+    w.put(static_cast<std::uint64_t>(n_repartitions));
+    w.put(static_cast<std::uint64_t>(n_migrated));
     w.put(static_cast<std::uint32_t>(rigid.size()));
     for (const auto &r : rigid)
       {
@@ -298,6 +301,8 @@ namespace shard::pd
             const std::uint64_t checks      = r.get<std::uint64_t>();
             const std::uint64_t builds      = r.get<std::uint64_t>();
             const bool          ghosts      = r.get<std::uint8_t>() != 0;
+            const std::uint64_t partitions  = r.get<std::uint64_t>();
+            const std::uint64_t migrants    = r.get<std::uint64_t>();
             const auto          n_rigid     = r.get<std::uint32_t>();
             if (n_rigid != rigid.size())
               r.fail("it has " + std::to_string(n_rigid) + " rigid bodies, this input " + std::to_string(rigid.size()));
@@ -319,6 +324,8 @@ namespace shard::pd
                 rigid_work_magnitude = rigid_work;
                 if (contact)
                   contact->checks = checks, contact->builds = builds, contact->ghosts_active = ghosts;
+                n_repartitions = partitions;
+                n_migrated     = migrants;
               }
             const auto n_records = r.get<std::uint64_t>();
             for (std::uint64_t k = 0; k < n_records; ++k)
@@ -386,6 +393,14 @@ namespace shard::pd
     if (failed)
       throw InputError("", "", error.empty() ? "another rank could not read the checkpoint in '" + folder + "'" : error);
 
+    // The partition of the last repartition (migration): the order the run had, which rebuilds
+    // the contact list too.
+    if (!partition_key[0].empty())
+      {
+        unsigned long moved = 0;
+        rebuild(Particles(), {}, {}, PartitionKey::stored, moved);
+        return;
+      }
     // The contact list as it was built: from the positions of its last build.
     if (contact && contact->builds > 0)
       {

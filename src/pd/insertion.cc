@@ -48,40 +48,74 @@ namespace shard::pd
   PeridynamicSystem::insert(const Particles &added, const std::vector<std::int64_t> &added_ids,
                             const std::function<void(std::size_t)> &initialise)
   {
+    unsigned long moved = 0;
+    return rebuild(added, added_ids, initialise, PartitionKey::reference, moved);
+  }
+
+  std::size_t
+  PeridynamicSystem::repartition()
+  {
+    unsigned long moved = 0;
+    rebuild(Particles(), {}, {}, PartitionKey::current, moved);
+    ++n_repartitions;
+    n_migrated += moved;
+    return moved;
+  }
+
+  std::size_t
+  PeridynamicSystem::rebuild(const Particles &added, const std::vector<std::int64_t> &added_ids,
+                             const std::function<void(std::size_t)> &initialise, const PartitionKey key,
+                             unsigned long &moved)
+  {
     if (added_ids.size() != added.size())
       throw std::invalid_argument("peridynamics: insert needs one id per new particle");
     if (!beta.empty() || !tied.empty())
-      throw std::logic_error("peridynamics: insertion into a coupled system (blending weights, tie) is not supported "
-                             "yet");
+      throw std::logic_error("peridynamics: insertion into or migration of a coupled system (blending weights, tie) "
+                             "is not supported yet");
     const MPI_Comm comm  = halo ? halo->communicator() : MPI_COMM_NULL;
     const int      ranks = halo ? halo->n_ranks() : 1;
+    const int      me    = halo ? halo->rank() : 0;
+    const bool     keyed = !partition_key[0].empty();
 
-    // The union of the owned and the new particles' identities.
+    // The union of the owned and the new particles' identities, with the positions to order by.
     Particles                 all;
     std::vector<std::int64_t> all_ids;
+    std::vector<double>       keys;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
         all.add(p.position(i), p.volume[i], p.body[i], p.material[i]);
         all_ids.push_back(ids[i]);
+        for (int d = 0; d < 3; ++d)
+          keys.push_back(key == PartitionKey::reference ? all.position(all.size() - 1)[d] :
+                         key == PartitionKey::current   ? all.position(all.size() - 1)[d] + u[d][i] :
+                                                          partition_key[d][i]);
       }
     for (std::size_t k = 0; k < added.size(); ++k)
       {
         all.add(added.position(k), added.volume[k], added.body[k], added.material[k]);
         all_ids.push_back(added_ids[k]);
+        for (int d = 0; d < 3; ++d)
+          keys.push_back(added.position(k)[d]);
       }
     unsigned long n_added = added.size();
     if (halo)
       n_added = halo->sum(n_added);
-    OwnedParticles next = morton_partition(comm, all, all_ids, cfg.delta);
+    OwnedParticles next = morton_partition(comm, all, all_ids, cfg.delta, &keys);
     all = Particles();
     std::vector<std::int64_t>().swap(all_ids);
 
     // Records of the owned particles, to their new owners: id, state fields, family size, the ids
     // of the neighbours of the broken bonds.
     std::vector<std::vector<char>> out(ranks);
+    unsigned long                  leaving = 0;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
-        auto &o = out[halo ? next.owner(p.position(i), ids[i]) : 0];
+        const int to = halo ? next.owner(Eigen::Vector3d(keys[3 * (i - own_lo)], keys[3 * (i - own_lo) + 1],
+                                                         keys[3 * (i - own_lo) + 2]),
+                                         ids[i]) :
+                              0;
+        leaving += to != me ? 1 : 0;
+        auto &o = out[to];
         put(o, ids[i]);
         fields.pack(FieldRole::state, i, o);
         std::uint32_t broken = 0;
@@ -95,15 +129,20 @@ namespace shard::pd
       }
     std::vector<char> records;
     if (halo)
-      records = send_bytes(comm, out);
+      {
+        records = send_bytes(comm, out);
+        moved   = halo->sum(leaving);
+      }
     else
       records.swap(out[0]);
     std::vector<std::vector<char>>().swap(out);
+    std::vector<double>().swap(keys);
 
     // The new layout, every field at its initial value, the derived fields from the set-up.
     p = std::move(next.particles);
     build_layout(comm, std::move(next.ids));
     initialise_particles();
+    ++n_layouts;
 
     // The records onto their particles.
     std::unordered_map<std::int64_t, std::size_t> local_of;
@@ -134,6 +173,12 @@ namespace shard::pd
         restored[i] = 1;
       }
     std::vector<char>().swap(records);
+
+    // The positions this partition ordered by (the key of the next one is compared with them).
+    if (keyed && key != PartitionKey::stored)
+      for (std::size_t i = own_lo; i < own_hi; ++i)
+        for (int d = 0; d < 3; ++d)
+          partition_key[d][i] = next.keys[3 * (i - own_lo) + d];
 
     // The new particles' own state, then every ghost from its owner.
     for (std::size_t i = own_lo; i < own_hi; ++i)

@@ -15,6 +15,7 @@ namespace shard::pd
       std::uint64_t code;
       std::int64_t  id;
       double        x, y, z, volume;
+      double        kx, ky, kz; ///< the key position
       std::int32_t  body, material;
 
       bool
@@ -59,10 +60,16 @@ namespace shard::pd
   } // namespace
 
   OwnedParticles
-  morton_partition(const MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids, const double cell)
+  morton_partition(const MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids, const double cell,
+                   const std::vector<double> *keys)
   {
     if (ids.size() != mine.size())
       throw std::invalid_argument("particle partition: one generation number per particle is needed");
+    if (keys && keys->size() != 3 * mine.size())
+      throw std::invalid_argument("particle partition: three key coordinates per particle are needed");
+    auto key = [&](const std::size_t i) {
+      return keys ? Eigen::Vector3d((*keys)[3 * i], (*keys)[3 * i + 1], (*keys)[3 * i + 2]) : mine.position(i);
+    };
     if (!(cell > 0))
       throw std::invalid_argument("particle partition: the cell size must be positive");
     int size = 1, rank = 0;
@@ -76,15 +83,21 @@ namespace shard::pd
     double lo[3] = {std::numeric_limits<double>::max(), std::numeric_limits<double>::max(),
                     std::numeric_limits<double>::max()};
     for (std::size_t i = 0; i < mine.size(); ++i)
-      lo[0] = std::min(lo[0], mine.x[i]), lo[1] = std::min(lo[1], mine.y[i]), lo[2] = std::min(lo[2], mine.z[i]);
+      {
+        const Eigen::Vector3d k = key(i);
+        lo[0] = std::min(lo[0], k[0]), lo[1] = std::min(lo[1], k[1]), lo[2] = std::min(lo[2], k[2]);
+      }
     if (size > 1)
       check(MPI_Allreduce(MPI_IN_PLACE, lo, 3, MPI_DOUBLE, MPI_MIN, comm), "MPI_Allreduce");
     const Eigen::Vector3d origin(lo[0], lo[1], lo[2]);
 
     std::vector<Record> local(mine.size());
     for (std::size_t i = 0; i < mine.size(); ++i)
-      local[i] = {morton_code(mine.position(i), origin, cell), ids[i], mine.x[i], mine.y[i], mine.z[i], mine.volume[i],
-                  mine.body[i], mine.material[i]};
+      {
+        const Eigen::Vector3d k = key(i);
+        local[i] = {morton_code(k, origin, cell), ids[i], mine.x[i], mine.y[i], mine.z[i], mine.volume[i], k[0], k[1], k[2],
+                    mine.body[i], mine.material[i]};
+      }
     std::sort(local.begin(), local.end());
 
     if (size > 1)
@@ -157,6 +170,8 @@ namespace shard::pd
       {
         p.add(Eigen::Vector3d(rec.x, rec.y, rec.z), rec.volume, rec.body, rec.material);
         result.ids.push_back(rec.id);
+        if (keys)
+          result.keys.insert(result.keys.end(), {rec.kx, rec.ky, rec.kz});
       }
     // Every rank's first key, for owner().
     const std::uint64_t code = local.empty() ? 0 : local.front().code;

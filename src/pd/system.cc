@@ -347,6 +347,8 @@ namespace shard::pd
       fields.add("body_force_old", body_force_old, 3 * n_body_conditions, R::state);
     if (contact)
       fields.add("contact_y_at_build", contact->y_at_build, R::state);
+    if (cfg.repartition_distance > 0)
+      fields.add("partition_key", partition_key, R::state);
   }
 
   void
@@ -370,6 +372,9 @@ namespace shard::pd
       (m.kind == ModelKind::pmb ? has_pmb : has_correspondence) = true;
     declare_fields();
     initialise_particles();
+    if (!partition_key[0].empty())
+      for (int d = 0; d < 3; ++d)
+        partition_key[d] = d == 0 ? p.x : d == 1 ? p.y : p.z; // the set-up's order is by reference
   }
 
   void
@@ -1219,6 +1224,22 @@ namespace shard::pd
   {
     (void)dt;
     impose_conditions(t);
+    // Migration: once a particle has moved repartition_distance from where the last partition
+    // saw it (an exact maximum: the same decision on any number of ranks).
+    if (cfg.repartition_distance > 0 && beta.empty())
+      {
+        double far = 0;
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          {
+            const double dx = p.x[i] + u[0][i] - partition_key[0][i], dy = p.y[i] + u[1][i] - partition_key[1][i],
+                         dz = p.z[i] + u[2][i] - partition_key[2][i];
+            far = std::max(far, dx * dx + dy * dy + dz * dz);
+          }
+        if (halo)
+          far = -halo->min(-far);
+        if (far > cfg.repartition_distance * cfg.repartition_distance)
+          repartition();
+      }
   }
 
   bool

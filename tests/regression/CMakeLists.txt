@@ -198,6 +198,8 @@ shard_regression(coupled_bar INPUT ${IN}/coupled_bar.prm EXIT 0
                  REGEX "particles +1920 \\(1664 tied.*mass +0\\.007536 kg" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
 shard_regression(coupled_bar_2d INPUT ${IN}/coupled_bar_2d.prm EXIT 0
                  REGEX "particles +240 \\(208 tied.*mass +1\\.884 kg" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
+shard_regression(coupled_repartition INPUT ${IN}/coupled_repartition.prm EXIT 2
+                 REGEX "Peridynamics/repartition distance'?: migration is for 'Problem/model = pd'")
 shard_regression(coupled_thin_layer INPUT ${IN}/coupled_thin_layer.prm EXIT 2
                  REGEX "Coupling/layer width'?: expected at least 2 horizons")
 shard_regression(coupled_core_outside INPUT ${IN}/coupled_core_outside.prm EXIT 2

@@ -61,6 +61,7 @@ namespace
     double        contact_energy = 0; ///< particle and rigid contact energy at the end (one rank)
     double        peak_rigid_force = 0;
     unsigned long contact_ghosts   = 0; ///< largest over the ranks, at the end
+    unsigned long repartitions_serial = 0, repartitions_parallel = 0, migrated = 0;
   };
 
   /// One rank: the whole set in Morton order. Decomposed: every rank gives every p-th particle
@@ -201,8 +202,11 @@ namespace
         r.rigid_relative = std::max({r.rigid_relative, (ra.force - rb.force).norm() / s,
                                      (ra.position - rb.position).norm() / std::max(ra.position.norm(), 1e-300)});
       }
-    r.max_relative = state_difference(*serial, *parallel);
-    int ranks      = 1;
+    r.max_relative          = state_difference(*serial, *parallel);
+    r.repartitions_serial   = serial->repartitions();
+    r.repartitions_parallel = parallel->repartitions();
+    r.migrated              = parallel->migrated();
+    int ranks               = 1;
     MPI_Comm_size(MPI_COMM_WORLD, &ranks);
     const unsigned long ghosts = parallel->n_contact_ghosts();
     MPI_Allreduce(&ghosts, &r.contact_ghosts, 1, MPI_UNSIGNED_LONG, MPI_MAX, MPI_COMM_WORLD);
@@ -279,8 +283,11 @@ TEST(PdMpi, CorrespondenceBreakingMatchesOneRank)
   EXPECT_LE(r.energy_relative, 1e-10);
 }
 
-TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
+namespace
 {
+  Problem
+  pmb_contact_problem()
+  {
   Problem pr;
   // A PMB block, a second PMB block one spacing above it moving down onto it, a rigid sphere
   // pressing into the block's far end.
@@ -306,7 +313,13 @@ TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
     return x[2] > 6 * dx ? Vector3d(0.1, 0, -1) : Vector3d(x[0] / (12 * dx) - 0.5, 0, 0);
   };
   pr.speed_factor = 0.4;
-  const auto r = compare(pr, 50);
+  return pr;
+  }
+} // namespace
+
+TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
+{
+  const auto r = compare(pmb_contact_problem(), 50);
   EXPECT_GT(r.broken_serial, 0u);
   EXPECT_EQ(r.broken_serial, r.broken_parallel);
   EXPECT_LE(r.max_relative, 1e-10);
@@ -314,6 +327,33 @@ TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
   EXPECT_LE(r.rigid_relative, 1e-10);
   EXPECT_GT(r.contact_energy, 0);
   EXPECT_GT(r.peak_rigid_force, 0);
+}
+
+TEST(PdMpi, MigrationMatchesOneRank)
+{
+  // The same PMB blocks, contact and rigid sphere, with migration: whenever a particle has moved
+  // 0.3 dx since the last partition, all are partitioned again by their current positions. Both
+  // systems repartition at the same steps (the trigger is an exact maximum), so the decomposed one
+  // must still agree with one rank, while particles change rank.
+  auto pr                          = pmb_contact_problem();
+  pr.settings.repartition_distance = 0.3 * dx;
+  const auto r                     = compare(pr, 50);
+  int        ranks = 1, rank = 0;
+  MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  if (rank == 0)
+    std::printf("  repartitions %lu (1 rank) %lu (%d ranks), particles moved to another rank %lu\n",
+              r.repartitions_serial, r.repartitions_parallel, ranks, r.migrated);
+  EXPECT_GT(r.repartitions_serial, 1u);
+  EXPECT_EQ(r.repartitions_parallel, r.repartitions_serial);
+  if (ranks > 1)
+    EXPECT_GT(r.migrated, 0u);
+  EXPECT_GT(r.broken_serial, 0u);
+  EXPECT_EQ(r.broken_serial, r.broken_parallel);
+  EXPECT_LE(r.max_relative, 1e-10);
+  EXPECT_LE(r.energy_relative, 1e-10);
+  EXPECT_LE(r.rigid_relative, 1e-10);
+  EXPECT_GT(r.contact_energy, 0);
 }
 
 TEST(PdMpi, HaloHoldsEveryFamily)

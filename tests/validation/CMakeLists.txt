@@ -16,11 +16,15 @@ function(shard_compare_ranks name input)
   if(ARGC GREATER 2)
     set(model ${ARGV2})
   endif()
+  set(positive "")
+  if(ARGC GREATER 3)
+    set(positive ${ARGV3})
+  endif()
   add_test(NAME mpi.v11_${name}_ranks
     COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
             -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
             -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_${name}
-            -DMODEL=${model} -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
+            -DMODEL=${model} -DPOSITIVE=${positive} -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
   set_tests_properties(mpi.v11_${name}_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
 endfunction()
 shard_compare_ranks(wave_bar ranks_wave_bar.prm)
@@ -63,6 +67,9 @@ shard_restart(fe_1 ranks_wave_bar.prm 1 1 80 200 probes.csv "")
 shard_restart(fe_2 ranks_wave_bar.prm 2 "2;3" 80 200 probes.csv probes.csv)
 shard_restart(pd_1 ranks_pd_impact.prm 1 1 400 434 bodies.csv "")
 shard_restart(pd_2 ranks_pd_impact.prm 2 "2;3" 400 434 bodies.csv "")
+# With migration (issue 14): two repartitions before the checkpoint at step 300, one after; the
+# restart rebuilds the partition from the saved keys (bit-identical on 2 ranks, 1e-10 on 3).
+shard_restart(pd_migration_2 ranks_ceramic_migration.prm 2 "2;3" 300 523 bodies.csv "")
 shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv "")
 shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv probes.csv)
 add_test(NAME validation.v12_refusals
@@ -99,6 +106,9 @@ target_compile_definitions(validation.v9_lammps PRIVATE SHARD_LAMMPS="${SHARD_LA
 # V11 for the peridynamic core (issue 4, "Parallel"): histories on 1 and 2 ranks to 1e-10.
 shard_compare_ranks(pd_wave_bar ranks_pd_wave_bar.prm pd)
 shard_compare_ranks(pd_impact ranks_pd_impact.prm pd)
+# V11 with migration (issue 14): the ceramic example past its end time, partitioned again by the
+# current positions whenever a particle has moved 0.5 mm; particles change rank on 2 ranks.
+shard_compare_ranks(ceramic_migration ranks_ceramic_migration.prm pd migrated_particles)
 
 # V13 (issue 13): crack branching in soda-lime glass (Ha & Bobaru 2010), the correspondence model
 # (scaled families, energy criterion) against the bond-based PMB on the same lattice, with the

@@ -1,6 +1,7 @@
 # V11: run INPUT with 1 and with 2 MPI ranks and compare the tables to 1e-10 relative.
 # FE runs (default): history.csv and probes.csv, and the 2-rank run wrote a .pvtu record.
-# -DMODEL=pd (Problem/model = pd): history.csv; bodies.csv is compared for information only (a
+# -DMODEL=pd (Problem/model = pd): history.csv (and with -DPOSITIVE=key a positive value of key in
+# the 2-rank run.json); bodies.csv is compared for information only (a
 # body's summed internal force is round-off around zero, so its relative difference means
 # nothing); the 2-rank run wrote one particle piece per rank and a .vtm that lists both.
 # -DMODEL=coupled (Problem/model = coupled): history.csv and probes.csv; the 2-rank run wrote a
@@ -77,6 +78,14 @@ if(MODEL STREQUAL "coupled")
   endif()
 elseif(MODEL STREQUAL "pd")
   compare_tables(history.csv)
+  # -DPOSITIVE=key: the 2-rank run.json has "key": N with N > 0 (migration: migrated_particles).
+  if(POSITIVE)
+    file(READ ${two}/run.json json)
+    if(NOT json MATCHES "\"${POSITIVE}\": ([0-9]+)" OR CMAKE_MATCH_1 EQUAL 0)
+      message(FATAL_ERROR "the 2-rank run.json has no positive ${POSITIVE}:\n${json}")
+    endif()
+    message("${POSITIVE} on 2 ranks: ${CMAKE_MATCH_1}")
+  endif()
   execute_process(COMMAND ${COMPARE} ${one}/bodies.csv ${two}/bodies.csv 1e-10 OUTPUT_VARIABLE out ERROR_VARIABLE out)
   message("bodies.csv (information): ${out}")
   check_pieces(FILES particles_0000_r0000.vtp particles_0000_r0001.vtp solution_0000.vtm

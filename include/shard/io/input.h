@@ -127,6 +127,7 @@ namespace shard::io
     double       horizon         = 0; ///< [m]; or
     double       horizon_factor  = 0; ///< m in delta = m dx
     bool         partial_volume  = true;
+    double       repartition_distance = 0; ///< migration trigger [m]; 0: never
     std::string  lattice         = "centred"; ///< centred | origin
     double       thickness       = 1.0;      ///< 2D [m]
     bool         contact         = true;

@@ -23,11 +23,12 @@ namespace shard::pd
   {
     Particles                 particles;  ///< this rank's range of the global order, in that order
     std::vector<std::int64_t> ids;        ///< their generation numbers
+    std::vector<double>       keys;       ///< their key positions (3 each) when keys were given
     std::int64_t              first  = 0; ///< global index of particles[0]
     std::int64_t              global = 0; ///< number of particles over all ranks
 
-    /// The rank that owns the particle of reference position r and generation number id (one
-    /// of the particles partitioned, or a point of the same curve).
+    /// The rank that owns the particle of key position r (its reference position, or the key
+    /// given to morton_partition) and generation number id.
     int owner(const Eigen::Vector3d &r, std::int64_t id) const;
 
     // The curve and every rank's first key (code, id); ranks without particles have none.
@@ -43,8 +44,10 @@ namespace shard::pd
   /// along the Morton curve over cells of edge `cell` (ties by id) and split into contiguous
   /// ranges balanced by count; this rank's range. On one rank: `mine` permuted by morton_order
   /// when the ids increase with the index.
+  /// `keys` (optional, 3 per particle: x, y, z): the positions the curve orders by instead of the
+  /// reference positions (migration: the current ones); the particles keep their reference data.
   OwnedParticles morton_partition(MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids,
-                                  double cell);
+                                  double cell, const std::vector<double> *keys = nullptr);
 
   /// Collective: send out[r] (bytes) to rank r; the bytes received, in rank order.
   std::vector<char> send_bytes(MPI_Comm comm, const std::vector<std::vector<char>> &out);

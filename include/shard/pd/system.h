@@ -202,6 +202,9 @@ namespace shard::pd
     double          delta          = 0; ///< horizon [m]
     bool            partial_volume = true;
     ContactSettings contact;
+    /// Migration: partition again by the current positions once a particle has moved this far
+    /// since the last partition (PeridynamicSystem::repartition); 0: never [m].
+    double          repartition_distance = 0;
   };
 
   /// Run-time totals for history.csv.
@@ -308,6 +311,19 @@ namespace shard::pd
     /// tie are set once: std::logic_error).
     std::size_t insert(const Particles &added, const std::vector<std::int64_t> &added_ids,
                        const std::function<void(std::size_t)> &initialise = {});
+    /// Migration and rebalancing (collective, between steps): the same rebuild with the particles
+    /// ordered along the Morton curve of their current positions (ties by id), so that every rank
+    /// owns a compact region of the current configuration and the same count (n r / p). The
+    /// order, and so every sum, is the same on any number of ranks. finish_step calls it when
+    /// Settings::repartition_distance is set and a particle has moved that far since the last
+    /// partition. Returns the particles that changed rank (over all ranks).
+    std::size_t repartition();
+    /// Partitions by current positions so far, and particles that changed rank in them.
+    unsigned long repartitions() const { return n_repartitions; }
+    unsigned long migrated() const { return n_migrated; }
+    /// Changes whenever the local numbering does (insertion, repartition): per-particle data
+    /// held outside the system must be rebuilt then.
+    unsigned long layout_version() const { return n_layouts; }
     /// Sums over the ranks in rank order (the identity on one rank; collective).
     std::vector<double> sum_over_ranks(const std::vector<double> &partial) const;
     unsigned long       sum_over_ranks(unsigned long partial) const;
@@ -424,6 +440,18 @@ namespace shard::pd
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
     std::vector<std::vector<std::size_t>> condition_particles;
     std::vector<std::int64_t>  ids;             ///< stable identity per particle (reference)
+    std::array<std::vector<double>, 3> partition_key; ///< position the last partition sorted by (with repartitioning)
+    unsigned long n_repartitions = 0, n_migrated = 0, n_layouts = 0;
+    enum class PartitionKey
+    {
+      reference, ///< the reference positions (set-up, insertion)
+      current,   ///< x + u (migration)
+      stored     ///< partition_key as it is (a restart restores the last partition)
+    };
+    /// Insertion and repartition: see src/pd/insertion.cc. Returns the particles added and sets
+    /// `moved` to those that changed rank (over all ranks).
+    std::size_t rebuild(const Particles &added, const std::vector<std::int64_t> &added_ids,
+                        const std::function<void(std::size_t)> &initialise, PartitionKey key, unsigned long &moved);
 
     double last_time = 0;
     bool   initialised = false;
