@@ -1,6 +1,7 @@
 #include <shard/pd/fields.h>
 
 #include <cstring>
+#include <type_traits>
 #include <sstream>
 #include <stdexcept>
 
@@ -27,9 +28,12 @@ namespace shard::pd
   // interleaved field, three for a per-component one).
   struct ParticleFields::Column
   {
-    std::string  name;
-    FieldRole    role       = FieldRole::state;
-    unsigned int components = 1;
+    std::string   name;
+    FieldRole     role       = FieldRole::state;
+    unsigned int  components = 1;
+    std::uint32_t groups     = 0; ///< bit g: carried by HaloGroup g
+    virtual bool  viewable() const                                       = 0;
+    virtual void  views(std::vector<FieldView> &out) const               = 0;
     virtual ~Column()                                                   = default;
     virtual std::size_t value_bytes() const                             = 0;
     virtual void        resize(std::size_t n)                           = 0;
@@ -47,6 +51,21 @@ namespace shard::pd
     T                             initial{};
 
     std::size_t value_bytes() const override { return sizeof(T); }
+    bool viewable() const override { return std::is_same_v<T, double> || std::is_same_v<T, std::uint8_t>; }
+    void
+    views(std::vector<FieldView> &out) const override
+    {
+      for (auto *plane : planes)
+        {
+          FieldView v;
+          v.stride = per_plane;
+          if constexpr (std::is_same_v<T, double>)
+            v.values = plane->data();
+          else if constexpr (std::is_same_v<T, std::uint8_t>)
+            v.bytes = plane->data();
+          out.push_back(v);
+        }
+    }
     void
     resize(const std::size_t n) override
     {
@@ -175,6 +194,30 @@ namespace shard::pd
   {
     for (auto &c : columns)
       c->resize(n);
+  }
+
+  void
+  ParticleFields::carry(const std::string &name, const HaloGroup group)
+  {
+    for (auto &c : columns)
+      if (c->name == name)
+        {
+          if (!c->viewable())
+            throw std::logic_error("particle field '" + name + "': the halo carries doubles and bytes only");
+          c->groups |= 1u << static_cast<unsigned>(group);
+          return;
+        }
+    throw std::logic_error("particle field '" + name + "' is not declared, so the halo cannot carry it");
+  }
+
+  std::vector<FieldView>
+  ParticleFields::group(const HaloGroup group) const
+  {
+    std::vector<FieldView> out;
+    for (const auto &c : columns)
+      if (c->groups & (1u << static_cast<unsigned>(group)))
+        c->views(out);
+    return out;
   }
 
   void

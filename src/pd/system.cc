@@ -286,9 +286,10 @@ namespace shard::pd
 
   PeridynamicSystem::~PeridynamicSystem() = default;
 
-  // Every per-particle array, once: name, components, role, initial value (pd/fields.h). The
-  // force-pass gather `ends` (a struct per particle, sized by the pass) is the only per-particle
-  // scratch outside the registry; beta and tied are given by set_blending (coupled model).
+  // Every per-particle array, once: name, components, role, initial value, and the halo groups
+  // that carry it (pd/fields.h). The force-pass gather `ends` (a struct per particle, sized by the
+  // pass) is the only per-particle scratch outside the registry; beta and tied join it when
+  // set_blending gives them (coupled model).
   void
   PeridynamicSystem::declare_fields()
   {
@@ -349,6 +350,14 @@ namespace shard::pd
       fields.add("contact_y_at_build", contact->y_at_build, R::state);
     if (cfg.repartition_distance > 0)
       fields.add("partition_key", partition_key, R::state);
+    // What the ghosts need from their owners, and when (Halo::exchange of a group).
+    fields.carry("u", HaloGroup::motion);
+    fields.carry("v", HaloGroup::motion);
+    fields.carry("fragment", HaloGroup::kinematics);
+    if (has_correspondence)
+      for (const char *name : {"F", "A", "damage_now"})
+        fields.carry(name, HaloGroup::kinematics);
+    fields.carry("s0", HaloGroup::bonds);
   }
 
   void
@@ -943,7 +952,7 @@ namespace shard::pd
     if (initialised)
       s0.swap(s0_new);
     if (halo && has_pmb)
-      halo->exchange({{s0.data(), nullptr, 1}});
+      halo->exchange(fields.group(HaloGroup::bonds));
     strain_energy_pmb = energy;
   }
 
@@ -977,10 +986,7 @@ namespace shard::pd
       std::fill(c.begin(), c.end(), 0.0);
     correspondence_kinematics(dt);
     if (halo && has_correspondence)
-      halo->exchange({{Apk.data(), nullptr, 9},
-                      {Fdef.data(), nullptr, 9},
-                      {damage_now.data(), nullptr, 1},
-                      {nullptr, fragment.data(), 1}});
+      halo->exchange(fields.group(HaloGroup::kinematics));
     correspondence_forces();
     if (has_pmb || contact)
       {
@@ -1083,12 +1089,7 @@ namespace shard::pd
   PeridynamicSystem::update_ghosts()
   {
     if (halo)
-      halo->exchange({{u[0].data(), nullptr, 1},
-                      {u[1].data(), nullptr, 1},
-                      {u[2].data(), nullptr, 1},
-                      {v[0].data(), nullptr, 1},
-                      {v[1].data(), nullptr, 1},
-                      {v[2].data(), nullptr, 1}});
+      halo->exchange(fields.group(HaloGroup::motion));
   }
 
   void
@@ -1113,6 +1114,10 @@ namespace shard::pd
       }
     beta = std::move(beta_);
     tied = std::move(tied_);
+    // Fields from now on (set-up data of the coupled model: the registry sizes, reorders and
+    // packs them with the others).
+    fields.add("beta", beta, 1, FieldRole::reference, 1.0);
+    fields.add("tied", tied, 1, FieldRole::reference, 0.0);
   }
 
   void

@@ -10,6 +10,7 @@
 #include <vector>
 
 using shard::pd::FieldRole;
+using shard::pd::HaloGroup;
 using shard::pd::ParticleFields;
 
 namespace
@@ -126,4 +127,30 @@ TEST(ParticleFields, ARepeatedNameOrNoComponentIsRefused)
   std::vector<double> other;
   EXPECT_THROW(a.fields.add("u", other, 1, FieldRole::state), std::logic_error);
   EXPECT_THROW(a.fields.add("w", other, 0, FieldRole::state), std::logic_error);
+}
+
+TEST(ParticleFields, HaloGroupsViewTheirArrays)
+{
+  // A group lists the arrays of its fields in declaration order: an interleaved field as one
+  // view of stride 3, a per-component one as three views of stride 1, a byte field as bytes; a
+  // field of another type or an unknown name cannot be carried.
+  Arrays a;
+  a.fields.resize(4);
+  a.fields.carry("flag", HaloGroup::motion);
+  a.fields.carry("u", HaloGroup::motion);
+  a.fields.carry("v", HaloGroup::bonds);
+  const auto motion = a.fields.group(HaloGroup::motion);
+  ASSERT_EQ(motion.size(), 2u);
+  EXPECT_EQ(motion[0].values, a.u3.data());
+  EXPECT_EQ(motion[0].bytes, nullptr);
+  EXPECT_EQ(motion[0].stride, 3u);
+  EXPECT_EQ(motion[1].bytes, a.flag.data());
+  EXPECT_EQ(motion[1].stride, 1u);
+  const auto bonds = a.fields.group(HaloGroup::bonds);
+  ASSERT_EQ(bonds.size(), 3u);
+  for (int c = 0; c < 3; ++c)
+    EXPECT_EQ(bonds[c].values, a.v[c].data());
+  EXPECT_TRUE(a.fields.group(HaloGroup::kinematics).empty());
+  EXPECT_THROW(a.fields.carry("body", HaloGroup::motion), std::logic_error); // int
+  EXPECT_THROW(a.fields.carry("psi", HaloGroup::motion), std::logic_error);  // not declared
 }

@@ -29,6 +29,22 @@ namespace shard::pd
   };
   const char *role_name(FieldRole role);
 
+  /// The halo's exchange groups: the fields the ghosts need at one point of the step.
+  enum class HaloGroup : std::uint8_t
+  {
+    motion,     ///< after the drift: u, v
+    kinematics, ///< after the correspondence kinematics: F, A, the law's damage, fragment flags
+    bonds       ///< after the PMB bond pass: s0
+  };
+
+  /// One array of a field as the halo exchanges it: `stride` doubles or bytes per particle.
+  struct FieldView
+  {
+    double       *values = nullptr;
+    std::uint8_t *bytes  = nullptr;
+    unsigned int  stride = 1;
+  };
+
   class ParticleFields
   {
   public:
@@ -46,6 +62,13 @@ namespace shard::pd
     /// A field stored as one array per component (u, v, a of the system: data[c][i]).
     template <typename T>
     void add(const std::string &name, std::array<std::vector<T>, 3> &data, FieldRole role, double initial = 0);
+
+    /// The field `name` travels with the halo exchange `group` (a field of doubles or bytes;
+    /// std::logic_error otherwise or for an unknown name).
+    void carry(const std::string &name, HaloGroup group);
+    /// Views of the arrays of the fields of `group`, in declaration order (valid until the next
+    /// resize or reset).
+    std::vector<FieldView> group(HaloGroup group) const;
 
     std::size_t  n_fields() const;
     std::string  name(std::size_t k) const;

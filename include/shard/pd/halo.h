@@ -20,6 +20,7 @@
 // owned ranges are contiguous in the global order).
 #pragma once
 
+#include <shard/pd/fields.h>
 #include <shard/pd/particles.h>
 
 #include <mpi.h>
@@ -58,12 +59,7 @@ namespace shard::pd
     std::int64_t range_begin(int r) const { return starts[r]; }
 
     /// One field to exchange: `stride` values per local particle (doubles or bytes).
-    struct Field
-    {
-      double       *values = nullptr;
-      std::uint8_t *bytes  = nullptr;
-      unsigned int  stride = 1;
-    };
+    using Field = FieldView;
     /// Overwrite the ghost entries of the fields with the owners' values (collective).
     void exchange(const std::vector<Field> &fields) const;
     /// The same for records of `bytes` bytes per local particle (records + i * bytes).
