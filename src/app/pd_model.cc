@@ -794,8 +794,9 @@ Expressions::operator()(const Vector3d &x, const double t) const
       /// lattice of the Peridynamics section (centred: at (i + 1/2) dx from the mesh's lower
       /// corner, each cell's particles sharing its volume exactly; origin: at multiples of dx,
       /// dx^3 each). A point on a face shared by cells goes to one of them (io::claim_lattice_points).
-      /// Every rank fills its own cells; the points are gathered so that every rank holds the
-      /// same set, in lattice-index order (the halo partition expects that).
+      /// Every rank keeps the points of its own cells (no gather), numbered in the sieve's
+      /// generation order by their lattice index over the whole mesh, so that
+      /// pd::morton_partition orders them as one rank would. Returns the points over all ranks.
       template <int dim>
       std::size_t
       fill_from_mesh(pd::Particles &particles, pd::Sieve &sieve, const io::BodyInput &body, const int body_id) const
