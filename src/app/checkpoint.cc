@@ -7,6 +7,7 @@
 #include <deal.II/base/mpi.h>
 
 #include <algorithm>
+#include <cstdint>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -14,6 +15,7 @@
 #include <fstream>
 #include <map>
 #include <sstream>
+#include <vector>
 
 namespace shard::app
 {
@@ -22,6 +24,37 @@ namespace shard::app
   namespace
   {
     constexpr const char *header = "shard checkpoint 1";
+
+    /// Size and 64-bit FNV-1a hash of a file (false if it cannot be read).
+    bool
+    file_digest(const fs::path &path, std::uintmax_t &size, std::uint64_t &hash)
+    {
+      std::ifstream in(path, std::ios::binary);
+      if (!in)
+        return false;
+      hash = 1469598103934665603ull;
+      size = 0;
+      std::vector<char> buffer(1 << 20);
+      while (in)
+        {
+          in.read(buffer.data(), static_cast<std::streamsize>(buffer.size()));
+          const auto got = static_cast<std::size_t>(in.gcount());
+          for (std::size_t k = 0; k < got; ++k)
+            hash = (hash ^ static_cast<unsigned char>(buffer[k])) * 1099511628211ull;
+          size += got;
+        }
+      return in.eof();
+    }
+
+    /// The files of a checkpoint that carry no checksum of their own: deal.II's triangulation and
+    /// solution-transfer files (the particle files pd.<rank>.bin end with one, driver.txt is
+    /// checked line by line).
+    bool
+    needs_manifest(const fs::path &file)
+    {
+      const std::string name = file.filename().string();
+      return name != "driver.txt" && name != "manifest.txt" && name.rfind("pd.", 0) != 0;
+    }
 
     std::string
     hex(const double x)
@@ -292,6 +325,36 @@ namespace shard::app
   }
 
   std::string
+  check_manifest(const std::string &checkpoint)
+  {
+    const fs::path folder(checkpoint);
+    std::ifstream  in(folder / "manifest.txt");
+    std::string    line;
+    if (!in || !std::getline(in, line) || line != "shard checkpoint manifest 1")
+      return "the checkpoint '" + checkpoint + "' has no readable manifest.txt (cut, or written by an older shard)";
+    std::string    name;
+    std::uintmax_t size = 0;
+    std::uint64_t  hash = 0;
+    while (in >> name >> size >> hash)
+      {
+        std::uintmax_t got_size = 0;
+        std::uint64_t  got_hash = 0;
+        const fs::path file     = folder / name;
+        if (!file_digest(file, got_size, got_hash))
+          return "unreadable checkpoint: '" + file.string() + "' is missing or cannot be read";
+        if (got_size != size)
+          return "unreadable checkpoint: '" + file.string() + "' has " + std::to_string(got_size) + " bytes, " +
+                 std::to_string(size) + " were written (truncated)";
+        if (got_hash != hash)
+          return "unreadable checkpoint: the content of '" + file.string() +
+                 "' does not match the checksum in manifest.txt (corrupted)";
+      }
+    if (!in.eof())
+      return "unreadable checkpoint: '" + (folder / "manifest.txt").string() + "' is corrupted";
+    return "";
+  }
+
+  std::string
   newest_checkpoint(const std::string &output_folder)
   {
     const auto all = complete_checkpoints(output_folder);
@@ -324,6 +387,25 @@ namespace shard::app
     MPI_Barrier(comm); // every rank's files are closed
     if (root)
       {
+        // Size and hash of the files without a checksum of their own, so that a restart refuses a
+        // truncated or corrupted one before deal.II reads it (p4est aborts on a cut mesh file,
+        // and a cut solution file was read as if whole).
+        std::ostringstream manifest;
+        manifest << "shard checkpoint manifest 1\n";
+        std::vector<fs::path> files;
+        for (const auto &entry : fs::directory_iterator(tmp))
+          if (entry.is_regular_file() && needs_manifest(entry.path()))
+            files.push_back(entry.path());
+        std::sort(files.begin(), files.end());
+        for (const auto &file : files)
+          {
+            std::uintmax_t size = 0;
+            std::uint64_t  hash = 0;
+            if (!file_digest(file, size, hash))
+              throw OutputError("cannot read back the checkpoint file '" + file.string() + "'");
+            manifest << file.filename().string() << " " << size << " " << hash << "\n";
+          }
+        write_file_atomically((tmp / "manifest.txt").string(), manifest.str());
         write_file_atomically((tmp / "driver.txt").string(), format_driver_state(state));
         std::error_code ec;
         fs::remove_all(final, ec); // the same step checkpointed again (an interrupt right after one)

@@ -49,6 +49,9 @@ namespace shard::app
   std::string checkpoints_folder(const std::string &output_folder);
   /// The newest complete checkpoint under <folder>/checkpoints, or "" if there is none.
   std::string newest_checkpoint(const std::string &output_folder);
+  /// "" if every file listed in the checkpoint's manifest.txt (the deal.II mesh and solution
+  /// files) has its recorded size and FNV-1a hash; else why not, naming the file.
+  std::string check_manifest(const std::string &checkpoint);
 
   /// Write a checkpoint (collective): make the temporary folder (rank 0), let `save` fill it
   /// (every rank), write driver.txt (rank 0), rename, and remove all but the newest `keep`.

@@ -818,7 +818,7 @@ namespace shard::app
         if (where.empty())
           error = "no complete checkpoint in '" + checkpoints_folder(input.output_folder) +
                   "' (set 'Output/checkpoint interval', or interrupt a run with SIGINT / SIGTERM, to write one)";
-        else
+        else if (error = check_manifest(where); error.empty())
           {
             std::ifstream in(where + "/driver.txt", std::ios::binary);
             std::ostringstream content;

@@ -77,6 +77,11 @@ add_test(NAME validation.v12_refusals
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
           -P ${CMAKE_CURRENT_SOURCE_DIR}/restart_errors.cmake)
 set_tests_properties(validation.v12_refusals PROPERTIES LABELS "validation")
+add_test(NAME validation.v12_refusals_mesh
+  COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_wave_bar.prm
+          -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals_mesh -DSTEPS=40 -DSTEPS_PADDED=0000000040 -DFE=ON
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/restart_errors.cmake)
+set_tests_properties(validation.v12_refusals_mesh PROPERTIES LABELS "validation")
 # SIGTERM during a run, on 1 and 2 ranks: exit 143, a checkpoint, and a bit-identical restart.
 foreach(ranks 1 2)
   set(test validation.interrupt_restart)

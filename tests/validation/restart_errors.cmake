@@ -2,12 +2,17 @@
 # key or the file) and leaves the output folder as it was. INPUT runs STEPS steps with a checkpoint
 # (the first part of restart.cmake); then the restart is tried with a deck that changes a
 # material constant, with a truncated and with a corrupted particle file, with a corrupted
-# driver.txt, and with no checkpoint.
+# driver.txt, and with no checkpoint; with -DFE=ON (a mesh deck) instead with a truncated mesh
+# file, a corrupted solution file and a missing manifest.
 file(REMOVE_RECURSE ${WORKDIR})
 file(MAKE_DIRECTORY ${WORKDIR})
 file(READ ${INPUT} deck)
 string(REGEX REPLACE "\nsubsection Output[ \t]*\n" "\nsubsection Output\n  set checkpoint interval = 1e3\n" first "${deck}")
-string(APPEND first "\nsubsection Time\n  set max steps = ${STEPS}\nend\n")
+if(first MATCHES "\nsubsection Time[ \t]*\n")
+  string(REGEX REPLACE "\nsubsection Time[ \t]*\n" "\nsubsection Time\n  set max steps = ${STEPS}\n" first "${first}")
+else()
+  string(APPEND first "\nsubsection Time\n  set max steps = ${STEPS}\nend\n")
+endif()
 file(WRITE ${WORKDIR}/first.prm "${first}")
 string(REGEX REPLACE "set density( *)= *[0-9.e+]+" "set density\\1= 1234" changed "${deck}")
 file(WRITE ${WORKDIR}/changed.prm "${changed}")
@@ -36,6 +41,18 @@ function(restart_refused deck pattern what)
   message("${what}: refused: ${err}")
 endfunction()
 
+if(FE)
+  # The deal.II files (no checksum of their own: manifest.txt holds their sizes and hashes).
+  file(COPY ${checkpoint}/mesh ${checkpoint}/mesh_fixed.data DESTINATION ${WORKDIR}/saved)
+  execute_process(COMMAND truncate -s 1000 ${checkpoint}/mesh)
+  restart_refused(${INPUT} "mesh' has 1000 bytes.*truncated" "a truncated mesh file")
+  execute_process(COMMAND cp ${WORKDIR}/saved/mesh ${checkpoint}/mesh)
+  execute_process(COMMAND sh -c "printf 'Z' | dd of=${checkpoint}/mesh_fixed.data bs=1 seek=3000 conv=notrunc status=none")
+  restart_refused(${INPUT} "mesh_fixed\\.data.*manifest" "a corrupted solution file")
+  file(REMOVE ${checkpoint}/manifest.txt)
+  restart_refused(${INPUT} "no readable manifest" "a checkpoint without its manifest")
+  return()
+endif()
 restart_refused(changed.prm "Material 1/density" "a changed density")
 file(COPY ${checkpoint}/pd.0.bin DESTINATION ${WORKDIR}/saved)
 execute_process(COMMAND truncate -s 200 ${checkpoint}/pd.0.bin)
