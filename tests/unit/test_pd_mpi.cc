@@ -315,17 +315,25 @@ namespace
   pr.speed_factor = 0.4;
   return pr;
   }
-} // namespace
 
-TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
-{
-  const auto r = compare(pmb_contact_problem(), 50);
+  /// The PMB contact problem on N ranks against one: bonds broke, the same ones, and the states,
+  /// energies and rigid body agree to 1e-10, with contact.
+  void
+  expect_contact_problem_agrees(const Result &r)
+  {
   EXPECT_GT(r.broken_serial, 0u);
   EXPECT_EQ(r.broken_serial, r.broken_parallel);
   EXPECT_LE(r.max_relative, 1e-10);
   EXPECT_LE(r.energy_relative, 1e-10);
   EXPECT_LE(r.rigid_relative, 1e-10);
   EXPECT_GT(r.contact_energy, 0);
+  }
+} // namespace
+
+TEST(PdMpi, PmbContactAndRigidBodyMatchOneRank)
+{
+  const auto r = compare(pmb_contact_problem(), 50);
+  expect_contact_problem_agrees(r);
   EXPECT_GT(r.peak_rigid_force, 0);
 }
 
@@ -348,12 +356,7 @@ TEST(PdMpi, MigrationMatchesOneRank)
   EXPECT_EQ(r.repartitions_parallel, r.repartitions_serial);
   if (ranks > 1)
     EXPECT_GT(r.migrated, 0u);
-  EXPECT_GT(r.broken_serial, 0u);
-  EXPECT_EQ(r.broken_serial, r.broken_parallel);
-  EXPECT_LE(r.max_relative, 1e-10);
-  EXPECT_LE(r.energy_relative, 1e-10);
-  EXPECT_LE(r.rigid_relative, 1e-10);
-  EXPECT_GT(r.contact_energy, 0);
+  expect_contact_problem_agrees(r);
 }
 
 TEST(PdMpi, HaloHoldsEveryFamily)
