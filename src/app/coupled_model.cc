@@ -50,7 +50,6 @@ namespace shard::app
     public:
       CoupledModel(const io::Input &input_, const MPI_Comm comm_, const std::string &restart)
         : input(input_)
-        , fe_input(with_reference_moduli(input_))
         , comm(comm_)
         , tria(comm_)
         , probes(input_)
@@ -125,8 +124,11 @@ namespace shard::app
         peridynamics_check([&] { pd_system->set_blending(region.beta, region.tied); });
         pre_cracked = apply_pre_cracks(input, *pd_system, 1); // collective: the same error on every rank
         collective_check(comm, [this] { check_boundaries_on_elements(); });
+        // PD cells get no elements (FE_Nothing): no dofs, mass or stiffness there.
         field = std::make_unique<fem::ElasticFarField<dim>>(
-          fe_input, tria, [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); });
+          input, tria, reference_materials(input),
+          [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); },
+          region.fe_cell);
         try
           {
             coupled = std::make_unique<coupling::CoupledSystem<dim>>(*field, *pd_system, region, tria,
@@ -236,7 +238,13 @@ namespace shard::app
       std::vector<std::string> history_columns() const override { return history->columns(); }
       std::vector<double>      history_values() const override { return history->values(); }
 
-      void record(const double t) override { probes.record(t, field->probe_values()); }
+      void
+      record(const double t) override
+      {
+        auto values = field->probe_values();
+        probes_from_particles(values);
+        probes.record(t, values);
+      }
       void flush() const override { probes.flush(); }
       std::string side_files() const override { return probes.side_files(); }
       std::vector<std::size_t> table_rows() const override { return {probes.n_rows()}; }
@@ -273,7 +281,6 @@ namespace shard::app
 
     private:
       const io::Input                                 &input;
-      const io::Input                                  fe_input; ///< the input with elastic constants for every law
       MPI_Comm                                         comm;
       dealii::parallel::distributed::Triangulation<dim> tria;
       coupling::BlendedRegion                          region;
@@ -287,24 +294,68 @@ namespace shard::app
       std::size_t                                      n_particles = 0, n_tied = 0, n_hanging = 0; ///< over the ranks
       unsigned long                                    pre_cracked = 0; ///< bonds cut by the pre-cracks
 
-      /// The input with each material's elastic constants and density for the elements: an
-      /// inelastic law (JH-2, Johnson-Cook) gives its reference moduli, the far field stays elastic.
-      static io::Input
-      with_reference_moduli(const io::Input &in)
+      /// Each material's elastic constants and density for the elements: an inelastic law (JH-2,
+      /// Johnson-Cook) gives its reference moduli, the far field stays elastic.
+      static fem::MaterialTable
+      reference_materials(const io::Input &in)
       {
-        io::Input out = in;
-        for (auto &m : out.materials)
+        fem::MaterialTable table = fem::elastic_materials(in, dim);
+        for (const auto &m : in.materials)
           if (m.model != "elastic")
             {
-              const auto law  = make_law(m, in.file);
-              m.density       = law->density();
-              m.bulk_modulus  = law->reference_bulk_modulus();
-              m.shear_modulus = law->reference_shear_modulus();
-              if (!(m.bulk_modulus > 0 && m.shear_modulus > 0))
+              const auto   law = make_law(m, in.file);
+              const double K = law->reference_bulk_modulus(), G = law->reference_shear_modulus();
+              if (!(K > 0 && G > 0))
                 throw InputError(in.file, "Material " + std::to_string(m.id) + "/model",
                                  "model = " + m.model + " has no elastic constants for the far field");
+              table[m.id] = fem::make_elastic_material(law->density(), K, G, dim, in.plane_stress);
             }
-        return out;
+        return table;
+      }
+
+      /// A probe in a PD cell (no elements there) reads the free particle nearest to it in the
+      /// reference configuration (ties by the smaller id, so every rank count picks the same one):
+      /// its u, v and Cauchy stress. Collective; valid on rank 0 as probe_values.
+      void
+      probes_from_particles(std::vector<fem::ProbeValues> &values) const
+      {
+        const auto &p = pd_system->particles();
+        for (unsigned int k = 0; k < values.size(); ++k)
+          {
+            if (field->probe_in_element(k))
+              continue;
+            const Vector3d at(input.probes[k].location[0], input.probes[k].location[1],
+                              dim == 3 ? input.probes[k].location[2] : 0.0);
+            double       best = std::numeric_limits<double>::max();
+            std::int64_t id   = std::numeric_limits<std::int64_t>::max();
+            std::size_t  mine = 0;
+            for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+              {
+                if (pd_system->is_tied(i))
+                  continue;
+                const double       d = (p.position(i) - at).norm();
+                const std::int64_t g = pd_system->global_index(i);
+                if (d < best || (d == best && g < id))
+                  best = d, id = g, mine = i;
+              }
+            const double nearest = dealii::Utilities::MPI::min(best, comm);
+            const auto   chosen  = dealii::Utilities::MPI::min(best == nearest ? id : std::numeric_limits<std::int64_t>::max(), comm);
+            std::array<double, 12> packed{};
+            if (best == nearest && id == chosen && best < std::numeric_limits<double>::max())
+              {
+                const Eigen::Matrix3d s = pd_system->stress(mine);
+                for (int d = 0; d < 3; ++d)
+                  packed[d] = pd_system->u[d][mine], packed[3 + d] = pd_system->v[d][mine];
+                const double voigt[6] = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
+                for (int c = 0; c < 6; ++c)
+                  packed[6 + c] = voigt[c];
+              }
+            MPI_Allreduce(MPI_IN_PLACE, packed.data(), 12, MPI_DOUBLE, MPI_SUM, comm);
+            for (int d = 0; d < 3; ++d)
+              values[k].u[d] = packed[d], values[k].v[d] = packed[3 + d];
+            for (int c = 0; c < 6; ++c)
+              values[k].stress[c] = packed[6 + c];
+          }
       }
 
       /// The Body sections: free particles of body 1, 2, ... (beta = 1, no host cell), which must not

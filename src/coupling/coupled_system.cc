@@ -166,7 +166,7 @@ namespace shard::coupling
     if ((Utilities::MPI::n_mpi_processes(comm) > 1) != pd.distributed())
       throw std::invalid_argument("coupled model: the mesh and the particles must be distributed over the same ranks");
     const auto &dof_handler = fe.get_dof_handler();
-    const auto &fe_sys      = dof_handler.get_fe();
+    const auto &fe_sys      = dof_handler.get_fe(0);
     if (fe_sys.degree != 1)
       throw std::invalid_argument("coupled model: the tie lumps particle mass with Q1 shape functions; "
                                   "set 'Finite elements/degree = 1'");
@@ -204,6 +204,11 @@ namespace shard::coupling
         if (!cell->is_locally_owned())
           {
             problem = "coupled model: a tied particle's cell is not owned by its rank";
+            break;
+          }
+        if (!fe.is_element_cell(cell))
+          {
+            problem = "coupled model: a tied particle lies in a cell without elements";
             break;
           }
         std::vector<Point<dim>> unit(particles.size());
@@ -365,27 +370,78 @@ namespace shard::coupling
           }
       }
     // - int over the PD cells of grad N_a (2-point Gauss is exact for the Q1 gradient), at every
-    // vertex of this rank's PD cells (whether it is a row is known once all columns are in).
+    // vertex of this rank's PD cells that has a dof (whether it is a row is known once all columns
+    // are in). A PD cell has no dofs of its own (FE_Nothing): a vertex's dof is the one its element
+    // cells (owned or ghost: the ghost layer holds every cell at an owned cell's vertex) give it,
+    // and a vertex touched only by PD cells has none and is no row.
     {
-      const auto   &dh = fe.get_dof_handler();
-      FEValues<dim> values(fe.get_mapping(), dh.get_fe(), QGauss<dim>(2), update_gradients | update_JxW_values);
-      std::vector<types::global_dof_index> cell_dofs(n_cell_dofs);
+      const auto   &dh      = fe.get_dof_handler();
+      const auto   &element = dh.get_fe(0);
+      FEValues<dim> values(fe.get_mapping(), element, QGauss<dim>(2), update_gradients | update_JxW_values);
+      std::vector<types::global_dof_index>               cell_dofs(n_cell_dofs);
+      std::map<unsigned int, types::global_dof_index>    vertex_dof; // vertex index -> component-0 dof
+      for (const auto &cell : dh.active_cell_iterators())
+        if (!cell->is_artificial() && fe.is_element_cell(cell))
+          {
+            cell->get_dof_indices(cell_dofs);
+            for (const auto v : cell->vertex_indices())
+              vertex_dof.emplace(cell->vertex_index(v), cell_dofs[element.component_to_system_index(0, v)]);
+          }
+      // N_a is the shape function of the mesh of elements alone: a hanging vertex of a refined
+      // face that has no dof (only PD cells touch it) follows the coarse face's corners with the
+      // d-linear weights there, as a hanging node of that mesh would (the rows of its masters
+      // take its share).
+      constexpr unsigned int face_vertices = GeometryInfo<dim - 1>::vertices_per_cell;
+      std::map<unsigned int, std::vector<std::pair<unsigned int, double>>> hanging_vertex;
+      for (const auto &cell : dh.active_cell_iterators())
+        if (!cell->is_artificial())
+          for (const auto f : cell->face_indices())
+            {
+              if (cell->at_boundary(f) || !cell->face(f)->has_children())
+                continue;
+              const auto face = cell->face(f);
+              for (unsigned int k = 0; k < face->n_children(); ++k)
+                for (unsigned int j = 0; j < face_vertices; ++j)
+                  {
+                    const unsigned int vertex = face->child(k)->vertex_index(j);
+                    if (j == k || vertex_dof.count(vertex) || hanging_vertex.count(vertex))
+                      continue;
+                    Point<dim - 1> ref;
+                    for (unsigned int d = 0; d + 1 < dim; ++d)
+                      ref[d] = 0.5 * (GeometryInfo<dim - 1>::unit_cell_vertex(k)[d] +
+                                      GeometryInfo<dim - 1>::unit_cell_vertex(j)[d]);
+                    auto &masters = hanging_vertex[vertex];
+                    for (unsigned int i = 0; i < face_vertices; ++i)
+                      if (const double w = GeometryInfo<dim - 1>::d_linear_shape_function(ref, i); w != 0.0)
+                        masters.emplace_back(face->vertex_index(i), w);
+                  }
+            }
       for (const auto &cell : dh.active_cell_iterators())
         {
           if (!cell->is_locally_owned() || region.fe_cell.empty() || region.fe_cell[cell->active_cell_index()])
             continue;
-          cell->get_dof_indices(cell_dofs);
-          values.reinit(cell);
-          for (const auto q : vertex_dofs)
-            condensed(cell_dofs[q], [&](const types::global_dof_index j, const double c) {
-              auto &row = rows_here[j];
-              for (const auto p : values.quadrature_point_indices())
-                {
-                  const auto g = values.shape_grad_component(q, p, 0);
-                  for (unsigned int d = 0; d < dim; ++d)
-                    row[1 + d] -= c * g[d] * values.JxW(p);
-                }
-            });
+          values.reinit(typename Triangulation<dim>::cell_iterator(cell)); // geometry only
+          for (const auto v : cell->vertex_indices())
+            {
+              const unsigned int q   = element.component_to_system_index(0, v);
+              auto               add = [&](const types::global_dof_index dof, const double weight) {
+                condensed(dof, [&](const types::global_dof_index j, const double c) {
+                  auto &row = rows_here[j];
+                  for (const auto p : values.quadrature_point_indices())
+                    {
+                      const auto g = values.shape_grad_component(q, p, 0);
+                      for (unsigned int d = 0; d < dim; ++d)
+                        row[1 + d] -= weight * c * g[d] * values.JxW(p);
+                    }
+                });
+              };
+              if (const auto it = vertex_dof.find(cell->vertex_index(v)); it != vertex_dof.end())
+                add(it->second, 1.0);
+              else if (const auto h = hanging_vertex.find(cell->vertex_index(v)); h != hanging_vertex.end())
+                for (const auto &[corner, w] : h->second)
+                  if (const auto m = vertex_dof.find(corner); m != vertex_dof.end())
+                    add(m->second, w);
+            }
         }
     }
     for (const auto &[dof, row] : rows_here)

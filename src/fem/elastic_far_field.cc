@@ -5,9 +5,11 @@
 #include <deal.II/base/quadrature_lib.h>
 #include <deal.II/distributed/solution_transfer.h>
 #include <deal.II/dofs/dof_tools.h>
+#include <deal.II/fe/fe_nothing.h>
 #include <deal.II/fe/fe_q.h>
 #include <deal.II/fe/fe_values.h>
 #include <deal.II/grid/grid_tools.h>
+#include <deal.II/hp/q_collection.h>
 #include <deal.II/numerics/data_out.h>
 #include <deal.II/numerics/data_postprocessor.h>
 
@@ -103,47 +105,212 @@ namespace shard::fem
     }
   } // namespace
 
+  ElasticMaterial
+  make_elastic_material(const double density, const double bulk_modulus, const double shear_modulus, const int dim,
+                        const bool plane_stress)
+  {
+    ElasticMaterial e;
+    e.density = density;
+    e.mu      = shear_modulus;
+    e.lambda  = bulk_modulus - 2.0 * shear_modulus / 3.0;
+    if (dim == 2 && plane_stress)
+      {
+        // Plane stress: sigma_zz = 0 eliminates eps_zz (Timoshenko & Goodier).
+        e.lambda       = 2.0 * e.lambda * e.mu / (e.lambda + 2.0 * e.mu);
+        e.plane_stress = true;
+      }
+    return e;
+  }
+
+  MaterialTable
+  elastic_materials(const io::Input &input, const int dim)
+  {
+    MaterialTable table;
+    for (const auto &m : input.materials)
+      table[m.id] =
+        make_elastic_material(m.density, m.bulk_modulus, m.shear_modulus, dim, input.plane_stress);
+    return table;
+  }
+
   template <int dim>
   ElasticFarField<dim>::ElasticFarField(const io::Input &input_,
                                         const parallel::distributed::Triangulation<dim> &tria_,
                                         PointWeight<dim> weight_)
+    : ElasticFarField(input_, tria_, elastic_materials(input_, dim), std::move(weight_))
+  {}
+
+  template <int dim>
+  ElasticFarField<dim>::ElasticFarField(const io::Input &input_,
+                                        const parallel::distributed::Triangulation<dim> &tria_,
+                                        MaterialTable materials_, PointWeight<dim> weight_)
+    : ElasticFarField(input_, tria_, std::move(materials_), std::move(weight_), nullptr)
+  {}
+
+  template <int dim>
+  ElasticFarField<dim>::ElasticFarField(const io::Input &input_,
+                                        const parallel::distributed::Triangulation<dim> &tria_,
+                                        MaterialTable materials_, PointWeight<dim> weight_,
+                                        const std::vector<std::uint8_t> &fe_cell)
+    : ElasticFarField(input_, tria_, std::move(materials_), std::move(weight_), &fe_cell)
+  {}
+
+  template <int dim>
+  ElasticFarField<dim>::ElasticFarField(const io::Input &input_,
+                                        const parallel::distributed::Triangulation<dim> &tria_,
+                                        MaterialTable materials_, PointWeight<dim> weight_,
+                                        const std::vector<std::uint8_t> *fe_cell)
     : input(input_)
     , tria(tria_)
     , comm(tria_.get_communicator())
     , fe(FE_Q<dim>(input_.fe_degree), dim)
     , mapping(1)
     , dof_handler(tria_)
+    , materials(std::move(materials_))
     , weight(std::move(weight_))
   {
-    for (const auto &m : input.materials)
+    if (fe_cell)
       {
-        ElasticMaterial e;
-        e.density = m.density;
-        e.mu      = m.shear_modulus;
-        e.lambda  = m.bulk_modulus - 2.0 * m.shear_modulus / 3.0;
-        if (dim == 2 && input.plane_stress)
-          {
-            e.lambda       = 2.0 * e.lambda * e.mu / (e.lambda + 2.0 * e.mu);
-            e.plane_stress = true;
-          }
-        materials[m.id] = e;
+        if (fe_cell->size() != tria.n_active_cells())
+          throw std::invalid_argument("far field: one cell role per active cell expected");
+        // FE_Nothing(dim) (not dominating: the FE_Q dofs on a face with a PD cell stay free).
+        collection.push_back(fe);
+        collection.push_back(FESystem<dim>(FE_Nothing<dim>(), dim));
+        with_roles = true;
+        roles      = *fe_cell;
       }
+    // The expressions are parsed once (a syntax error is an InputError now); the set-up steps
+    // below can run again.
+    for (const auto &b : input.boundaries)
+      boundary_functions.push_back(
+        b.type == io::BoundaryType::velocity || b.type == io::BoundaryType::displacement ||
+            b.type == io::BoundaryType::traction ?
+          make_function(b.value, "Boundary " + std::to_string(b.id) + "/value", true) :
+          nullptr);
+    for (const auto &m : input.materials)
+      velocity_functions[m.id] =
+        make_function(m.initial_velocity, "Material " + std::to_string(m.id) + "/initial velocity", false);
 
-    dof_handler.distribute_dofs(fe);
+    setup_dofs();
+    setup_operator();
+    setup_mass();
+    setup_boundary_conditions();
+    setup_initial_velocity();
+    setup_probes();
+    compute_stable_time_step();
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::setup_dofs()
+  {
+    if (with_roles)
+      {
+        for (const auto &cell : dof_handler.active_cell_iterators())
+          if (cell->is_locally_owned())
+            cell->set_active_fe_index(roles[cell->active_cell_index()] ? 0 : 1);
+        dof_handler.distribute_dofs(collection); // sends the ghosts their indices
+      }
+    else
+      dof_handler.distribute_dofs(fe);
     const IndexSet relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+    hanging_constraints.clear();
     hanging_constraints.reinit(relevant);
     DoFTools::make_hanging_node_constraints(dof_handler, hanging_constraints);
+    if (with_roles)
+      constrain_under_cells_without_elements();
     hanging_constraints.close();
 
     typename MatrixFree<dim, double>::AdditionalData data;
     data.tasks_parallel_scheme = MatrixFree<dim, double>::AdditionalData::none;
     data.mapping_update_flags  = update_gradients | update_JxW_values | (weight ? update_quadrature_points : update_default);
-    matrix_free.reinit(mapping, dof_handler, hanging_constraints, QGauss<1>(fe.degree + 1), data);
+    if (with_roles)
+      matrix_free.reinit(mapping, dof_handler, hanging_constraints,
+                         hp::QCollection<1>(QGauss<1>(fe.degree + 1), QGauss<1>(fe.degree + 1)), data);
+    else
+      matrix_free.reinit(mapping, dof_handler, hanging_constraints, QGauss<1>(fe.degree + 1), data);
 
     for (VectorType *vec :
          {&u, &v, &a, &du, &mass, &inverse_mass, &f_internal, &f_applied, &f_applied_old, &f_total, &f_coupling})
       matrix_free.initialize_dof_vector(*vec);
+  }
 
+  template <int dim>
+  void
+  ElasticFarField<dim>::constrain_under_cells_without_elements()
+  {
+    // deal.II leaves the hanging nodes of a refined face free where FE_Nothing takes part: a
+    // coarse cell without elements over refined element cells (FE_Q against a non-dominating
+    // FE_Nothing has no requirements), and a coarse element over children of both kinds. Free,
+    // they make the element field discontinuous across the face, a discretisation no mesh of
+    // elements alone has (the V4 patch test showed it: ghost forces of 2.6 E eps dx^2 at the
+    // coarse corners). They are constrained here as a coarse element constrains them: to the
+    // corners of the coarse face, with the Q1 (d-linear) weights at the node (isotropic
+    // refinement: child k of a face holds its vertex k, in the face's own lexicographic frame).
+    std::map<unsigned int, std::array<types::global_dof_index, dim>> vertex_dofs;
+    std::vector<types::global_dof_index>                            cell_dofs(fe.n_dofs_per_cell());
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (!cell->is_artificial() && is_element_cell(cell))
+        {
+          cell->get_dof_indices(cell_dofs);
+          for (const auto v : cell->vertex_indices())
+            for (unsigned int c = 0; c < dim; ++c)
+              vertex_dofs[cell->vertex_index(v)][c] = cell_dofs[fe.component_to_system_index(c, v)];
+        }
+    constexpr unsigned int face_vertices = GeometryInfo<dim - 1>::vertices_per_cell;
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      {
+        if (cell->is_artificial())
+          continue;
+        for (const auto f : cell->face_indices())
+          {
+            if (cell->at_boundary(f) || !cell->face(f)->has_children())
+              continue;
+            const auto face = cell->face(f);
+            std::array<std::array<types::global_dof_index, dim>, face_vertices> corner;
+            bool                                                                 corners = true;
+            for (unsigned int i = 0; i < face_vertices && corners; ++i)
+              {
+                const auto it = vertex_dofs.find(face->vertex_index(i));
+                corners       = it != vertex_dofs.end();
+                if (corners)
+                  corner[i] = it->second;
+              }
+            if (!corners)
+              continue; // a corner without elements around it: nothing to constrain to
+            for (unsigned int k = 0; k < face->n_children(); ++k)
+              for (unsigned int j = 0; j < face_vertices; ++j)
+                {
+                  if (j == k)
+                    continue; // the parent's own corner
+                  const auto it = vertex_dofs.find(face->child(k)->vertex_index(j));
+                  if (it == vertex_dofs.end())
+                    continue;
+                  Point<dim - 1> ref;
+                  for (unsigned int d = 0; d + 1 < dim; ++d)
+                    ref[d] = 0.5 * (GeometryInfo<dim - 1>::unit_cell_vertex(k)[d] +
+                                    GeometryInfo<dim - 1>::unit_cell_vertex(j)[d]);
+                  for (unsigned int c = 0; c < dim; ++c)
+                    {
+                      const auto g = it->second[c];
+                      if (hanging_constraints.is_constrained(g) || !hanging_constraints.can_store_line(g))
+                        continue;
+                      hanging_constraints.add_line(g);
+                      for (unsigned int i = 0; i < face_vertices; ++i)
+                        {
+                          const double w = GeometryInfo<dim - 1>::d_linear_shape_function(ref, i);
+                          if (w != 0.0)
+                            hanging_constraints.add_entry(g, corner[i][c], w);
+                        }
+                    }
+                }
+          }
+      }
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::setup_operator()
+  {
     const LameOfCell<dim> lame = [this](const unsigned int id) {
       const ElasticMaterial &m = material(id);
       return Lame{m.lambda, m.mu};
@@ -152,12 +319,6 @@ namespace shard::fem
       op = make_assembled_operator<dim>(matrix_free, hanging_constraints, lame, weight);
     else
       op = make_matrix_free_operator<dim>(matrix_free, lame, weight);
-
-    setup_mass();
-    setup_boundary_conditions();
-    setup_initial_velocity();
-    setup_probes();
-    compute_stable_time_step();
   }
 
   template <int dim>
@@ -171,6 +332,177 @@ namespace shard::fem
       throw std::invalid_argument("cell output '" + name + "': one value per active cell expected");
     Vector<float> v(values.begin(), values.end());
     cell_outputs.emplace_back(name, std::move(v));
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::set_cell_output(const std::string &name, std::vector<float> values)
+  {
+    for (auto &[n, v] : cell_outputs)
+      if (n == name)
+        {
+          if (values.size() != tria.n_active_cells())
+            throw std::invalid_argument("cell output '" + name + "': one value per active cell expected");
+          v = Vector<float>(values.begin(), values.end());
+          return;
+        }
+    add_cell_output(name, std::move(values));
+  }
+
+  template <int dim>
+  RoleChange
+  ElasticFarField<dim>::set_cell_roles(const std::vector<std::uint8_t> &fe_cell, const CellState &fit)
+  {
+    if (!with_roles)
+      throw std::logic_error("far field: set_cell_roles needs a far field built with cell roles");
+    if (fe.degree != 1)
+      throw std::invalid_argument("far field: changing cell roles needs Q1 elements (values move by vertex)");
+    if (fe_cell.size() != tria.n_active_cells())
+      throw std::invalid_argument("far field: one cell role per active cell expected");
+    RoleChange change;
+    change.dofs_before = dof_handler.n_dofs();
+
+    // The state by vertex, from the ghosted vectors over every element cell this rank sees (the
+    // ghost layer holds every cell at a vertex of an owned cell, so an owned node of the new
+    // numbering is covered).
+    constexpr unsigned int n_state = 4; // u, v, a, f_applied_old
+    std::map<unsigned int, std::array<double, n_state * dim>> at_vertex;
+    {
+      const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+      std::vector<VectorType> old(n_state);
+      const VectorType       *state[n_state] = {&u, &v, &a, &f_applied_old};
+      for (unsigned int k = 0; k < n_state; ++k)
+        {
+          old[k].reinit(dof_handler.locally_owned_dofs(), relevant, comm);
+          old[k].copy_locally_owned_data_from(*state[k]);
+          old[k].update_ghost_values();
+        }
+      std::vector<types::global_dof_index> cell_dofs(fe.n_dofs_per_cell());
+      for (const auto &cell : dof_handler.active_cell_iterators())
+        if (!cell->is_artificial() && is_element_cell(cell))
+          {
+            cell->get_dof_indices(cell_dofs);
+            for (const auto vertex : cell->vertex_indices())
+              {
+                auto &x = at_vertex[cell->vertex_index(vertex)];
+                for (unsigned int c = 0; c < dim; ++c)
+                  for (unsigned int k = 0; k < n_state; ++k)
+                    x[k * dim + c] = old[k][cell_dofs[fe.component_to_system_index(c, vertex)]];
+              }
+          }
+    }
+    std::size_t to_particles = 0, to_elements = 0;
+    for (const auto &cell : tria.active_cell_iterators())
+      if (cell->is_locally_owned())
+        {
+          const auto c = cell->active_cell_index();
+          to_particles += roles[c] && !fe_cell[c] ? 1 : 0;
+          to_elements += !roles[c] && fe_cell[c] ? 1 : 0;
+        }
+    const std::vector<std::uint8_t> before = roles;
+    roles                                  = fe_cell;
+
+    const double dt_before = stable_dt;
+    setup_dofs();
+    setup_operator();
+    setup_mass();
+    setup_boundary_conditions();
+    setup_probes();
+    compute_stable_time_step();
+    if (stable_dt != dt_before)
+      throw std::logic_error("far field: the stable step changed with the cell roles");
+
+    // Copy where the node had a dof; sum the fits of the owned cells that gain elements at the new
+    // nodes (and count them), to be divided once every rank has added its share.
+    const IndexSet &owned    = dof_handler.locally_owned_dofs();
+    const IndexSet  relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+    std::vector<VectorType> sum(3);
+    VectorType              count;
+    for (auto *x : {&sum[0], &sum[1], &sum[2], &count})
+      x->reinit(owned, relevant, comm);
+    std::vector<std::uint8_t>            copied(owned.n_elements(), 0);
+    std::vector<types::global_dof_index> cell_dofs(fe.n_dofs_per_cell());
+    VectorType *state[n_state] = {&u, &v, &a, &f_applied_old};
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      {
+        if (cell->is_artificial() || !is_element_cell(cell))
+          continue;
+        cell->get_dof_indices(cell_dofs);
+        const bool        gains = cell->is_locally_owned() && !before[cell->active_cell_index()];
+        AffineState<dim>  affine;
+        bool              fitted = false;
+        for (const auto vertex : cell->vertex_indices())
+          {
+            const auto it = at_vertex.find(cell->vertex_index(vertex));
+            if (it != at_vertex.end())
+              {
+                for (unsigned int c = 0; c < dim; ++c)
+                  {
+                    const auto g = cell_dofs[fe.component_to_system_index(c, vertex)];
+                    if (!owned.is_element(g) || copied[owned.index_within_set(g)])
+                      continue;
+                    copied[owned.index_within_set(g)] = 1;
+                    for (unsigned int k = 0; k < n_state; ++k)
+                      (*state[k])[g] = it->second[k * dim + c];
+                  }
+                continue;
+              }
+            if (!gains)
+              continue;
+            if (!fitted)
+              affine = fit(cell), fitted = true;
+            const Tensor<1, dim> dx = cell->vertex(vertex) - affine.centre;
+            for (unsigned int k = 0; k < 3; ++k)
+              {
+                const Tensor<1, dim> value = affine.value[k] + affine.gradient[k] * dx;
+                for (unsigned int c = 0; c < dim; ++c)
+                  sum[k][cell_dofs[fe.component_to_system_index(c, vertex)]] += value[c];
+              }
+            for (unsigned int c = 0; c < dim; ++c)
+              count[cell_dofs[fe.component_to_system_index(c, vertex)]] += 1;
+          }
+      }
+    for (auto *x : {&sum[0], &sum[1], &sum[2], &count})
+      x->compress(VectorOperation::add);
+    std::size_t n_copied = 0, n_filled = 0, n_missing = 0;
+    for (const auto g : owned)
+      {
+        if (copied[owned.index_within_set(g)])
+          {
+            ++n_copied;
+            continue;
+          }
+        if (!(count[g] > 0))
+          {
+            ++n_missing;
+            continue;
+          }
+        for (unsigned int k = 0; k < 3; ++k)
+          (*state[k])[g] = sum[k][g] / count[g];
+        f_applied_old[g] = 0;
+        ++n_filled;
+      }
+    if (Utilities::MPI::sum(n_missing, comm) > 0)
+      throw std::logic_error("far field: a new node got no value from the cells that gained elements");
+    hanging_constraints.distribute(u);
+    hanging_constraints.distribute(v);
+    u.update_ghost_values();
+    v.update_ghost_values();
+
+    // The energies of the new discretisation (the next step's force pass recomputes the forces).
+    op->apply(f_internal, u);
+    double kinetic = 0;
+    for (unsigned int i = 0; i < v.locally_owned_size(); ++i)
+      kinetic += mass.local_element(i) * v.local_element(i) * v.local_element(i);
+    current_energies.kinetic = 0.5 * Utilities::MPI::sum(kinetic, comm);
+    current_energies.strain  = 0.5 * (u * f_internal);
+
+    change.dofs_after   = dof_handler.n_dofs();
+    change.to_particles = Utilities::MPI::sum(to_particles, comm);
+    change.to_elements  = Utilities::MPI::sum(to_elements, comm);
+    change.copied       = Utilities::MPI::sum(n_copied, comm);
+    change.filled       = Utilities::MPI::sum(n_filled, comm);
+    return change;
   }
 
   template <int dim>
@@ -218,8 +550,9 @@ namespace shard::fem
                             update_values | update_JxW_values | update_quadrature_points);
     Vector<double>                       local(fe.n_dofs_per_cell());
     std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+    mass = 0;
     for (const auto &cell : dof_handler.active_cell_iterators())
-      if (cell->is_locally_owned())
+      if (cell->is_locally_owned() && is_element_cell(cell))
         {
           fe_values.reinit(cell);
           const double rho = material(cell->material_id()).density;
@@ -262,20 +595,20 @@ namespace shard::fem
     FEValues<dim> support_values(mapping, fe, Quadrature<dim>(fe.get_unit_support_points()),
                                  update_quadrature_points);
     std::vector<types::global_dof_index> cell_dofs(fe.n_dofs_per_cell());
+    kinematic_dofs.clear();
+    dashpot_nodes.clear();
+    traction_faces.clear();
 
-    for (const auto &b : input.boundaries)
+    for (std::size_t k = 0; k < input.boundaries.size(); ++k)
       {
-        const std::string key = "Boundary " + std::to_string(b.id) + "/value";
+        const auto &b = input.boundaries[k];
         const bool kinematic_type = b.type == io::BoundaryType::fixed || b.type == io::BoundaryType::velocity ||
                                     b.type == io::BoundaryType::displacement;
-        FunctionParser<dim> *function = nullptr;
-        if (b.type == io::BoundaryType::velocity || b.type == io::BoundaryType::displacement ||
-            b.type == io::BoundaryType::traction)
-          function = make_function(b.value, key, true);
+        FunctionParser<dim> *function = boundary_functions[k];
 
         for (const auto &cell : dof_handler.active_cell_iterators())
           {
-            if (cell->is_artificial())
+            if (cell->is_artificial() || !is_element_cell(cell))
               continue;
             for (const auto f : cell->face_indices())
               {
@@ -361,10 +694,6 @@ namespace shard::fem
   void
   ElasticFarField<dim>::setup_initial_velocity()
   {
-    std::map<unsigned int, FunctionParser<dim> *> by_material;
-    for (const auto &m : input.materials)
-      by_material[m.id] = make_function(m.initial_velocity, "Material " + std::to_string(m.id) + "/initial velocity", false);
-
     const Quadrature<dim> support(fe.base_element(0).get_unit_support_points());
     FEValues<dim>         fe_values(mapping, fe, support, update_quadrature_points);
     std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
@@ -374,12 +703,12 @@ namespace shard::fem
     const IndexSet &owned = dof_handler.locally_owned_dofs();
     std::map<types::global_dof_index, unsigned int> chosen_material;
     for (const auto &cell : dof_handler.active_cell_iterators())
-      if (!cell->is_artificial())
+      if (!cell->is_artificial() && is_element_cell(cell))
         {
           fe_values.reinit(cell);
           cell->get_dof_indices(dofs);
           const unsigned int         id       = cell->material_id();
-          const FunctionParser<dim> *function = by_material.at(id);
+          const FunctionParser<dim> *function = velocity_functions.at(id);
           for (unsigned int i = 0; i < fe.n_dofs_per_cell(); ++i)
             if (owned.is_element(dofs[i]))
               {
@@ -411,6 +740,7 @@ namespace shard::fem
   ElasticFarField<dim>::setup_probes()
   {
     const unsigned int rank = Utilities::MPI::this_mpi_process(comm);
+    probes.clear();
     for (const auto &p : input.probes)
       {
         Probe probe;
@@ -419,12 +749,14 @@ namespace shard::fem
         for (unsigned int d = 0; d < dim; ++d)
           x[d] = p.location[d];
         unsigned int found = numbers::invalid_unsigned_int;
+        bool         in_element = false;
         try
           {
             const auto cell_and_point = GridTools::find_active_cell_around_point(mapping, dof_handler, x);
             if (cell_and_point.first.state() == IteratorState::valid && cell_and_point.first->is_locally_owned())
               {
                 found                 = rank;
+                in_element            = is_element_cell(cell_and_point.first);
                 probe.cell            = cell_and_point.first;
                 probe.reference_point = GeometryInfo<dim>::project_to_unit_cell(cell_and_point.second);
               }
@@ -434,7 +766,8 @@ namespace shard::fem
         const unsigned int owner = Utilities::MPI::min(found, comm);
         if (owner == numbers::invalid_unsigned_int)
           throw InputError(input.file, "Probe " + p.name + "/location", "the point lies outside the mesh");
-        probe.owned = owner == rank;
+        probe.owned      = owner == rank;
+        probe.in_element = Utilities::MPI::max(probe.owned && in_element ? 1u : 0u, comm) == 1;
         probes.push_back(probe);
       }
   }
@@ -460,10 +793,12 @@ namespace shard::fem
           auto it = cache.find(cell_shape_key(cell));
           if (it == cache.end())
             {
+              // Geometry only (a cell without elements has no dofs, and its bound still counts).
+              const typename Triangulation<dim>::cell_iterator geometry(cell);
               const ElasticMaterial &m = material(cell->material_id());
-              stiffness_values.reinit(cell);
+              stiffness_values.reinit(geometry);
               cell_stiffness(stiffness_values, Lame{m.lambda, m.mu}, K_e);
-              mass_values.reinit(cell);
+              mass_values.reinit(geometry);
               Eigen::VectorXd inv_sqrt_m(n);
               for (unsigned int i = 0; i < n; ++i)
                 {
@@ -745,7 +1080,7 @@ namespace shard::fem
   {
     std::vector<double> packed(probes.size() * 12, 0.0);
     for (unsigned int p = 0; p < probes.size(); ++p)
-      if (probes[p].owned)
+      if (probes[p].owned && probes[p].in_element)
         {
           const Quadrature<dim> at(std::vector<Point<dim>>{probes[p].reference_point});
           FEValues<dim>         fe_values(mapping, fe, at, update_values | update_gradients);

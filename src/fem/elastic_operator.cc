@@ -29,12 +29,15 @@ namespace shard::fem
       {
         if (weight)
           {
-            // The weight at every quadrature point of every batch (unused lanes repeat lane 0).
-            FEEvaluation<dim, degree, degree + 1, dim, double> phi(mf);
-            n_q = phi.n_q_points;
+            // The weight at every quadrature point of every batch with elements (unused lanes
+            // repeat lane 0). With cell roles (hp, index 1 = FE_Nothing) only index-0 batches.
+            n_q = Utilities::pow(degree + 1, dim);
             weights.resize(mf.n_cell_batches() * n_q);
             for (unsigned int b = 0; b < mf.n_cell_batches(); ++b)
               {
+                if (!has_elements(mf, b))
+                  continue;
+                FEEvaluation<dim, degree, degree + 1, dim, double> phi(mf, std::make_pair(b, b + 1));
                 phi.reinit(b);
                 for (unsigned int q = 0; q < n_q; ++q)
                   {
@@ -83,11 +86,21 @@ namespace shard::fem
       AlignedVector<VectorizedArray<double>> weights; ///< per batch and quadrature point (empty: 1)
       unsigned int                           n_q = 0;
 
+      /// Whether batch b has elements (FE_Q; not FE_Nothing, active fe index 1 with cell roles).
+      static bool
+      has_elements(const MatrixFree<dim, double> &mf, const unsigned int b)
+      {
+        return mf.get_cell_active_fe_index(std::make_pair(b, b + 1)) == 0;
+      }
+
       void
       local_apply(const MatrixFree<dim, double> &data, VectorType &dst, const VectorType &src,
                   const std::pair<unsigned int, unsigned int> &range) const
       {
-        FEEvaluation<dim, degree, degree + 1, dim, double> phi(data);
+        // A range holds one active fe index; cells without elements contribute nothing.
+        if (data.get_cell_active_fe_index(range) != 0)
+          return;
+        FEEvaluation<dim, degree, degree + 1, dim, double> phi(data, range);
         for (unsigned int batch = range.first; batch < range.second; ++batch)
           {
             phi.reinit(batch);
@@ -122,20 +135,25 @@ namespace shard::fem
         const MPI_Comm         comm        = dof_handler.get_communicator();
         const IndexSet        &owned       = dof_handler.locally_owned_dofs();
         const IndexSet         relevant    = DoFTools::extract_locally_relevant_dofs(dof_handler);
+        // No dofs at all (every cell left to the particles): K = 0, nothing to assemble (the
+        // sparsity exchange cannot partition an empty index space).
+        empty = dof_handler.n_dofs() == 0;
+        if (empty)
+          return;
 
         DynamicSparsityPattern dsp(relevant);
         DoFTools::make_sparsity_pattern(dof_handler, dsp, constraints, false);
         SparsityTools::distribute_sparsity_pattern(dsp, owned, comm, relevant);
         matrix.reinit(owned, owned, dsp, comm);
 
-        const auto   &fe = dof_handler.get_fe();
+        const auto   &fe = dof_handler.get_fe(0);
         FEValues<dim> fe_values(*mf.get_mapping_info().mapping, fe, QGauss<dim>(fe.degree + 1),
                                 update_gradients | update_JxW_values | update_quadrature_points);
         FullMatrix<double> K_weighted(fe.n_dofs_per_cell(), fe.n_dofs_per_cell());
         std::vector<types::global_dof_index>                 dofs(fe.n_dofs_per_cell());
         std::map<std::vector<long long>, FullMatrix<double>> cache;
         for (const auto &cell : dof_handler.active_cell_iterators())
-          if (cell->is_locally_owned())
+          if (cell->is_locally_owned() && cell->active_fe_index() == 0) // index 1: FE_Nothing
             {
               cell->get_dof_indices(dofs);
               if (weight)
@@ -161,6 +179,11 @@ namespace shard::fem
       void
       apply(VectorType &dst, const VectorType &src) const override
       {
+        if (empty)
+          {
+            dst = 0;
+            return;
+          }
         matrix.vmult(dst, src);
         constraints.set_zero(dst);
       }
@@ -174,6 +197,7 @@ namespace shard::fem
     private:
       const AffineConstraints<double> &constraints;
       TrilinosWrappers::SparseMatrix   matrix;
+      bool                             empty = false;
     };
   } // namespace
 
@@ -219,7 +243,7 @@ namespace shard::fem
   make_matrix_free_operator(const MatrixFree<dim, double> &mf, const LameOfCell<dim> &lame,
                             const PointWeight<dim> &weight)
   {
-    const unsigned int degree = mf.get_dof_handler().get_fe().degree;
+    const unsigned int degree = mf.get_dof_handler().get_fe(0).degree;
     if (degree == 1)
       return std::make_unique<MatrixFreeElasticOperator<dim, 1>>(mf, lame, weight);
     if (degree == 2)

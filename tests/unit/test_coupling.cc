@@ -17,6 +17,8 @@
 #include <array>
 #include <functional>
 #include <memory>
+#include <set>
+#include <map>
 
 #include "test_inputs.h"
 
@@ -61,7 +63,7 @@ namespace
     /// contact is on when it is given.
     CoupledT(const std::string &text, const Vector3d &lower, const Vector3d &upper, const double dx_,
              const double layers, const coupling::Profile profile, const bool consistent = true,
-             const std::function<void(coupling::BlendedRegion &)> &add = {})
+             const std::function<void(coupling::BlendedRegion &)> &add = {}, const bool roles = true)
       : input(shard::testing::parse(text))
       , tria(MPI_COMM_WORLD)
       , L(0)
@@ -95,20 +97,29 @@ namespace
                                                    MPI_COMM_NULL);
       region.assign_roles(pd->families());
       pd->set_blending(region.beta, region.tied);
-      fe = std::make_unique<fem::ElasticFarField<dim>>(input, tria, [this](const unsigned int cell, const Point<dim> &) {
+      // As the coupled model: PD cells without elements (FE_Nothing); `roles` = false keeps their
+      // inert, massless dofs (the form before issue 14, for comparison).
+      const fem::PointWeight<dim> weight = [this](const unsigned int cell, const Point<dim> &) {
         return region.fe_weight(cell);
-      });
+      };
+      if (roles)
+        fe = std::make_unique<fem::ElasticFarField<dim>>(input, tria, fem::elastic_materials(input, dim), weight,
+                                                         region.fe_cell);
+      else
+        fe = std::make_unique<fem::ElasticFarField<dim>>(input, tria, weight);
       system = std::make_unique<coupling::CoupledSystem<dim>>(*fe, *pd, region, tria, consistent);
     }
 
     /// The vector component of every FE dof.
     std::vector<unsigned int> dof_components() const
     {
-      const auto               &element = fe->get_dof_handler().get_fe();
+      const auto               &element = fe->get_dof_handler().get_fe(0);
       std::vector<unsigned int> comp(fe->n_dofs());
       std::vector<types::global_dof_index> dofs(element.n_dofs_per_cell());
       for (const auto &cell : fe->get_dof_handler().active_cell_iterators())
         {
+          if (!fe->is_element_cell(cell))
+            continue;
           cell->get_dof_indices(dofs);
           for (unsigned int k = 0; k < dofs.size(); ++k)
             comp[dofs[k]] = element.system_to_component_index(k).first;
@@ -201,11 +212,13 @@ TEST(Coupling, MassIsSplitExactly)
       double  m_fe = 0;
       const auto &mass = c.fe->lumped_mass();
       const auto &dh   = c.fe->get_dof_handler();
-      const auto &fe   = dh.get_fe();
+      const auto &fe   = dh.get_fe(0);
       std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
       std::vector<bool>                    seen(dh.n_dofs(), false);
       for (const auto &cell : dh.active_cell_iterators())
         {
+          if (!c.fe->is_element_cell(cell))
+            continue;
           cell->get_dof_indices(dofs);
           for (unsigned int k = 0; k < dofs.size(); ++k)
             if (fe.system_to_component_index(k).first == 0 && !seen[dofs[k]])
@@ -243,7 +256,7 @@ namespace
     eps << 1.0, 0.3, 0.2, 0.3, -0.5, 0.1, 0.2, 0.1, 0.7;
     eps *= 1e-4;
     const auto   points = c.support_points();
-    const auto  &fe     = c.fe->get_dof_handler().get_fe();
+    const auto  &fe     = c.fe->get_dof_handler().get_fe(0);
     const double T = 1e-6, scale = E * 1e-4 * c.dx * c.dx;
     const unsigned int n = 10;
     const auto comp = c.dof_components();
@@ -271,10 +284,10 @@ namespace
     std::map<types::global_dof_index, bool> on_boundary;
     for (const auto &cell : c.fe->get_dof_handler().active_cell_iterators())
       for (const auto face : cell->face_indices())
-        if (cell->face(face)->at_boundary())
+        if (c.fe->is_element_cell(cell) && cell->face(face)->at_boundary())
           {
             std::vector<types::global_dof_index> fd(fe.n_dofs_per_face());
-            cell->face(face)->get_dof_indices(fd);
+            cell->face(face)->get_dof_indices(fd, cell->active_fe_index());
             for (const auto d : fd)
               on_boundary[d] = true;
           }
@@ -288,6 +301,8 @@ namespace
       std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
       for (const auto &cell : c.fe->get_dof_handler().active_cell_iterators())
         {
+          if (!c.fe->is_element_cell(cell))
+            continue;
           bool layer = tied_cell[cell->active_cell_index()] != 0;
           for (const auto v : cell->vertex_indices())
             layer = layer || c.region.blending.beta(Vector3d(cell->vertex(v)[0], cell->vertex(v)[1], cell->vertex(v)[2])) > 0;
@@ -358,6 +373,76 @@ TEST(Coupling, PatchTestV4)
             EXPECT_LT(cr.max_change, 0.3);
           }
     }
+}
+
+// Issue 14: PD cells without elements (FE_Nothing, the coupled model's form) against the inert,
+// massless dofs they had before. The dofs fall by those of the vertices touched only by PD cells
+// (counted here from the cells' roles), every remaining node keeps its mass bit for bit (the PD
+// cells added exact zeros), and the V4 patch test gives the same forces: to round-off, since the
+// consistency correction's rows follow the dof numbering, which changes.
+TEST(Coupling, FeNothingMatchesInertDofs)
+{
+  auto cube = [](const bool roles) {
+    const double L = 18e-3, core_half = 3e-3;
+    return std::make_unique<Coupled>(
+      shard::testing::box(3, "0.018, 0.018, 0.018", "18, 18, 18", 1e-3, 1, "assembled") + shard::testing::steel(),
+      Vector3d::Constant(0.5 * L - core_half), Vector3d::Constant(0.5 * L + core_half), 0.5e-3, 2.0,
+      coupling::Profile::linear, true, std::function<void(coupling::BlendedRegion &)>{}, roles);
+  };
+  const auto inert = cube(false), nothing = cube(true);
+  EXPECT_FALSE(inert->fe->has_cell_roles());
+  EXPECT_TRUE(nothing->fe->has_cell_roles());
+
+  std::set<unsigned int> pd_vertices, fe_vertices;
+  std::size_t            pd_cells = 0;
+  for (const auto &cell : inert->tria.active_cell_iterators())
+    {
+      const bool fe_cell = inert->region.fe_weight(cell->active_cell_index()) > 0;
+      pd_cells += fe_cell ? 0 : 1;
+      for (const auto v : cell->vertex_indices())
+        (fe_cell ? fe_vertices : pd_vertices).insert(cell->vertex_index(v));
+    }
+  std::size_t pd_only = 0;
+  for (const auto v : pd_vertices)
+    pd_only += fe_vertices.count(v) ? 0 : 1;
+  std::printf("  %zu PD cells, %zu vertices touched only by them; dofs %u -> %u\n", pd_cells, pd_only,
+              static_cast<unsigned>(inert->fe->n_dofs()), static_cast<unsigned>(nothing->fe->n_dofs()));
+  EXPECT_GT(pd_only, 0u);
+  EXPECT_EQ(nothing->fe->n_dofs() + 3 * pd_only, inert->fe->n_dofs());
+
+  // Dofs matched by support point and component.
+  auto by_point = [](const Coupled &c) {
+    std::map<std::array<long long, 4>, types::global_dof_index> m;
+    const auto comp = c.dof_components();
+    for (const auto &[dof, x] : c.support_points())
+      m[{std::llround(x[0] * 1e9), std::llround(x[1] * 1e9), std::llround(x[2] * 1e9), comp[dof]}] = dof;
+    return m;
+  };
+  const auto a = by_point(*inert), b = by_point(*nothing);
+  ASSERT_EQ(b.size(), nothing->fe->n_dofs());
+  for (const auto &[key, dof] : b)
+    {
+      ASSERT_EQ(a.count(key), 1u);
+      EXPECT_EQ(nothing->fe->lumped_mass()[dof], inert->fe->lumped_mass()[a.at(key)]);
+    }
+
+  const auto g1 = patch_test(*inert), g2 = patch_test(*nothing);
+  double     worst = 0, largest = 0;
+  for (const auto &[key, dof] : b)
+    {
+      largest = std::max(largest, std::abs(inert->fe->total_force()[a.at(key)]));
+      worst   = std::max(worst, std::abs(nothing->fe->total_force()[dof] - inert->fe->total_force()[a.at(key)]));
+    }
+  std::printf("  V4 layer %.6e / %.6e, away %.2e / %.2e, free particles %.2e / %.2e; max nodal force difference / max "
+              "force %.2e; correction rows %zu / %zu, max |gamma - beta| %.6f / %.6f\n",
+              g1.layer, g2.layer, g1.far, g2.far, g1.core, g2.core, worst / largest, inert->system->correction().rows,
+              nothing->system->correction().rows, inert->system->correction().max_change,
+              nothing->system->correction().max_change);
+  EXPECT_NEAR(g2.layer, g1.layer, 1e-6 * g1.layer);
+  EXPECT_LE(g2.far, 1e-10);
+  EXPECT_LE(g2.core, 1e-10);
+  EXPECT_LE(worst, 1e-9 * largest);
+  EXPECT_EQ(nothing->system->correction().rows, inert->system->correction().rows);
 }
 
 namespace
@@ -555,6 +640,20 @@ namespace
     fem::ElasticFarField<dim> reference(input, tria);
     const auto   points = c.support_points();
     const auto   comp   = c.dof_components();
+    // The reference (no PD cells) numbers its dofs differently: its own points and components.
+    std::map<types::global_dof_index, Point<dim>> reference_points;
+    DoFTools::map_dofs_to_support_points(reference.get_mapping(), reference.get_dof_handler(), reference_points);
+    std::vector<unsigned int> reference_comp(reference.n_dofs());
+    {
+      const auto                          &element = reference.get_dof_handler().get_fe();
+      std::vector<types::global_dof_index> dofs(element.n_dofs_per_cell());
+      for (const auto &cell : reference.get_dof_handler().active_cell_iterators())
+        {
+          cell->get_dof_indices(dofs);
+          for (unsigned int k = 0; k < dofs.size(); ++k)
+            reference_comp[dofs[k]] = element.system_to_component_index(k).first;
+        }
+    }
     const double dt     = 0.5 * c.system->stable_time_step();
     time::VelocityVerlet a(*c.system), b(reference);
     a.initialise(0.0), b.initialise(0.0);
@@ -565,7 +664,7 @@ namespace
         a.step(dt), b.step(dt);
         const double t   = a.time();
         const double v1c = section_velocity<dim>(*c.fe, points, comp, w.x_reflected);
-        const double v1f = section_velocity<dim>(reference, points, comp, w.x_reflected);
+        const double v1f = section_velocity<dim>(reference, reference_points, reference_comp, w.x_reflected);
         if (t < w.t_reflected)
           r.incident = std::max(r.incident, v1f);
         else
@@ -573,7 +672,7 @@ namespace
         if (t > w.t_transmitted)
           {
             peak_c  = std::max(peak_c, section_velocity<dim>(*c.fe, points, comp, w.x_transmitted));
-            peak_fe = std::max(peak_fe, section_velocity<dim>(reference, points, comp, w.x_transmitted));
+            peak_fe = std::max(peak_fe, section_velocity<dim>(reference, reference_points, reference_comp, w.x_transmitted));
           }
       }
     r.reflected /= r.incident;

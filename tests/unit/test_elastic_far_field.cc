@@ -69,13 +69,12 @@ namespace
   {
     std::map<types::global_dof_index, Point<dim>> points;
     DoFTools::map_dofs_to_support_points(MappingQ<dim>(1), field.get_dof_handler(), points);
-    const auto &fe = field.get_dof_handler().get_fe();
-    (void)fe;
+    const auto &fe = field.get_dof_handler().get_fe(0);
     // Component of each dof: FESystem(FE_Q, dim) numbers components in a fixed pattern per cell,
     // so take it from a cell loop.
     std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
     for (const auto &cell : field.get_dof_handler().active_cell_iterators())
-      if (cell->is_locally_owned())
+      if (cell->is_locally_owned() && field.is_element_cell(cell))
         {
           cell->get_dof_indices(dofs);
           for (unsigned int i = 0; i < dofs.size(); ++i)
@@ -174,6 +173,227 @@ TEST(ElasticFarField, MatrixFreeEqualsAssembled)
       f2 -= f1;
       EXPECT_LT(f2.linfty_norm(), 1e-12 * f1.linfty_norm()) << "Q" << degree;
     }
+}
+
+// The material table (issue 14): the constants from the deck's keys are the closed forms, and a far
+// field given its constants as a table is the deck-built one, bit for bit.
+TEST(ElasticFarField, TableMatchesDeck)
+{
+  const double E = 200e9, nu = 0.3, K = E / (3 * (1 - 2 * nu)), G = E / (2 * (1 + nu));
+  const auto   strain3 = fem::make_elastic_material(7850, K, G, 3, false);
+  EXPECT_NEAR(strain3.lambda, E * nu / ((1 + nu) * (1 - 2 * nu)), 1e-12 * E);
+  EXPECT_EQ(strain3.mu, G);
+  // Plane stress: lambda* = E nu / (1 - nu^2) (Timoshenko & Goodier); ignored in 3D.
+  const auto stress2 = fem::make_elastic_material(7850, K, G, 2, true);
+  EXPECT_NEAR(stress2.lambda, E * nu / (1 - nu * nu), 1e-12 * E);
+  EXPECT_TRUE(stress2.plane_stress);
+  EXPECT_FALSE(fem::make_elastic_material(7850, K, G, 3, true).plane_stress);
+
+  const std::string deck = refined_box(3, 1);
+  FarFieldSetup<3>  from_deck(deck);
+  io::Input         input = parse(deck);
+  const auto        table = fem::elastic_materials(input, 3);
+  ASSERT_EQ(table.size(), input.materials.size());
+  EXPECT_EQ(table.at(1).lambda, from_deck.field->elastic_material(1).lambda);
+  EXPECT_EQ(table.at(1).mu, from_deck.field->elastic_material(1).mu);
+  // The deck's constants spoilt: only the table may be read.
+  for (auto &m : input.materials)
+    m.bulk_modulus = m.shear_modulus = m.density = -1;
+  parallel::distributed::Triangulation<3> tria(comm);
+  io::create_mesh(input, tria);
+  fem::ElasticFarField<3> from_table(input, tria, table);
+  VectorType              u(from_table.displacement()), f1(u), f2(u);
+  std::mt19937            random(7 + Utilities::MPI::this_mpi_process(comm));
+  std::uniform_real_distribution<double> uniform(-1e-3, 1e-3);
+  for (const auto i : u.locally_owned_elements())
+    u[i] = uniform(random);
+  from_deck.field->get_operator().apply(f1, u);
+  from_table.get_operator().apply(f2, u);
+  f2 -= f1;
+  EXPECT_EQ(f2.linfty_norm(), 0.0);
+  VectorType dm(from_table.lumped_mass());
+  dm -= from_deck.field->lumped_mass();
+  EXPECT_EQ(dm.linfty_norm(), 0.0);
+  EXPECT_EQ(from_table.stable_time_step(), from_deck.field->stable_time_step());
+}
+
+// Cell roles (issue 14): a 16^3 box of 1 mm cells with an interior 6^3 block of cells left to the
+// particles (FE_Nothing). The 5^3 vertices inside the block lose their dofs, and what remains is
+// the elements of the rest: their mass, the exact energy of a uniform strain over their volume,
+// one operator whether matrix-free or assembled, and the stable step of the whole mesh.
+TEST(ElasticFarField, FeNothingCellsHaveNoDofsMassOrStiffness)
+{
+  const double h = 1e-3, L = 16 * h;
+  const std::string probes = "subsection Probe inside\n  set location = 0.008, 0.008, 0.008\nend\n"
+                             "subsection Probe outside\n  set location = 0.001, 0.002, 0.003\nend\n";
+  const io::Input deck_mf = parse(box(3, "0.016, 0.016, 0.016", "16, 16, 16", 1e-6, 1, "matrix-free") + steel() + probes);
+  const io::Input deck_as = parse(box(3, "0.016, 0.016, 0.016", "16, 16, 16", 1e-6, 1, "assembled") + steel() + probes);
+  parallel::distributed::Triangulation<3> tria(comm);
+  io::create_mesh(deck_mf, tria);
+  std::vector<std::uint8_t> fe_cell(tria.n_active_cells(), 1);
+  for (const auto &cell : tria.active_cell_iterators())
+    {
+      const auto c     = cell->center();
+      bool       block = true;
+      for (unsigned int d = 0; d < 3; ++d)
+        block = block && c[d] > 5 * h && c[d] < 11 * h;
+      if (block)
+        fe_cell[cell->active_cell_index()] = 0;
+    }
+  fem::ElasticFarField<3> plain(deck_mf, tria);
+  fem::ElasticFarField<3> mf(deck_mf, tria, fem::elastic_materials(deck_mf, 3), {}, fe_cell);
+  fem::ElasticFarField<3> as(deck_as, tria, fem::elastic_materials(deck_as, 3), {}, fe_cell);
+  EXPECT_TRUE(mf.has_cell_roles());
+  EXPECT_EQ(plain.n_dofs(), 3u * 17 * 17 * 17);
+  EXPECT_EQ(mf.n_dofs(), 3u * (17 * 17 * 17 - 5 * 5 * 5));
+  EXPECT_EQ(as.n_dofs(), mf.n_dofs());
+
+  const double volume = L * L * L - 216 * h * h * h;
+  EXPECT_NEAR(mf.total_mass(), 7850.0 * volume, 1e-12 * 7850.0 * volume);
+
+  VectorType u(mf.displacement()), f1(u), f2(u);
+  const auto A = some_gradient<3>();
+  set_affine(mf, A, u);
+  mf.get_operator().apply(f1, u);
+  as.get_operator().apply(f2, u);
+  const double E = 200e9, nu = 0.3, lambda = E * nu / ((1 + nu) * (1 - 2 * nu)), mu = E / (2 * (1 + nu));
+  const auto   eps   = symmetrize(A);
+  const double exact = 0.5 * volume * (lambda * trace(eps) * trace(eps) + 2 * mu * scalar_product(eps, eps));
+  EXPECT_NEAR(0.5 * (u * f1), exact, 1e-10 * exact);
+  f2 -= f1;
+  EXPECT_LT(f2.linfty_norm(), 1e-12 * f1.linfty_norm());
+
+  EXPECT_EQ(mf.stable_time_step(), plain.stable_time_step());
+  EXPECT_FALSE(mf.probe_in_element(0));
+  EXPECT_TRUE(mf.probe_in_element(1));
+  EXPECT_TRUE(plain.probe_in_element(0));
+  const auto values = mf.probe_values(); // a cell without elements reads zeros
+  if (Utilities::MPI::this_mpi_process(comm) == 0)
+    EXPECT_EQ(values[0].u[0], 0.0);
+}
+
+namespace
+{
+  /// x -> c + A x at every owned node of a vector of the far field, and the largest deviation
+  /// from it (over ranks), relative to `scale`.
+  struct AffineMap
+  {
+    Tensor<1, 3> c;
+    Tensor<2, 3> A;
+    Tensor<1, 3> at(const Point<3> &x) const { return c + A * x; }
+  };
+
+  template <typename Fn>
+  void
+  for_each_owned_node(const fem::ElasticFarField<3> &field, const Fn &fn)
+  {
+    std::map<types::global_dof_index, Point<3>> points;
+    DoFTools::map_dofs_to_support_points(MappingQ<3>(1), field.get_dof_handler(), points);
+    const auto                          &fe = field.get_dof_handler().get_fe(0);
+    std::vector<types::global_dof_index> dofs(fe.n_dofs_per_cell());
+    const IndexSet                      &owned = field.get_dof_handler().locally_owned_dofs();
+    for (const auto &cell : field.get_dof_handler().active_cell_iterators())
+      if (!cell->is_artificial() && field.is_element_cell(cell))
+        {
+          cell->get_dof_indices(dofs);
+          for (unsigned int i = 0; i < dofs.size(); ++i)
+            if (owned.is_element(dofs[i]))
+              fn(dofs[i], fe.system_to_component_index(i).first, points.at(dofs[i]));
+        }
+  }
+
+  void
+  set_map(fem::ElasticFarField<3> &field, VectorType &x, const AffineMap &m)
+  {
+    for_each_owned_node(field, [&](const auto g, const unsigned int c, const Point<3> &p) { x[g] = m.at(p)[c]; });
+    x.update_ghost_values();
+  }
+
+  double
+  deviation(const fem::ElasticFarField<3> &field, const VectorType &x, const AffineMap &m)
+  {
+    double worst = 0;
+    for_each_owned_node(field, [&](const auto g, const unsigned int c, const Point<3> &p) {
+      worst = std::max(worst, std::abs(x[g] - m.at(p)[c]));
+    });
+    return Utilities::MPI::max(worst, comm);
+  }
+} // namespace
+
+// Issue 14: cells change role between steps. An interior block of a 12^3 mesh gives its elements
+// to the particles and takes them back. The nodes that keep a dof keep their values exactly; the
+// block's inner nodes lose their dofs and, back, take the cells' affine state, which is exact for
+// an affine field: u, v and a = c + A x hold at every node through both switches, the dof count
+// goes 3 x 13^3 -> 3 x (13^3 - 3^3) -> back, and the mass, the strain energy of the uniform strain
+// and the stable step are the whole mesh's again.
+TEST(ElasticFarField, RolesKeepAnAffineField)
+{
+  const double    h = 1e-3;
+  const io::Input deck = parse(box(3, "0.012, 0.012, 0.012", "12, 12, 12", 1e-6, 1, "assembled") + steel());
+  parallel::distributed::Triangulation<3> tria(comm);
+  io::create_mesh(deck, tria);
+  std::vector<std::uint8_t> all(tria.n_active_cells(), 1), block = all;
+  for (const auto &cell : tria.active_cell_iterators())
+    {
+      bool inside = true;
+      for (unsigned int d = 0; d < 3; ++d)
+        inside = inside && cell->center()[d] > 4 * h && cell->center()[d] < 8 * h;
+      if (inside)
+        block[cell->active_cell_index()] = 0;
+    }
+  fem::ElasticFarField<3> field(deck, tria, fem::elastic_materials(deck, 3), {}, all);
+  const auto              A = some_gradient<3>();
+  AffineMap               mu{Tensor<1, 3>({1e-5, -2e-5, 3e-5}), A}, mv{Tensor<1, 3>({1.0, -2.0, 0.5}), 1e3 * A};
+  set_map(field, field.displacement(), mu);
+  set_map(field, field.velocity(), mv);
+  // a is not exposed for writing: a zero acceleration is the affine map c = 0, A = 0.
+  const AffineMap zero{};
+  const double    dt0 = field.stable_time_step(), M = 7850 * std::pow(12 * h, 3);
+  const double E = 200e9, nu = 0.3, lambda = E * nu / ((1 + nu) * (1 - 2 * nu)), shear = E / (2 * (1 + nu));
+  const auto   eps   = symmetrize(A);
+  const double exact = 0.5 * std::pow(12 * h, 3) * (lambda * trace(eps) * trace(eps) + 2 * shear * scalar_product(eps, eps));
+
+  int  fits  = 0;
+  auto wrong = [&](const auto &) {
+    ++fits;
+    return fem::AffineState<3>{};
+  };
+  const auto to_pd = field.set_cell_roles(block, wrong);
+  EXPECT_EQ(fits, 0); // no node is new when cells lose their elements
+  EXPECT_EQ(to_pd.to_particles, 64u);
+  EXPECT_EQ(to_pd.to_elements, 0u);
+  EXPECT_EQ(to_pd.dofs_before, 3u * 13 * 13 * 13);
+  EXPECT_EQ(to_pd.dofs_after, 3u * (13 * 13 * 13 - 27));
+  EXPECT_EQ(to_pd.filled, 0u);
+  EXPECT_EQ(to_pd.copied, to_pd.dofs_after);
+  EXPECT_EQ(deviation(field, field.displacement(), mu), 0.0);
+  EXPECT_EQ(deviation(field, field.velocity(), mv), 0.0);
+  EXPECT_EQ(field.stable_time_step(), dt0);
+  EXPECT_NEAR(field.total_mass(), M * (1 - 64.0 / 1728.0), 1e-12 * M);
+
+  auto affine = [&](const auto &cell) {
+    fem::AffineState<3> s;
+    s.centre = cell->center();
+    for (unsigned int k = 0; k < 3; ++k)
+      {
+        const AffineMap &m = k == 0 ? mu : k == 1 ? mv : zero;
+        s.value[k]         = m.at(s.centre);
+        s.gradient[k]      = m.A;
+      }
+    return s;
+  };
+  const auto to_fe = field.set_cell_roles(all, affine);
+  EXPECT_EQ(to_fe.to_elements, 64u);
+  EXPECT_EQ(to_fe.dofs_after, 3u * 13 * 13 * 13);
+  EXPECT_EQ(to_fe.filled, 3u * 27);
+  const double su = mu.at(Point<3>(0.012, 0.012, 0.012)).norm(), sv = mv.at(Point<3>(0.012, 0.012, 0.012)).norm();
+  const double du = deviation(field, field.displacement(), mu), dv = deviation(field, field.velocity(), mv);
+  std::printf("  after PD and back: max |u - (c + A x)| / |u| = %.2e, v: %.2e\n", du / su, dv / sv);
+  EXPECT_LE(du, 1e-14 * su);
+  EXPECT_LE(dv, 1e-14 * sv);
+  EXPECT_EQ(field.stable_time_step(), dt0);
+  EXPECT_NEAR(field.total_mass(), M, 1e-12 * M);
+  EXPECT_NEAR(field.energies().strain, exact, 1e-10 * exact);
 }
 
 TEST(ElasticFarField, StableStepBoundsTheHighestFrequency)

@@ -22,8 +22,9 @@
 // beta < 1 or a bond to such a particle; free particles therefore have beta = 1 and whole
 // families of beta = 1. A hanging node of a tied cell (local refinement through the layer)
 // follows its masters (u_h = sum_j c_hj u_j, as the far field distributes it), and the tie's
-// force on it goes to them, f_j += c_hj f_h: the map stays a linear tie with its transpose. PD cells keep their (inert, massless) FE dofs for now; FE_Nothing for
-// them is the growth path.
+// force on it goes to them, f_j += c_hj f_h: the map stays a linear tie with its transpose. PD cells have no elements (FE_Nothing in the far
+// field's hp::FECollection): no dofs, mass or stiffness; a vertex touched only by PD cells has no
+// dof.
 //
 // MPI: the particle partition follows the mesh's (p4est) partition. Every rank fills its locally
 // owned cells (fill_blended_region) and gives that region to the PeridynamicSystem as its owned
@@ -94,7 +95,8 @@ namespace shard::coupling
   {
   public:
     /// `pd` holds the particles of `region` in the same order, with set_blending(region.beta,
-    /// region.tied) called; `fe` was built with region.fe_weight as its weight.
+    /// region.tied) called; `fe` was built with region.fe_weight as its weight and region.fe_cell
+    /// as its cell roles (or without roles: PD cells then keep inert, massless dofs).
     /// `consistent`: correct the subtraction weights so that every uniform stress gives the
     /// pure-FE nodal forces (see correct_subtraction_weights); false keeps w_i = beta_i V_i.
     CoupledSystem(fem::ElasticFarField<dim> &fe, pd::PeridynamicSystem &pd, const BlendedRegion &region,

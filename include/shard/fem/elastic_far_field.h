@@ -18,11 +18,14 @@
 #include <deal.II/fe/fe_system.h>
 #include <deal.II/fe/mapping.h>
 #include <deal.II/fe/mapping_q.h>
+#include <deal.II/hp/fe_collection.h>
 #include <deal.II/lac/affine_constraints.h>
 #include <deal.II/lac/vector.h>
 #include <deal.II/matrix_free/matrix_free.h>
 
 #include <array>
+#include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -41,6 +44,17 @@ namespace shard::fem
     double s_wave_speed() const { return std::sqrt(mu / density); }
   };
 
+  /// The elastic constants of the far field by material id.
+  using MaterialTable = std::map<unsigned int, ElasticMaterial>;
+
+  /// The constants of a material of density rho, bulk modulus K and shear modulus G: lambda =
+  /// K - 2 G / 3, mu = G; in 2D plane stress lambda becomes the plane value (see ElasticMaterial).
+  ElasticMaterial make_elastic_material(double density, double bulk_modulus, double shear_modulus, int dim,
+                                        bool plane_stress);
+  /// The table of the deck's Material sections (their density, bulk and shear modulus keys) for
+  /// a far field of dimension `dim`.
+  MaterialTable elastic_materials(const io::Input &input, int dim);
+
   /// Values recorded at a probe: u, v (3 components, zero beyond dim) and the Cauchy stress
   /// in the order xx, yy, zz, xy, yz, xz.
   struct ProbeValues
@@ -49,10 +63,32 @@ namespace shard::fem
     std::array<double, 6> stress{};
   };
 
+  /// An affine field over a cell: value(x) = value + gradient (x - centre), for u, v and a (what
+  /// a cell that gets elements back takes at its new nodes; see set_cell_roles).
+  template <int dim>
+  struct AffineState
+  {
+    dealii::Point<dim>                    centre;
+    std::array<dealii::Tensor<1, dim>, 3> value;    ///< u, v, a at the centre
+    std::array<dealii::Tensor<2, dim>, 3> gradient; ///< their gradients
+  };
+
+  /// What set_cell_roles did (sums over the ranks).
+  struct RoleChange
+  {
+    dealii::types::global_dof_index dofs_before = 0, dofs_after = 0;
+    std::size_t to_particles = 0, to_elements = 0; ///< cells that lost, gained their elements
+    std::size_t copied = 0;  ///< owned dofs whose node had a dof before (values copied)
+    std::size_t filled = 0;  ///< owned new dofs (values from the cells' affine states)
+  };
+
   template <int dim>
   class ElasticFarField : public time::ExplicitSystem
   {
   public:
+    /// The affine state of a locally owned cell that gets its elements back (set_cell_roles).
+    using CellState = std::function<AffineState<dim>(const typename dealii::DoFHandler<dim>::active_cell_iterator &)>;
+
     /// Sets up dofs, mass, operator, boundary conditions and initial velocity.
     /// Throws InputError for bad expressions or probes outside the mesh.
     /// `weight` (optional): the share of the elastic energy and mass carried by the elements at
@@ -61,6 +97,19 @@ namespace shard::fem
     /// quadrature points. The stable step stays the unweighted element bound.
     ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria,
                     PointWeight<dim> weight = {});
+    /// The same with the elastic constants from `materials` (every material id of the mesh must
+    /// be there; the coupled model gives the laws' reference constants) instead of the deck's
+    /// Material keys. The deck still gives the boundary conditions, probes, the initial
+    /// velocities, the degree and the operator.
+    ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria,
+                    MaterialTable materials, PointWeight<dim> weight = {});
+    /// With cell roles (hp mode): `fe_cell[c]` (by active cell index, read on the locally owned
+    /// cells) is 1 where the elements carry the field and 0 for a cell left to the particles,
+    /// which gets FE_Nothing: no dofs, no mass, no stiffness (a vertex touched only by such cells
+    /// has no dof). The stable step stays the bound over all cells, so a change of roles cannot
+    /// lower it. Probes in a cell without elements read zeros (see probe_in_element).
+    ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria,
+                    MaterialTable materials, PointWeight<dim> weight, const std::vector<std::uint8_t> &fe_cell);
     ~ElasticFarField() override;
 
     // ExplicitSystem
@@ -85,6 +134,27 @@ namespace shard::fem
 
     /// Probe values, valid on rank 0 (collective call).
     std::vector<ProbeValues> probe_values() const;
+    /// Whether probe p lies in a cell with elements (false: its values are zeros, for the caller
+    /// to fill; the same on every rank).
+    bool probe_in_element(unsigned int p) const { return probes.at(p).in_element; }
+    /// Change the cell roles of a far field built with them, between steps (collective; the mesh
+    /// is unchanged). The dofs, constraints, MatrixFree object, operator, lumped mass, boundary
+    /// lists and probes are set up again. A node that had a dof keeps its u, v, a and last applied
+    /// force exactly (copied through its vertex); a new node (touched only by cells without
+    /// elements before) takes the mean over its cells that gain elements of their `fit` (exact
+    /// for an affine field), with no applied force (a loaded face keeps its elements). The stable
+    /// step is the bound over all cells, so it does not change (std::logic_error if it did).
+    RoleChange set_cell_roles(const std::vector<std::uint8_t> &fe_cell, const CellState &fit);
+    /// Replace (or add) a cell field written by write_vtu.
+    void set_cell_output(const std::string &name, std::vector<float> values);
+    /// Whether the far field has cell roles (hp mode with FE_Nothing cells allowed).
+    bool has_cell_roles() const { return with_roles; }
+    /// Whether the active cell `cell` carries elements (always without roles); valid on locally
+    /// owned and ghost cells.
+    bool is_element_cell(const typename dealii::DoFHandler<dim>::active_cell_iterator &cell) const
+    {
+      return !with_roles || cell->active_fe_index() == 0;
+    }
 
     /// Sum over ranks of the lumped mass of component 0 (equals the body's mass) [kg].
     double total_mass() const;
@@ -156,12 +226,18 @@ namespace shard::fem
       bool                                           owned = false;
       typename dealii::DoFHandler<dim>::active_cell_iterator cell;
       dealii::Point<dim>                             reference_point;
+      bool                                           in_element = true; ///< on every rank
     };
 
     const io::Input                                          &input;
     const dealii::parallel::distributed::Triangulation<dim>  &tria;
     MPI_Comm                                                  comm;
     dealii::FESystem<dim>                                     fe;
+    /// With roles: {FE_Q(p)^dim, FE_Nothing^dim} (active fe index 0 or 1); the DoFHandler is hp
+    /// from its first distribute_dofs, as deal.II requires of a handler that is to change roles.
+    dealii::hp::FECollection<dim>                             collection;
+    bool                                                      with_roles = false;
+    std::vector<std::uint8_t>                                 roles; ///< fe_cell by active cell index
     dealii::MappingQ<dim>                                     mapping;
     dealii::DoFHandler<dim>                                   dof_handler;
     dealii::AffineConstraints<double>                         hanging_constraints;
@@ -175,6 +251,10 @@ namespace shard::fem
     bool             coupled = false; ///< a coupling force is added
 
     std::vector<std::unique_ptr<dealii::FunctionParser<dim>>> functions;
+    /// Parsed once at construction: per Boundary section (nullptr for fixed, free and
+    /// non-reflecting), and per material id (its initial velocity).
+    std::vector<dealii::FunctionParser<dim> *>                boundary_functions;
+    std::map<unsigned int, dealii::FunctionParser<dim> *>     velocity_functions;
     std::vector<KinematicDof>                                 kinematic_dofs;
     std::vector<DashpotNode>                                  dashpot_nodes;
     std::vector<TractionFace>                                 traction_faces;
@@ -186,9 +266,17 @@ namespace shard::fem
     double         work_magnitude = 0;
     time::Energies current_energies;
 
+    ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria,
+                    MaterialTable materials, PointWeight<dim> weight, const std::vector<std::uint8_t> *fe_cell);
+
     const ElasticMaterial &material(unsigned int id) const { return materials.at(id); }
     dealii::FunctionParser<dim> *make_function(const std::string &expressions, const std::string &key,
                                                bool time_dependent);
+    /// The set-up steps, each callable again: dofs and constraints, the MatrixFree object and the
+    /// vectors, the operator, the lumped mass, the boundary lists (cleared first).
+    void setup_dofs();
+    void constrain_under_cells_without_elements();
+    void setup_operator();
     void setup_mass();
     void setup_boundary_conditions();
     void setup_initial_velocity();
