@@ -199,7 +199,7 @@ namespace
     settings.delta     = horizon * o.dx;
     pd::MaterialModel model;
     model.id                     = 1;
-    model.kind                   = pd::ModelKind::correspondence;
+    model.force_model            = "correspondence";
     model.law                    = law;
     model.stabilisation          = pd::Stabilisation::silling;
     model.breaking.damage_driven = true;

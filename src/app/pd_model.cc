@@ -167,7 +167,12 @@ Expressions::operator()(const Vector3d &x, const double t) const
           {
             throw InputError(file, section, e.what());
           }
-        model.kind          = m.pd.model == "pmb" ? pd::ModelKind::pmb : pd::ModelKind::correspondence;
+        // The force model by its registered name (pd/force_model.h).
+        if (!pd::is_force_model(m.pd.model))
+          throw InputError(file, section + "/model",
+                           "unknown force model '" + m.pd.model + "'; registered: " + pd::force_model_list());
+        model.force_model       = m.pd.model;
+        const auto force_model  = pd::create_force_model(m.pd.model);
         model.stabilisation = m.pd.stabilisation == "none"      ? pd::Stabilisation::none :
                               m.pd.stabilisation == "hourglass" ? pd::Stabilisation::hourglass :
                                                                   pd::Stabilisation::silling;
@@ -187,7 +192,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
         double s_c = m.pd.critical_stretch;
         if (s_c == 0 && m.pd.fracture_energy > 0)
           {
-            if (m.pd.bond_failure == "energy" && model.kind == pd::ModelKind::correspondence)
+            if (m.pd.bond_failure == "energy" && (force_model->breaking_criteria() & pd::breaking::energy))
               model.breaking.critical_energy = pd::critical_bond_energy(m.pd.fracture_energy, settings);
             else
               s_c = pd::critical_stretch_from_fracture_energy(m.pd.fracture_energy, K, G, settings);
@@ -204,7 +209,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
         model.weibull_modulus           = m.pd.weibull_modulus;
         model.weibull_seed              = m.pd.weibull_seed;
         const double c_default = pd::pmb_micromodulus(K, G, settings);
-        if (model.kind == pd::ModelKind::pmb)
+        if (model.force_model == "pmb") // the deck's PMB keys
           {
             model.pmb.micromodulus = m.pd.micromodulus > 0 ? m.pd.micromodulus : c_default;
             model.pmb.s00   = m.pd.s00 > 0 ? m.pd.s00 : s_c;
@@ -212,10 +217,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
             if (!(model.pmb.s00 > 0))
               throw InputError(file, section + "/s00",
                                "pmb needs a critical stretch: s00, 'critical stretch' or 'fracture energy'");
-            stiffest = std::max(stiffest, model.pmb.micromodulus);
           }
-        else
-          stiffest = std::max(stiffest, pd::correspondence_micromodulus(K, G, settings));
+        stiffest = std::max(stiffest, force_model->micromodulus(model, settings));
         models.push_back(model);
       }
 

@@ -1034,9 +1034,9 @@ namespace shard::io
       prm.declare_entry("rotation scheme", "hughes-winget", Patterns::Selection("hughes-winget|polar"),
                         "Objective stress update of peridynamic particles");
       prm.enter_subsection("Peridynamics");
-      prm.declare_entry("model", "correspondence", Patterns::Selection("correspondence|pmb"),
-                        "correspondence (non-ordinary state-based, any constitutive model) or pmb (bond-based, "
-                        "LAMMPS peri/pmb form)");
+      prm.declare_entry("model", "correspondence", Patterns::Anything(),
+                        "Force model by its registered name: correspondence (non-ordinary state-based, any "
+                        "constitutive model) or pmb (bond-based, LAMMPS peri/pmb form); see docs/architecture.md");
       prm.declare_entry("influence function", "constant",
                         Patterns::Selection("constant|inverse-distance|gaussian|cubic-spline"),
                         "omega(|xi|): 1, delta/|xi|, exp(-(|xi|/delta)^2), or the cubic B-spline of |xi|/delta");

@@ -192,7 +192,7 @@ namespace shard::pd
     w.put(static_cast<std::uint32_t>(state_stride));
     // Per-rank partial sums (n_partials), then replicated values.
     for (const double x : {dissipated_bonds, dissipated_family, strain_energy_stab, strain_energy_hourglass,
-                           strain_energy_pmb, support_work, work_magnitude, body_force_work, contact_energy})
+                           strain_energy_bonds, support_work, work_magnitude, body_force_work, contact_energy})
       w.put(x);
     w.put(last_time);
     w.put(static_cast<std::uint8_t>(initialised));
@@ -379,7 +379,7 @@ namespace shard::pd
         dissipated_family       = keep ? s[1] : 0;
         strain_energy_stab      = keep ? s[2] : 0;
         strain_energy_hourglass = keep ? s[3] : 0;
-        strain_energy_pmb       = keep ? s[4] : 0;
+        strain_energy_bonds       = keep ? s[4] : 0;
         support_work            = keep ? s[5] : 0;
         work_magnitude          = keep ? s[6] : 0;
         body_force_work         = keep ? s[7] : 0;

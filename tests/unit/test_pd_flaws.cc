@@ -101,7 +101,7 @@ TEST(Flaws, UniformStretchBreaksThePredictedFractionOfBonds)
   e.bulk_modulus  = 40e9;
   e.shear_modulus = 30e9;
   MaterialModel model;
-  model.kind            = ModelKind::pmb;
+  model.force_model     = "pmb";
   model.law             = std::make_shared<materials::LinearElastic>(e);
   model.pmb.micromodulus = pmb_micromodulus(e.bulk_modulus, e.shear_modulus, s);
   model.pmb.s00          = s00;

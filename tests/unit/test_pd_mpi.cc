@@ -225,7 +225,7 @@ namespace
   pmb(const double delta, const double s00, const double alpha)
   {
     MaterialModel m;
-    m.kind             = ModelKind::pmb;
+    m.force_model      = "pmb";
     m.density          = 2500;
     m.pmb.micromodulus = 18 * 100e9 / (M_PI * std::pow(delta, 4));
     m.pmb.s00          = s00;

@@ -326,7 +326,7 @@ namespace
     Particles    p;
     fill_box(p, Vector3d::Zero(), Vector3d(L, ny * dx, ny * dx), dx, 0, 1);
     MaterialModel m;
-    m.kind             = ModelKind::pmb;
+    m.force_model      = "pmb";
     m.density          = rho;
     m.pmb.micromodulus = 18 * K / (M_PI * std::pow(delta, 4));
     m.pmb.s00          = s_c;

@@ -34,7 +34,7 @@ namespace shard::pd
   {
     motion,     ///< after the drift: u, v
     kinematics, ///< after the correspondence kinematics: F, A, the law's damage, fragment flags
-    bonds       ///< after the PMB bond pass: s0
+    bonds       ///< after a bond-based force pass: its fields (PMB: s0)
   };
 
   /// One array of a field as the halo exchanges it: `stride` doubles or bytes per particle.

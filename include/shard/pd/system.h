@@ -14,7 +14,8 @@
 // are then LOCAL (global_index() maps them), the loops run over the owned range, and per step:
 //   update_ghosts (after the drift):        u, v of the ghosts
 //   after the kinematics pass:              A = P K^-1 (9), F (9), damage_now, fragment flag
-//   after the PMB pass:                     s0 (the next step's critical stretch)
+//   after a bond-based pass:                its HaloGroup::bonds fields (PMB: s0, the next step's
+//                                           critical stretch)
 //   rigid bodies:                           the contact force and energy summed in rank order
 //   energies, totals, momentum, stable dt:  reduced over the ranks (collective calls).
 // The ghost set is fixed at construction from the reference positions with width delta +
@@ -30,6 +31,7 @@
 #include <shard/materials/material.h>
 #include <shard/pd/families.h>
 #include <shard/pd/fields.h>
+#include <shard/pd/force_model.h>
 #include <shard/pd/influence.h>
 #include <shard/pd/particles.h>
 #include <shard/time/explicit_system.h>
@@ -45,12 +47,6 @@
 
 namespace shard::pd
 {
-  enum class ModelKind
-  {
-    correspondence, ///< NOSB: shape tensor, F, its rate, the material law, force states
-    pmb             ///< bond-based prototype microelastic brittle (LAMMPS peri/pmb)
-  };
-
   enum class Stabilisation
   {
     none,
@@ -101,8 +97,11 @@ namespace shard::pd
 
   struct MaterialModel
   {
-    int                                        id   = 1;
-    ModelKind                                  kind = ModelKind::correspondence;
+    int id = 1;
+    /// The force model by its registered name (pd/force_model.h): "correspondence" (NOSB: shape
+    /// tensor, F, its rate, the material law, force states) or "pmb" (bond-based prototype
+    /// microelastic brittle, LAMMPS peri/pmb).
+    std::string                                force_model = "correspondence";
     std::shared_ptr<const materials::Material> law; ///< correspondence; gives the density for both
     double                                     density = 0; ///< [kg/m^3]; 0: the law's
     Influence                                  influence = Influence::constant;
@@ -250,6 +249,10 @@ namespace shard::pd
   double critical_bond_energy(double fracture_energy, const Settings &settings);
 
   class Halo;
+  namespace models
+  {
+    class Correspondence;
+  }
 
   class PeridynamicSystem : public time::ExplicitSystem
   {
@@ -394,6 +397,10 @@ namespace shard::pd
     void load_checkpoint(const std::string &folder);
 
   private:
+    /// The correspondence force model (src/pd/models/correspondence.cc) still reads and writes
+    /// the correspondence arrays of the system, which other parts of it (stress, energies,
+    /// blending, the coupled model's gradient weights) read as well.
+    friend class models::Correspondence;
     Particles                      p;
     Settings                       cfg;
     std::vector<MaterialModel>     models;
@@ -435,7 +442,6 @@ namespace shard::pd
       std::uint32_t flags; ///< 1: fragment, 2: tension only
     };
     std::vector<EndData>       ends;
-    std::vector<double>        s0, s0_new;      ///< PMB critical stretch of the last step, and the next
     std::array<std::vector<double>, 3> current; ///< current positions x + u (scratch of a step)
     std::vector<double>        bond_scale;      ///< c_i: stiffness scale per particle [N/m^6]
     std::vector<std::vector<std::size_t>> condition_particles;
@@ -455,8 +461,10 @@ namespace shard::pd
 
     double last_time = 0;
     bool   initialised = false;
-    double dissipated_bonds = 0;  ///< energy of broken PMB bonds [J]
-    double strain_energy_stab = 0, strain_energy_hourglass = 0, strain_energy_pmb = 0;
+    double dissipated_bonds = 0;  ///< energy of the bonds broken by bond-based passes [J]
+    /// Silling's and the hourglass energy (correspondence), and the bond energy of this step's
+    /// bond-based passes [J].
+    double strain_energy_stab = 0, strain_energy_hourglass = 0, strain_energy_bonds = 0;
     double support_work = 0, work_magnitude = 0; ///< of this rank's constrained particles
     double rigid_work_magnitude = 0;             ///< of the prescribed rigid bodies (global)
     std::vector<double> support_force_old;      ///< force on each particle at the last step (3 per particle)
@@ -466,7 +474,22 @@ namespace shard::pd
 
     std::unique_ptr<Halo> halo;     ///< null on one rank
     std::size_t           own_lo = 0, own_hi = 0;
-    bool                  has_correspondence = false, has_pmb = false, has_hourglass = false;
+    bool                  has_correspondence = false, has_hourglass = false;
+
+    /// The force models the materials use, in registry order (pd/force_model.h), and per model
+    /// a flag per material: it uses that model.
+    std::vector<std::unique_ptr<ForceModel>> force_models;
+    std::vector<std::vector<std::uint8_t>>   force_selected;
+    /// Per material: its force model and that model's properties (read per particle).
+    struct MaterialForce
+    {
+      const ForceModel *model = nullptr;
+      bool     state_based = false, uses_law = false, blending = false;
+      unsigned criteria = 0;
+    };
+    std::vector<MaterialForce> material_force;
+    const MaterialForce &force_of(std::size_t i) const { return material_force[model_index[i]]; }
+    ForcePass            force_pass(std::size_t k);
 
     struct ContactList;
     std::unique_ptr<ContactList> contact;
@@ -484,12 +507,11 @@ namespace shard::pd
     void   initialise_particles();
     double halo_width() const;
     void   rebuild_shape(std::size_t i);
-    void   correspondence_kinematics(double dt);
+    void   correspondence_kinematics(double dt, const std::uint8_t *selected);
     double plane_stress_update(const MaterialModel &m, Eigen::Matrix3d F_old, Eigen::Matrix3d F_new, double fzz_old,
                                double dt, double *state_of_i, double *scratch);
     std::vector<double> plane_stress_start; ///< the law state at the start of the step (scratch)
-    void   correspondence_forces();
-    void   pmb_forces();
+    void   correspondence_forces(const std::uint8_t *selected);
     void   contact_forces();
     void   rigid_body_forces(double t);
     void   impose_conditions(double t);
