@@ -35,6 +35,8 @@ shard_add_pd_test(unit.pd.planar test_pd_planar.cc)
 shard_add_pd_test(unit.pd.flaws test_pd_flaws.cc)
 # The particle-field registry (issue 14): resize, permute, records, layout.
 shard_add_pd_test(unit.pd.fields test_pd_fields.cc)
+# The force-model registry (issue 14): names, declared fields, the PMB rule of one bond.
+shard_add_pd_test(unit.pd.force_models test_pd_force_model.cc)
 # Pre-cracks (issue 13): the crossing test against direct computations.
 shard_add_pd_test(unit.pd.precrack test_pd_precrack.cc)
 # The peridynamic system decomposed over MPI ranks against one rank (issue 4, "Parallel").
