@@ -171,8 +171,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
         if (!pd::is_force_model(m.pd.model))
           throw InputError(file, section + "/model",
                            "unknown force model '" + m.pd.model + "'; registered: " + pd::force_model_list());
-        model.force_model       = m.pd.model;
-        const auto force_model  = pd::create_force_model(m.pd.model);
+        model.force_model      = m.pd.model;
+        const auto force_model = pd::create_force_model(m.pd.model);
         model.stabilisation = m.pd.stabilisation == "none"      ? pd::Stabilisation::none :
                               m.pd.stabilisation == "hourglass" ? pd::Stabilisation::hourglass :
                                                                   pd::Stabilisation::silling;
