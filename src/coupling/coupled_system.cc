@@ -11,6 +11,7 @@
 #include <deal.II/base/symmetric_tensor.h>
 
 #include <Eigen/IterativeLinearSolvers>
+#include <Eigen/QR>
 #include <Eigen/Sparse>
 
 #include <algorithm>
@@ -81,6 +82,36 @@ namespace shard::coupling
     if (host_cell.size() != pd.size())
       throw std::invalid_argument("coupled model: the region is not in the particle system's numbering");
     assign_roles(pd.families());
+    if (pd.distributed())
+      pd.decomposition()->exchange({{nullptr, tied.data(), 1}});
+  }
+
+  void
+  BlendedRegion::set_roles(const std::vector<std::uint8_t> &roles, const pd::PeridynamicSystem &pd)
+  {
+    if (roles.size() != cell_in_layer.size())
+      throw std::invalid_argument("coupled model: one role per active cell expected");
+    if (host_cell.size() != pd.size())
+      throw std::invalid_argument("coupled model: the region is not in the particle system's numbering");
+    // A PD cell's particles are free: beta = 1 for each and for every neighbour (assign_roles'
+    // rule); a cell it made FE for that reason cannot become PD.
+    const auto &families = pd.families();
+    bool        layer    = false;
+    for (std::size_t i = pd.owned_begin(); i < pd.owned_end() && !layer; ++i)
+      {
+        if (host_cell[i] == no_cell || roles[host_cell[i]])
+          continue;
+        layer = beta[i] < 1;
+        for (auto b = families.offsets[i]; b < families.offsets[i + 1] && !layer; ++b)
+          layer = beta[families.neighbours[b]] < 1;
+      }
+    const MPI_Comm comm = pd.distributed() ? pd.decomposition()->communicator() : MPI_COMM_SELF;
+    if (dealii::Utilities::MPI::logical_or(layer, comm)) // the same error on every rank
+      throw std::invalid_argument("coupled model: a cell with particles of the layer (beta < 1, or a bond to one) "
+                                  "must keep its elements");
+    fe_cell = roles;
+    for (std::size_t i = 0; i < host_cell.size(); ++i)
+      tied[i] = host_cell[i] == no_cell ? 0 : fe_cell[host_cell[i]];
     if (pd.distributed())
       pd.decomposition()->exchange({{nullptr, tied.data(), 1}});
   }
@@ -181,6 +212,31 @@ namespace shard::coupling
     for (unsigned int k = 0; k < n_cell_dofs; ++k)
       component[k] = fe_sys.system_to_component_index(k).first;
 
+    this->consistent = consistent;
+    build_tie(region);
+    if (consistent && Utilities::MPI::sum(tied_index.size(), comm) > 0)
+      {
+        const auto start = std::chrono::steady_clock::now();
+        correct_subtraction_weights(region);
+        times.correction = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      }
+    interpolate_tied();
+  }
+
+  template <int dim>
+  void
+  CoupledSystem<dim>::build_tie(const BlendedRegion &region)
+  {
+    auto agree = [this](const std::string &problem) {
+      if (Utilities::MPI::logical_or(!problem.empty(), comm))
+        throw std::invalid_argument(problem.empty() ? "coupled model: the set-up failed on another rank" : problem);
+    };
+    const auto &dof_handler = fe.get_dof_handler();
+    const auto &fe_sys      = dof_handler.get_fe(0);
+    const auto &tria        = dof_handler.get_triangulation();
+    tied_index.clear(), dofs.clear(), shape.clear(), gradient.clear(), weight.clear(), lambda.clear(), mu.clear();
+    hanging.clear();
+    owned_hanging = 0;
     std::vector<typename DoFHandler<dim>::active_cell_iterator> by_index(tria.n_active_cells());
     for (const auto &cell : dof_handler.active_cell_iterators())
       by_index[cell->active_cell_index()] = cell;
@@ -261,13 +317,76 @@ namespace shard::coupling
         owned_hanging += dof_handler.locally_owned_dofs().is_element(g) ? 1 : 0;
       }
     any_hanging = Utilities::MPI::logical_or(!hanging.empty(), comm);
+  }
+
+  template <int dim>
+  RebuildReport
+  CoupledSystem<dim>::rebuild(const BlendedRegion &region)
+  {
+    if (!fe.has_cell_roles())
+      throw std::logic_error("coupled model: rebuild needs a far field built with cell roles");
+    RebuildReport report;
+    report.energy_before = energies().total();
+    // The tied particles take the field at the end of the step (u_{n+1}, v_{n+1}): those that are
+    // freed keep it, with their a = f / m of the last force pass.
+    interpolate_tied();
+
+    // An affine fit of u, v, a over the particles of a cell that gets its elements back (least
+    // squares in the reference positions, Eigen; the mean where they do not span the cell).
+    std::map<unsigned int, std::vector<std::size_t>> in_cell;
+    for (std::size_t i = pd.owned_begin(); i < pd.owned_end(); ++i)
+      if (region.host_cell[i] != BlendedRegion::no_cell)
+        in_cell[region.host_cell[i]].push_back(i);
+    const auto fit = [&](const typename DoFHandler<dim>::active_cell_iterator &cell) {
+      fem::AffineState<dim> s;
+      s.centre        = cell->center();
+      const auto  it  = in_cell.find(cell->active_cell_index());
+      if (it == in_cell.end())
+        return s;
+      const auto &ids = it->second;
+      Eigen::MatrixXd X(ids.size(), dim + 1);
+      Eigen::MatrixXd Y(ids.size(), 3 * dim);
+      for (std::size_t m = 0; m < ids.size(); ++m)
+        {
+          const auto i = ids[m];
+          const auto x = pd.particles().position(i);
+          X(m, 0)      = 1.0;
+          for (unsigned int d = 0; d < dim; ++d)
+            {
+              X(m, 1 + d)       = x[d] - s.centre[d];
+              Y(m, d)           = pd.u[d][i];
+              Y(m, dim + d)     = pd.v[d][i];
+              Y(m, 2 * dim + d) = pd.a[d][i];
+            }
+        }
+      const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(X);
+      const bool affine = qr.rank() == static_cast<Eigen::Index>(dim + 1);
+      const Eigen::MatrixXd C = affine ? Eigen::MatrixXd(qr.solve(Y)) : Eigen::MatrixXd::Zero(dim + 1, 3 * dim);
+      const Eigen::VectorXd mean = Y.colwise().mean();
+      for (unsigned int k = 0; k < 3; ++k)
+        for (unsigned int c = 0; c < dim; ++c)
+          {
+            s.value[k][c] = affine ? C(0, k * dim + c) : mean[k * dim + c];
+            for (unsigned int d = 0; d < dim && affine; ++d)
+              s.gradient[k][c][d] = C(1 + d, k * dim + c);
+          }
+      return s;
+    };
+    report.roles = fe.set_cell_roles(region.fe_cell, fit);
+    pd.set_tied(region.tied);
+    build_tie(region);
     if (consistent && Utilities::MPI::sum(tied_index.size(), comm) > 0)
       {
         const auto start = std::chrono::steady_clock::now();
         correct_subtraction_weights(region);
-        times.correction = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+        times.correction += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       }
+    // The newly tied particles follow the field from now on.
     interpolate_tied();
+    pd.update_ghosts();
+    tied_current = false;
+    report.n_tied = Utilities::MPI::sum(tied_index.size(), comm);
+    return report;
   }
 
   // ---------------------------------------------------------------------------------------------

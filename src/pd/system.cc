@@ -651,6 +651,20 @@ namespace shard::pd
   }
 
   void
+  PeridynamicSystem::set_tied(std::vector<std::uint8_t> tied_)
+  {
+    if (beta.empty())
+      throw std::logic_error("peridynamics: set_tied before set_blending");
+    if (tied_.size() != p.size())
+      throw std::invalid_argument("peridynamics: tied flags for " + std::to_string(tied_.size()) + " particles, expected " +
+                                  std::to_string(p.size()));
+    for (std::size_t i = 0; i < p.size(); ++i)
+      if (!tied_[i] && beta[i] < 1)
+        throw std::invalid_argument("peridynamics: a particle with beta < 1 must be tied to the elements");
+    tied = std::move(tied_); // the registry holds a reference to the member: same vector object
+  }
+
+  void
   PeridynamicSystem::for_each_gradient_weight(
     const std::size_t i, const std::function<void(std::size_t, const Eigen::Vector3d &)> &fn) const
   {

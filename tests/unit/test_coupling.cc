@@ -12,6 +12,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <array>
@@ -443,6 +444,74 @@ TEST(Coupling, FeNothingMatchesInertDofs)
   EXPECT_LE(g2.core, 1e-10);
   EXPECT_LE(worst, 1e-9 * largest);
   EXPECT_EQ(nothing->system->correction().rows, inert->system->correction().rows);
+}
+
+// Issue 14: cells change role during a rigid translation. A free cube moving at v0 has its PD cells
+// turned FE at step 10 (their particles tied, the nodes inside them back, filled from the
+// particles' affine fit) and PD again at step 20. A uniform motion must come through exactly: u =
+// v0 t and v = v0 at every node and particle, the momentum M v0, and the dof count goes from the
+// mesh's minus the vertices inside PD cells (counted here from the roles) to all of them and back.
+TEST(Coupling, RigidTranslationThroughSwitches)
+{
+  Coupled c(30e-3, 15, 1e-3, 7.5e-3, 2.0, coupling::Profile::cubic, "assembled", false);
+  const std::vector<std::uint8_t> initial = c.region.fe_cell, all(initial.size(), 1);
+  std::set<unsigned int>          pd_vertices, fe_vertices;
+  for (const auto &cell : c.tria.active_cell_iterators())
+    for (const auto v : cell->vertex_indices())
+      (initial[cell->active_cell_index()] ? fe_vertices : pd_vertices).insert(cell->vertex_index(v));
+  std::size_t pd_only = 0;
+  for (const auto v : pd_vertices)
+    pd_only += fe_vertices.count(v) ? 0 : 1;
+  const std::size_t pd_cells = std::count(initial.begin(), initial.end(), 0);
+  const types::global_dof_index mesh_dofs = 3 * 16 * 16 * 16;
+  ASSERT_GT(pd_cells, 0u);
+  EXPECT_EQ(c.fe->n_dofs(), mesh_dofs - 3 * pd_only);
+
+  const Vector3d v0(1.0, -2.0, 0.5);
+  c.set_velocity([&](const Vector3d &) { return v0; });
+  time::VelocityVerlet integrator(*c.system);
+  integrator.initialise(0.0);
+  const double dt = 0.5 * c.system->stable_time_step(), M = rho * std::pow(c.L, 3);
+  double       worst_u = 0, worst_v = 0, worst_p = 0;
+  auto         check   = [&]() {
+    const double t    = integrator.time();
+    const auto   comp = c.dof_components();
+    for (const auto &[dof, x] : c.support_points())
+      {
+        worst_u = std::max(worst_u, std::abs(c.fe->displacement()[dof] - v0[comp[dof]] * t) / (v0.norm() * t));
+        worst_v = std::max(worst_v, std::abs(c.fe->velocity()[dof] - v0[comp[dof]]) / v0.norm());
+      }
+    for (std::size_t i = 0; i < c.pd->size(); ++i)
+      {
+        worst_u = std::max(worst_u, (c.pd->displacement(i) - v0 * t).norm() / (v0.norm() * t));
+        worst_v = std::max(worst_v, (c.pd->velocity(i) - v0).norm() / v0.norm());
+      }
+    worst_p = std::max(worst_p, (c.momentum(comp) - M * v0).norm() / (M * v0.norm()));
+  };
+  for (int k = 1; k <= 30; ++k)
+    {
+      integrator.step(dt);
+      if (k == 10 || k == 20)
+        {
+          c.region.set_roles(k == 10 ? all : initial, *c.pd);
+          const auto r = c.system->rebuild(c.region);
+          std::printf("  step %d: %zu cells to PD, %zu to FE, dofs %u -> %u (%zu copied, %zu filled), %zu tied\n", k,
+                      r.roles.to_particles, r.roles.to_elements, static_cast<unsigned>(r.roles.dofs_before),
+                      static_cast<unsigned>(r.roles.dofs_after), r.roles.copied, r.roles.filled, r.n_tied);
+          EXPECT_EQ(r.roles.dofs_after, k == 10 ? mesh_dofs : mesh_dofs - 3 * pd_only);
+          EXPECT_EQ(k == 10 ? r.roles.to_elements : r.roles.to_particles, pd_cells);
+          EXPECT_EQ(r.roles.filled, k == 10 ? 3 * pd_only : 0u);
+          EXPECT_EQ(r.n_tied, k == 10 ? c.pd->size() : c.system->n_tied());
+        }
+      check();
+    }
+  std::printf("  rigid translation through two switches (%zu PD cells, %zu vertices inside them): max |u - v0 t| / "
+              "|v0 t| = %.2e, max |v - v0| / |v0| = %.2e, max |P - M v0| / |M v0| = %.2e\n",
+              pd_cells, pd_only, worst_u, worst_v, worst_p);
+  EXPECT_LE(worst_u, 1e-12);
+  EXPECT_LE(worst_v, 1e-12);
+  EXPECT_LE(worst_p, 1e-12);
+  EXPECT_EQ(c.fe->n_dofs(), mesh_dofs - 3 * pd_only);
 }
 
 namespace

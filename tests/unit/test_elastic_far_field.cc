@@ -269,7 +269,9 @@ TEST(ElasticFarField, FeNothingCellsHaveNoDofsMassOrStiffness)
   EXPECT_TRUE(plain.probe_in_element(0));
   const auto values = mf.probe_values(); // a cell without elements reads zeros
   if (Utilities::MPI::this_mpi_process(comm) == 0)
-    EXPECT_EQ(values[0].u[0], 0.0);
+    {
+      EXPECT_EQ(values[0].u[0], 0.0);
+    }
 }
 
 namespace

@@ -71,6 +71,10 @@ namespace shard::coupling
     /// The same for the particles of a (possibly distributed) system that holds this region in its
     /// local numbering (see localise): the ghosts take their owners' tied flags (collective).
     void assign_roles(const pd::PeridynamicSystem &pd);
+    /// New cell roles (1 FE, 0 PD, by active cell index; the owned cells' are read) and the tied
+    /// flags that follow (ghosts from their owners; collective). A cell whose particles include
+    /// one with beta < 1, or a bond to one, must stay FE (std::invalid_argument).
+    void set_roles(const std::vector<std::uint8_t> &roles, const pd::PeridynamicSystem &pd);
     /// Renumber this rank's region (the particles `pd` owns, in the same order) as `pd` holds
     /// it: owned and ghost particles in pd's local order; the ghosts' beta from their owners (the
     /// halo; collective), their host_cell = no_cell until assign_roles gives them their owners'
@@ -90,6 +94,14 @@ namespace shard::coupling
   BlendedRegion fill_blended_region(const dealii::Triangulation<dim> &tria, const Blending &blending, double dx,
                                     double thickness, int body, double skirt);
 
+  /// What CoupledSystem::rebuild did.
+  struct RebuildReport
+  {
+    fem::RoleChange roles;           ///< the far field's change (dofs, cells, copied and filled nodes)
+    std::size_t     n_tied = 0;      ///< tied particles after, over the ranks
+    double          energy_before = 0; ///< total energy before (the caller compares energies() after)
+  };
+
   template <int dim>
   class CoupledSystem : public time::ExplicitSystem
   {
@@ -101,6 +113,15 @@ namespace shard::coupling
     /// pure-FE nodal forces (see correct_subtraction_weights); false keeps w_i = beta_i V_i.
     CoupledSystem(fem::ElasticFarField<dim> &fe, pd::PeridynamicSystem &pd, const BlendedRegion &region,
                   const dealii::Triangulation<dim> &tria, bool consistent = true);
+
+    /// Rebuild after a change of cell roles (between steps; collective): `region` holds the new
+    /// fe_cell and tied flags (BlendedRegion::set_roles). The far field changes roles
+    /// (ElasticFarField::set_cell_roles; the nodes a cell gains take the affine least-squares fit
+    /// of its particles' u, v, a), the particle system its tied flags, and the tie and the
+    /// subtraction weights are built again as a fresh set-up would (the consistency correction is
+    /// solved again over all tied particles). Particles freed keep the field's u, v at the end of
+    /// the step; newly tied ones follow the field.
+    RebuildReport rebuild(const BlendedRegion &region);
 
     /// What the consistency correction did: the largest |gamma_i - beta_i| over the tied
     /// particles, the relative residual of its least-squares solve, the number of node rows.
@@ -164,6 +185,9 @@ namespace shard::coupling
     Correction                                   corr;
     PhaseTimes                                   times;
 
+    bool consistent = true;
+    /// The tie of the tied particles of `region` (the constructor's and rebuild's).
+    void build_tie(const BlendedRegion &region);
     void correct_subtraction_weights(const BlendedRegion &region);
     /// u, v of the owned tied particles from the ghosted FE vectors.
     void interpolate_tied();

@@ -358,6 +358,11 @@ namespace shard::pd
     /// it, its kinetic energy and momentum belong to the nodes that carry its mass beta rho V.
     /// Local indices, ghosts included; call before the first step. Correspondence models only.
     void   set_blending(std::vector<double> beta, std::vector<std::uint8_t> tied);
+    /// New tied flags after a change of cell roles (coupled model, between steps; beta is
+    /// unchanged): the checks of set_blending (a particle with beta < 1 stays tied). A particle
+    /// freed keeps its u, v and a; a newly tied one is overwritten by the tie. Local indices,
+    /// ghosts included.
+    void   set_tied(std::vector<std::uint8_t> tied);
     bool   is_tied(std::size_t i) const { return !tied.empty() && tied[i] != 0; }
     double energy_weight(std::size_t i) const { return beta.empty() ? 1.0 : beta[i]; }
     /// The weights of correspondence particle i's deformation gradient, F_i = I + sum_j
