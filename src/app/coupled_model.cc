@@ -160,15 +160,11 @@ namespace shard::app
             }
 
         // beta and the cell role on the mesh (beta at the cell centre).
-        std::vector<float> beta(tria.n_active_cells()), role(tria.n_active_cells());
+        std::vector<float> beta(tria.n_active_cells());
         for (const auto &cell : tria.active_cell_iterators())
-          {
-            const auto c = cell->center();
-            beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(c)));
-            role[cell->active_cell_index()] = static_cast<float>(region.fe_weight(cell->active_cell_index()));
-          }
+          beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(cell->center())));
         field->add_cell_output("beta", beta);
-        field->add_cell_output("fe_cell", role);
+        field->add_cell_output("fe_cell", role_output());
 
         double free_mass = 0;
         for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
@@ -260,7 +256,31 @@ namespace shard::app
       load_checkpoint(const std::string &folder, const std::vector<double> &scalars) override
       {
         pd_system->load_checkpoint(folder);
+        // The cell roles of the checkpoint (a rebuild may have changed them during the run) and
+        // the saved weights, before the far field's vectors are read: they have the saved dofs.
+        bool changed = false;
+        try
+          {
+            changed = coupled->restore(region);
+          }
+        catch (const std::invalid_argument &e) // the same on every rank
+          {
+            throw InputError(folder + "/pd." + std::to_string(dealii::Utilities::MPI::this_mpi_process(comm)), "tied",
+                             e.what());
+          }
+        if (changed)
+          field->set_cell_output("fe_cell", role_output());
         field->load_checkpoint(scalars);
+      }
+
+      /// The cell roles as cell data (1 FE cell, 0 PD cell).
+      std::vector<float>
+      role_output() const
+      {
+        std::vector<float> role(tria.n_active_cells());
+        for (std::size_t c = 0; c < role.size(); ++c)
+          role[c] = static_cast<float>(region.fe_weight(static_cast<unsigned int>(c)));
+        return role;
       }
 
       std::string

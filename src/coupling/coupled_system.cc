@@ -237,6 +237,7 @@ namespace shard::coupling
     tied_index.clear(), dofs.clear(), shape.clear(), gradient.clear(), weight.clear(), lambda.clear(), mu.clear();
     hanging.clear();
     owned_hanging = 0;
+    const auto &correction = pd.weight_corrections(); // dw of the consistency correction, 0 before it
     std::vector<typename DoFHandler<dim>::active_cell_iterator> by_index(tria.n_active_cells());
     for (const auto &cell : dof_handler.active_cell_iterators())
       by_index[cell->active_cell_index()] = cell;
@@ -297,7 +298,7 @@ namespace shard::coupling
           {
             const auto i = particles[m];
             tied_index.push_back(i);
-            weight.push_back(region.beta[i] * pd.particles().volume[i]);
+            weight.push_back(region.beta[i] * pd.particles().volume[i] + (consistent ? correction[i] : 0.0));
             lambda.push_back(material.lambda);
             mu.push_back(material.mu);
             for (unsigned int k = 0; k < n_cell_dofs; ++k)
@@ -321,7 +322,7 @@ namespace shard::coupling
 
   template <int dim>
   RebuildReport
-  CoupledSystem<dim>::rebuild(const BlendedRegion &region)
+  CoupledSystem<dim>::rebuild(const BlendedRegion &region, const CorrectionScope scope)
   {
     if (!fe.has_cell_roles())
       throw std::logic_error("coupled model: rebuild needs a far field built with cell roles");
@@ -372,13 +373,27 @@ namespace shard::coupling
           }
       return s;
     };
+    // The owned cells that change role.
+    std::vector<std::uint8_t> changed(region.fe_cell.size(), 0);
+    for (const auto &cell : fe.get_dof_handler().active_cell_iterators())
+      if (cell->is_locally_owned())
+        changed[cell->active_cell_index()] = fe.is_element_cell(cell) != (region.fe_cell[cell->active_cell_index()] != 0);
+
     report.roles = fe.set_cell_roles(region.fe_cell, fit);
     pd.set_tied(region.tied);
+    // The weights start from the corrections the tied particles have (the local correction
+    // solves for increments; a freed particle's goes, a newly tied one starts from beta V) or,
+    // for a solve over all, from none.
+    const bool local = scope == CorrectionScope::changed_cells;
+    auto      &dw    = pd.weight_corrections();
+    for (std::size_t i = 0; i < pd.size(); ++i)
+      if (!local || !pd.is_tied(i))
+        dw[i] = 0.0;
     build_tie(region);
     if (consistent && Utilities::MPI::sum(tied_index.size(), comm) > 0)
       {
         const auto start = std::chrono::steady_clock::now();
-        correct_subtraction_weights(region);
+        correct_subtraction_weights(region, local ? &changed : nullptr);
         times.correction += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
       }
     // The newly tied particles follow the field from now on.
@@ -387,6 +402,52 @@ namespace shard::coupling
     tied_current = false;
     report.n_tied = Utilities::MPI::sum(tied_index.size(), comm);
     return report;
+  }
+
+  template <int dim>
+  bool
+  CoupledSystem<dim>::restore(BlendedRegion &region)
+  {
+    std::vector<std::uint8_t> roles = region.fe_cell, seen(roles.size(), 0);
+    bool                      mixed = false;
+    for (std::size_t i = pd.owned_begin(); i < pd.owned_end(); ++i)
+      {
+        const auto         c    = region.host_cell[i];
+        const std::uint8_t tied = pd.is_tied(i) ? 1 : 0;
+        if (c == BlendedRegion::no_cell) // a projectile's particle is free
+          {
+            mixed = mixed || tied;
+            continue;
+          }
+        mixed    = mixed || (seen[c] && roles[c] != tied);
+        roles[c] = tied, seen[c] = 1;
+      }
+    if (Utilities::MPI::logical_or(mixed, comm))
+      throw std::invalid_argument("coupled model: the tied flags do not follow cell roles (a cell holds tied and free "
+                                  "particles, or a projectile's particle is tied)");
+    bool differ = false;
+    for (const auto &cell : fe.get_dof_handler().active_cell_iterators())
+      if (cell->is_locally_owned())
+        differ = differ || roles[cell->active_cell_index()] != region.fe_cell[cell->active_cell_index()];
+    differ = Utilities::MPI::logical_or(differ, comm);
+    if (differ)
+      {
+        region.set_roles(roles, pd); // the ghosts' flags from their owners
+        pd.set_tied(region.tied);
+        // The new nodes take the checkpoint's values next: no fit.
+        fe.set_cell_roles(region.fe_cell, [](const typename DoFHandler<dim>::active_cell_iterator &cell) {
+          fem::AffineState<dim> s;
+          s.centre = cell->center();
+          return s;
+        });
+      }
+    build_tie(region);
+    double largest = 0;
+    for (const auto i : tied_index)
+      largest = std::max(largest, std::abs(pd.weight_corrections()[i]) / pd.particles().volume[i]);
+    corr.max_change = Utilities::MPI::max(largest, comm);
+    tied_current    = false;
+    return differ;
   }
 
   // ---------------------------------------------------------------------------------------------
@@ -410,9 +471,19 @@ namespace shard::coupling
   // owners, Halo::accumulate), its tied particles' columns of B and its partial right-hand sides;
   // these are gathered, and every rank solves the same problem (rows in dof order, columns in
   // global particle order), so the weights do not depend on the partition beyond round-off.
+  //
+  // After a change of cell roles (rebuild) only the rows of the changed cells' nodes have new
+  // terms: a cell that loses its elements frees its particles' columns and adds its int_PD, one
+  // that gains them does the reverse; G and the one-sided flags depend on beta alone, which a
+  // change of roles keeps. So the unknowns are the weights of the tied particles that reach
+  // those rows, the equations those of every node they reach, and the other weights stay: the
+  // right-hand sides are formed with the current weights (dw of the held columns included), so
+  // the solve is for the increment. The equations away from the change hold as they did; the
+  // solve is as large as the change, not the layer. On several ranks the changed rows are
+  // gathered first (each rank its owned cells'), then only the columns that reach them.
   template <int dim>
   void
-  CoupledSystem<dim>::correct_subtraction_weights(const BlendedRegion &region)
+  CoupledSystem<dim>::correct_subtraction_weights(const BlendedRegion &region, const std::vector<std::uint8_t> *changed)
   {
     const std::size_t nt = tied_index.size();
     // Scalar nodes: the component-0 dof of each vertex.
@@ -451,10 +522,42 @@ namespace shard::coupling
         pd.decomposition()->accumulate(one_sided.data(), 1);
       }
 
-    // This rank's share: the columns of its tied particles (global index, the number of entries,
-    // then per entry the dof and grad N_a(x_k)), and partial right-hand sides per dof (skip flag,
-    // dim values). A hanging dof's equation is condensed into its masters' (u_h = sum_j c_hj u_j:
+    // The nodes of the mesh of elements alone (component 0 of each vertex that has a dof), and
+    // the vertices of refined faces that have none (only cells without elements touch them):
+    // N_a is that mesh's shape function, so such a vertex follows the coarse face's corners with
+    // the d-linear weights there, as a hanging node of that mesh would, and its masters' rows take
+    // its share. A hanging dof's equation is condensed into its masters' (u_h = sum_j c_hj u_j:
     // only the masters are unknowns of the far field), as the forces are.
+    const auto &dh      = fe.get_dof_handler();
+    const auto &element = dh.get_fe(0);
+    std::map<unsigned int, types::global_dof_index> vertex_dof; // vertex index -> component-0 dof
+    for (const auto &[vertex, dofs] : fe.vertex_dofs())
+      vertex_dof.emplace(vertex, dofs[0]);
+    constexpr unsigned int face_vertices = GeometryInfo<dim - 1>::vertices_per_cell;
+    std::map<unsigned int, std::vector<std::pair<unsigned int, double>>> hanging_vertex;
+    for (const auto &cell : dh.active_cell_iterators())
+      if (!cell->is_artificial())
+        for (const auto f : cell->face_indices())
+          {
+            if (cell->at_boundary(f) || !cell->face(f)->has_children())
+              continue;
+            const auto face = cell->face(f);
+            for (unsigned int k = 0; k < face->n_children(); ++k)
+              for (unsigned int j = 0; j < face_vertices; ++j)
+                {
+                  const unsigned int vertex = face->child(k)->vertex_index(j);
+                  if (j == k || vertex_dof.count(vertex) || hanging_vertex.count(vertex))
+                    continue;
+                  Point<dim - 1> ref;
+                  for (unsigned int d = 0; d + 1 < dim; ++d)
+                    ref[d] = 0.5 * (GeometryInfo<dim - 1>::unit_cell_vertex(k)[d] +
+                                    GeometryInfo<dim - 1>::unit_cell_vertex(j)[d]);
+                  auto &masters = hanging_vertex[vertex];
+                  for (unsigned int i = 0; i < face_vertices; ++i)
+                    if (const double w = GeometryInfo<dim - 1>::d_linear_shape_function(ref, i); w != 0.0)
+                      masters.emplace_back(face->vertex_index(i), w);
+                }
+          }
     const auto &constraints = fe.get_hanging_constraints();
     auto        condensed   = [&](const types::global_dof_index g, const auto &fn) {
       if (const auto *entries = constraints.get_constraint_entries(g))
@@ -463,78 +566,81 @@ namespace shard::coupling
       else
         fn(g, 1.0);
     };
+    // fn(row dof, weight) for the node rows that a vertex's N_a feeds.
+    auto rows_of_vertex = [&](const unsigned int vertex, const auto &fn) {
+      if (const auto it = vertex_dof.find(vertex); it != vertex_dof.end())
+        condensed(it->second, fn);
+      else if (const auto h = hanging_vertex.find(vertex); h != hanging_vertex.end())
+        for (const auto &[corner, w] : h->second)
+          if (const auto m = vertex_dof.find(corner); m != vertex_dof.end())
+            condensed(m->second, [&](const types::global_dof_index j, const double c) { fn(j, w * c); });
+    };
+
+    // A local correction (a rebuild): the rows of the nodes of the changed cells, over all ranks.
+    // Only the tied particles that reach one of them are unknowns; their columns bring the rows
+    // of every node they reach, the others' weights (already in `weight`) stay and their share is
+    // in the right-hand sides, so the equations of the rows away from the change keep holding.
+    std::set<types::global_dof_index> patch;
+    if (changed)
+      {
+        std::vector<types::global_dof_index> mine;
+        for (const auto &cell : dh.active_cell_iterators())
+          if (cell->is_locally_owned() && (*changed)[cell->active_cell_index()])
+            for (const auto v : cell->vertex_indices())
+              rows_of_vertex(cell->vertex_index(v), [&](const types::global_dof_index j, double) { mine.push_back(j); });
+        if (pd.distributed())
+          for (const auto &part : Utilities::MPI::all_gather(comm, mine))
+            patch.insert(part.begin(), part.end());
+        else
+          patch.insert(mine.begin(), mine.end());
+      }
+
+    // This rank's share: the columns of its tied particles (global index, the number of entries,
+    // then per entry the dof and grad N_a(x_k)), and partial right-hand sides per dof (skip flag,
+    // dim values).
     std::vector<double> columns, partial;
+    std::vector<long>   column_of(nt, -1); // tied particle -> its column among this rank's
+    long                n_mine = 0;
     std::map<types::global_dof_index, std::array<double, 1 + dim>> rows_here;
     for (std::size_t k = 0; k < nt; ++k)
       {
-        const auto i = tied_index[k];
-        columns.push_back(static_cast<double>(pd.global_index(i)));
-        const std::size_t count = columns.size();
-        columns.push_back(0);
+        const auto i      = tied_index[k];
+        bool       unknown = !changed;
+        for (std::size_t q = 0; q < nv && !unknown; ++q)
+          condensed(dofs[k * n_cell_dofs + vertex_dofs[q]],
+                    [&](const types::global_dof_index j, double) { unknown = unknown || patch.count(j) > 0; });
+        std::size_t count = 0;
+        if (unknown)
+          {
+            column_of[k] = n_mine++;
+            columns.push_back(static_cast<double>(pd.global_index(i)));
+            count = columns.size();
+            columns.push_back(0);
+          }
         for (std::size_t q = 0; q < nv; ++q)
           {
             const std::size_t m = k * n_cell_dofs + vertex_dofs[q];
             condensed(dofs[m], [&](const types::global_dof_index j, const double c) {
               auto &row = rows_here[j];
-              columns.push_back(static_cast<double>(j));
               if (one_sided[i] > 0)
                 row[0] = 1;
               for (unsigned int d = 0; d < dim; ++d)
-                {
-                  columns.push_back(c * gradient[m * dim + d]);
-                  row[1 + d] += c * (shape[m] * G[3 * i + d] - weight[k] * gradient[m * dim + d]);
-                }
+                row[1 + d] += c * (shape[m] * G[3 * i + d] - weight[k] * gradient[m * dim + d]);
+              if (!unknown)
+                return;
+              columns.push_back(static_cast<double>(j));
+              for (unsigned int d = 0; d < dim; ++d)
+                columns.push_back(c * gradient[m * dim + d]);
               columns[count] += 1;
             });
           }
       }
     // - int over the PD cells of grad N_a (2-point Gauss is exact for the Q1 gradient), at every
-    // vertex of this rank's PD cells that has a dof (whether it is a row is known once all columns
-    // are in). A PD cell has no dofs of its own (FE_Nothing): a vertex's dof is the one its element
-    // cells (owned or ghost: the ghost layer holds every cell at an owned cell's vertex) give it,
-    // and a vertex touched only by PD cells has none and is no row.
+    // node row of this rank's PD cells (whether it is a row is known once all columns are in). A
+    // PD cell has no dofs of its own (FE_Nothing): a vertex's dof is the one its element cells
+    // (owned or ghost: the ghost layer holds every cell at an owned cell's vertex) give it.
     {
-      const auto   &dh      = fe.get_dof_handler();
-      const auto   &element = dh.get_fe(0);
       FEValues<dim> values(fe.get_mapping(), element, QGauss<dim>(2), update_gradients | update_JxW_values);
-      std::vector<types::global_dof_index>               cell_dofs(n_cell_dofs);
-      std::map<unsigned int, types::global_dof_index>    vertex_dof; // vertex index -> component-0 dof
-      for (const auto &cell : dh.active_cell_iterators())
-        if (!cell->is_artificial() && fe.is_element_cell(cell))
-          {
-            cell->get_dof_indices(cell_dofs);
-            for (const auto v : cell->vertex_indices())
-              vertex_dof.emplace(cell->vertex_index(v), cell_dofs[element.component_to_system_index(0, v)]);
-          }
-      // N_a is the shape function of the mesh of elements alone: a hanging vertex of a refined
-      // face that has no dof (only PD cells touch it) follows the coarse face's corners with the
-      // d-linear weights there, as a hanging node of that mesh would (the rows of its masters
-      // take its share).
-      constexpr unsigned int face_vertices = GeometryInfo<dim - 1>::vertices_per_cell;
-      std::map<unsigned int, std::vector<std::pair<unsigned int, double>>> hanging_vertex;
-      for (const auto &cell : dh.active_cell_iterators())
-        if (!cell->is_artificial())
-          for (const auto f : cell->face_indices())
-            {
-              if (cell->at_boundary(f) || !cell->face(f)->has_children())
-                continue;
-              const auto face = cell->face(f);
-              for (unsigned int k = 0; k < face->n_children(); ++k)
-                for (unsigned int j = 0; j < face_vertices; ++j)
-                  {
-                    const unsigned int vertex = face->child(k)->vertex_index(j);
-                    if (j == k || vertex_dof.count(vertex) || hanging_vertex.count(vertex))
-                      continue;
-                    Point<dim - 1> ref;
-                    for (unsigned int d = 0; d + 1 < dim; ++d)
-                      ref[d] = 0.5 * (GeometryInfo<dim - 1>::unit_cell_vertex(k)[d] +
-                                      GeometryInfo<dim - 1>::unit_cell_vertex(j)[d]);
-                    auto &masters = hanging_vertex[vertex];
-                    for (unsigned int i = 0; i < face_vertices; ++i)
-                      if (const double w = GeometryInfo<dim - 1>::d_linear_shape_function(ref, i); w != 0.0)
-                        masters.emplace_back(face->vertex_index(i), w);
-                  }
-            }
       for (const auto &cell : dh.active_cell_iterators())
         {
           if (!cell->is_locally_owned() || region.fe_cell.empty() || region.fe_cell[cell->active_cell_index()])
@@ -542,40 +648,24 @@ namespace shard::coupling
           values.reinit(typename Triangulation<dim>::cell_iterator(cell)); // geometry only
           for (const auto v : cell->vertex_indices())
             {
-              const unsigned int q   = element.component_to_system_index(0, v);
-              auto               add = [&](const types::global_dof_index dof, const double weight) {
-                condensed(dof, [&](const types::global_dof_index j, const double c) {
-                  auto &row = rows_here[j];
-                  for (const auto p : values.quadrature_point_indices())
-                    {
-                      const auto g = values.shape_grad_component(q, p, 0);
-                      for (unsigned int d = 0; d < dim; ++d)
-                        row[1 + d] -= weight * c * g[d] * values.JxW(p);
-                    }
-                });
-              };
-              if (const auto it = vertex_dof.find(cell->vertex_index(v)); it != vertex_dof.end())
-                add(it->second, 1.0);
-              else if (const auto h = hanging_vertex.find(cell->vertex_index(v)); h != hanging_vertex.end())
-                for (const auto &[corner, w] : h->second)
-                  if (const auto m = vertex_dof.find(corner); m != vertex_dof.end())
-                    add(m->second, w);
+              const unsigned int q = element.component_to_system_index(0, v);
+              rows_of_vertex(cell->vertex_index(v), [&](const types::global_dof_index j, const double c) {
+                auto &row = rows_here[j];
+                for (const auto p : values.quadrature_point_indices())
+                  {
+                    const auto g = values.shape_grad_component(q, p, 0);
+                    for (unsigned int d = 0; d < dim; ++d)
+                      row[1 + d] -= c * g[d] * values.JxW(p);
+                  }
+              });
             }
         }
     }
-    for (const auto &[dof, row] : rows_here)
-      {
-        partial.push_back(static_cast<double>(dof));
-        partial.insert(partial.end(), row.begin(), row.end());
-      }
 
-    // Every rank's share, in rank order.
-    std::vector<std::vector<double>> all_columns{columns}, all_partial{partial};
+    // Every rank's columns, in rank order; the rows are the dofs they reach.
+    std::vector<std::vector<double>> all_columns{columns};
     if (pd.distributed())
-      {
-        all_columns = Utilities::MPI::all_gather(comm, columns);
-        all_partial = Utilities::MPI::all_gather(comm, partial);
-      }
+      all_columns = Utilities::MPI::all_gather(comm, columns);
     // Walk a rank's columns: fn(column offset of the entries, number of entries).
     auto for_each_column = [](const std::vector<double> &c, const auto &fn) {
       for (std::size_t o = 0; o + 1 < c.size();)
@@ -603,7 +693,22 @@ namespace shard::coupling
       for (auto &[dof, index] : row)
         index = next++;
     }
+    // Every rank's partial right-hand sides of those rows.
+    for (const auto &[dof, part] : rows_here)
+      if (row.count(dof))
+        {
+          partial.push_back(static_cast<double>(dof));
+          partial.insert(partial.end(), part.begin(), part.end());
+        }
+    std::vector<std::vector<double>> all_partial{partial};
+    if (pd.distributed())
+      all_partial = Utilities::MPI::all_gather(comm, partial);
     const std::size_t            n_rows = row.size();
+    if (n_columns == 0) // no changed cell reaches a tied particle: every weight stays
+      {
+        corr.rows = corr.columns = 0, corr.residual = 0, corr.iterations = 0;
+        return;
+      }
     std::vector<Eigen::Vector3d> r(n_rows, Eigen::Vector3d::Zero());
     std::vector<std::uint8_t>    skip(n_rows, 0);
     for (const auto &part : all_partial)
@@ -648,13 +753,19 @@ namespace shard::coupling
     const Eigen::VectorXd dw = cgls.solve(rhs);
     corr.iterations          = static_cast<unsigned int>(cgls.iterations());
     corr.rows     = n_rows;
+    corr.columns  = n_columns;
     corr.residual = rhs.norm() > 0 ? (B * dw - rhs).norm() / rhs.norm() : 0.0;
-    double largest = 0;
+    // w = beta V + dw, the correction dw kept with the particle (a state field of the particle
+    // system: a checkpoint restores it, and w from it, bit for bit).
+    auto  &correction = pd.weight_corrections();
+    double largest    = 0;
     for (std::size_t k = 0; k < nt; ++k)
       {
-        const double change = dw[static_cast<Eigen::Index>(first_column + k)];
-        weight[k] += change;
-        largest = std::max(largest, std::abs(change) / pd.particles().volume[tied_index[k]]);
+        const auto i = tied_index[k];
+        if (column_of[k] >= 0)
+          correction[i] += dw[static_cast<Eigen::Index>(first_column + static_cast<std::size_t>(column_of[k]))];
+        weight[k] = region.beta[i] * pd.particles().volume[i] + correction[i];
+        largest   = std::max(largest, std::abs(correction[i]) / pd.particles().volume[i]);
       }
     corr.max_change = Utilities::MPI::max(largest, comm);
   }

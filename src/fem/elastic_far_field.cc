@@ -238,24 +238,16 @@ namespace shard::fem
   void
   ElasticFarField<dim>::constrain_under_cells_without_elements()
   {
-    // deal.II leaves the hanging nodes of a refined face free where FE_Nothing takes part: a
-    // coarse cell without elements over refined element cells (FE_Q against a non-dominating
-    // FE_Nothing has no requirements), and a coarse element over children of both kinds. Free,
-    // they make the element field discontinuous across the face, a discretisation no mesh of
-    // elements alone has (the V4 patch test showed it: ghost forces of 2.6 E eps dx^2 at the
-    // coarse corners). They are constrained here as a coarse element constrains them: to the
-    // corners of the coarse face, with the Q1 (d-linear) weights at the node (isotropic
-    // refinement: child k of a face holds its vertex k, in the face's own lexicographic frame).
-    std::map<unsigned int, std::array<types::global_dof_index, dim>> vertex_dofs;
-    std::vector<types::global_dof_index>                            cell_dofs(fe.n_dofs_per_cell());
-    for (const auto &cell : dof_handler.active_cell_iterators())
-      if (!cell->is_artificial() && is_element_cell(cell))
-        {
-          cell->get_dof_indices(cell_dofs);
-          for (const auto v : cell->vertex_indices())
-            for (unsigned int c = 0; c < dim; ++c)
-              vertex_dofs[cell->vertex_index(v)][c] = cell_dofs[fe.component_to_system_index(c, v)];
-        }
+    // deal.II leaves the hanging nodes of a refined face free where a coarse cell without
+    // elements lies over refined element cells (FE_Q against a non-dominating FE_Nothing has no
+    // requirements; a coarse element over children of both kinds it constrains itself:
+    // unit.fem HangingNodesUnderCellsWithoutElements). Free, the fine nodes make the element
+    // field, extended into the PD cell, other than that cell's Q1 field, which is what the
+    // coupling's consistency correction integrates there. They are constrained here as a coarse
+    // element constrains them: to the corners of the coarse face, with the Q1 (d-linear) weights
+    // at the node (isotropic refinement: child k of a face holds its vertex k, in the face's own
+    // lexicographic frame). A node deal.II constrained keeps its line.
+    const auto vertex_dofs = this->vertex_dofs();
     constexpr unsigned int face_vertices = GeometryInfo<dim - 1>::vertices_per_cell;
     for (const auto &cell : dof_handler.active_cell_iterators())
       {
@@ -305,6 +297,23 @@ namespace shard::fem
                 }
           }
       }
+  }
+
+  template <int dim>
+  std::map<unsigned int, std::array<types::global_dof_index, dim>>
+  ElasticFarField<dim>::vertex_dofs() const
+  {
+    std::map<unsigned int, std::array<types::global_dof_index, dim>> out;
+    std::vector<types::global_dof_index>                            cell_dofs(fe.n_dofs_per_cell());
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (!cell->is_artificial() && is_element_cell(cell))
+        {
+          cell->get_dof_indices(cell_dofs);
+          for (const auto v : cell->vertex_indices())
+            for (unsigned int c = 0; c < dim; ++c)
+              out[cell->vertex_index(v)][c] = cell_dofs[fe.component_to_system_index(c, v)];
+        }
+    return out;
   }
 
   template <int dim>
@@ -377,19 +386,13 @@ namespace shard::fem
           old[k].copy_locally_owned_data_from(*state[k]);
           old[k].update_ghost_values();
         }
-      std::vector<types::global_dof_index> cell_dofs(fe.n_dofs_per_cell());
-      for (const auto &cell : dof_handler.active_cell_iterators())
-        if (!cell->is_artificial() && is_element_cell(cell))
-          {
-            cell->get_dof_indices(cell_dofs);
-            for (const auto vertex : cell->vertex_indices())
-              {
-                auto &x = at_vertex[cell->vertex_index(vertex)];
-                for (unsigned int c = 0; c < dim; ++c)
-                  for (unsigned int k = 0; k < n_state; ++k)
-                    x[k * dim + c] = old[k][cell_dofs[fe.component_to_system_index(c, vertex)]];
-              }
-          }
+      for (const auto &[vertex, dofs] : vertex_dofs())
+        {
+          auto &x = at_vertex[vertex];
+          for (unsigned int c = 0; c < dim; ++c)
+            for (unsigned int k = 0; k < n_state; ++k)
+              x[k * dim + c] = old[k][dofs[c]];
+        }
     }
     std::size_t to_particles = 0, to_elements = 0;
     for (const auto &cell : tria.active_cell_iterators())

@@ -644,10 +644,14 @@ namespace shard::pd
       }
     beta = std::move(beta_);
     tied = std::move(tied_);
-    // Fields from now on (set-up data of the coupled model: the registry sizes, reorders and
-    // packs them with the others).
+    weight_correction.assign(n, 0.0);
+    // Fields from now on (the registry sizes, reorders and packs them with the others). beta is
+    // set-up data of the coupled model (a function of the geometry); the tied flags and the
+    // weight corrections are state: cell roles can change during a run (CoupledSystem::rebuild),
+    // and a checkpoint must give them back.
     fields.add("beta", beta, 1, FieldRole::reference, 1.0);
-    fields.add("tied", tied, 1, FieldRole::reference, 0.0);
+    fields.add("tied", tied, 1, FieldRole::state, 0.0);
+    fields.add("weight correction", weight_correction, 1, FieldRole::state, 0.0);
   }
 
   void

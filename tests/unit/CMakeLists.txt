@@ -48,12 +48,14 @@ set_tests_properties(unit.pd_mpi.mpi3 PROPERTIES LABELS "unit;mpi" PROCESSORS 2
   WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 # The coupled model (issue 5): blending, exact mass split, patch test, energy.
 shard_add_gtest(unit.coupling LABELS unit SOURCES test_coupling.cc)
-# The suite takes ~7 min on one core: two of its slowest groups run as their own CTest entries so
+# The suite takes ~7 min on one core: three of its slowest groups run as their own CTest entries so
 # that `ctest -j2` spreads it; unit.coupling runs the rest (and any test added later).
 set(_coupling_layers "Coupling.HangingNodesInTheLayer:Coupling.EnergyOfAFreeVibration")
 set(_coupling_waves "Coupling.WaveThroughTheLayersV3*")
-set_tests_properties(unit.coupling PROPERTIES ENVIRONMENT "GTEST_FILTER=-Long*:${_coupling_layers}:${_coupling_waves}")
-foreach(_group layers waves)
+set(_coupling_roles "Coupling.RebuildCorrectsTheChangedCellsOnly:Coupling.RestartAfterAChangeOfRoles")
+set_tests_properties(unit.coupling PROPERTIES ENVIRONMENT
+                     "GTEST_FILTER=-Long*:${_coupling_layers}:${_coupling_waves}:${_coupling_roles}")
+foreach(_group layers waves roles)
   add_test(NAME unit.coupling.${_group} COMMAND unit.coupling --gtest_filter=${_coupling_${_group}})
   set_tests_properties(unit.coupling.${_group} PROPERTIES LABELS unit WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
 endforeach()

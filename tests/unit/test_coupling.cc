@@ -15,6 +15,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <array>
 #include <functional>
 #include <memory>
@@ -64,14 +65,15 @@ namespace
     /// contact is on when it is given.
     CoupledT(const std::string &text, const Vector3d &lower, const Vector3d &upper, const double dx_,
              const double layers, const coupling::Profile profile, const bool consistent = true,
-             const std::function<void(coupling::BlendedRegion &)> &add = {}, const bool roles = true)
+             const std::function<void(coupling::BlendedRegion &)> &add = {}, const bool roles = true,
+             const std::function<void(CoupledT &)> &before_far_field = {}, const std::string &restart_mesh = "")
       : input(shard::testing::parse(text))
       , tria(MPI_COMM_WORLD)
       , L(0)
       , dx(dx_)
       , delta(3.015 * dx_)
     {
-      io::create_mesh(input, tria);
+      io::create_mesh(input, tria, restart_mesh);
       coupling::Blending b;
       b.core.kind  = pd::Shape::Kind::box;
       b.core.lower = lower;
@@ -98,6 +100,8 @@ namespace
                                                    MPI_COMM_NULL);
       region.assign_roles(pd->families());
       pd->set_blending(region.beta, region.tied);
+      if (before_far_field) // e.g. other cell roles (BlendedRegion::set_roles, PeridynamicSystem::set_tied)
+        before_far_field(*this);
       // As the coupled model: PD cells without elements (FE_Nothing); `roles` = false keeps their
       // inert, massless dofs (the form before issue 14, for comparison).
       const fem::PointWeight<dim> weight = [this](const unsigned int cell, const Point<dim> &) {
@@ -514,6 +518,222 @@ TEST(Coupling, RigidTranslationThroughSwitches)
   EXPECT_EQ(c.fe->n_dofs(), mesh_dofs - 3 * pd_only);
 }
 
+// Issue 14: the consistency correction after a change of roles. In the V4 cube (linear layer of
+// 2 horizons) the PD cells of the slab nearest x = 0 get their elements back (their particles
+// tied). Three systems with the new roles:
+//   a rebuild that solves over all tied particles (CorrectionScope::all) must equal a fresh
+//   set-up with those roles (T8): the same dofs, tied particles and weights (to round-off: the
+//   same equations in the same order);
+//   the default rebuild solves only for the tied particles that reach a node of a changed cell:
+//   fewer unknowns, the weights of the particles whose cells share no vertex with a changed cell
+//   exactly kept, and the patch test still within the V4 target (1e-2 E eps dx^2), with no force
+//   away from the layer. Switching the slab back: over all, the set-up's weights; locally (from
+//   the fresh system), the V4 target again.
+TEST(Coupling, RebuildCorrectsTheChangedCellsOnly)
+{
+  const double L = 18e-3, core_half = 3e-3;
+  auto cube = [&](const std::function<void(Coupled &)> &hook) {
+    return std::make_unique<Coupled>(
+      shard::testing::box(3, "0.018, 0.018, 0.018", "18, 18, 18", 1e-3, 1, "assembled") + shard::testing::steel(),
+      Vector3d::Constant(0.5 * L - core_half), Vector3d::Constant(0.5 * L + core_half), 0.5e-3, 2.0,
+      coupling::Profile::linear, true, std::function<void(coupling::BlendedRegion &)>{}, true, hook);
+  };
+  auto local = cube({}), all = cube({});
+  const std::vector<std::uint8_t> initial = local->region.fe_cell;
+  double                          x0      = L;
+  for (const auto &cell : local->tria.active_cell_iterators())
+    if (!initial[cell->active_cell_index()])
+      x0 = std::min(x0, cell->center()[0]);
+  std::vector<std::uint8_t> roles = initial;
+  std::set<unsigned int>    changed_vertices;
+  std::size_t               n_changed = 0;
+  for (const auto &cell : local->tria.active_cell_iterators())
+    if (!initial[cell->active_cell_index()] && cell->center()[0] < x0 + 0.5e-3)
+      {
+        roles[cell->active_cell_index()] = 1, ++n_changed;
+        for (const auto v : cell->vertex_indices())
+          changed_vertices.insert(cell->vertex_index(v));
+      }
+  ASSERT_GT(n_changed, 0u);
+  const std::size_t pd_cells = std::count(initial.begin(), initial.end(), 0);
+  const auto fresh = cube([&](Coupled &c) {
+    c.region.set_roles(roles, *c.pd);
+    c.pd->set_tied(c.region.tied);
+  });
+
+  // The weights before, by particle (the local numbering does not change in a rebuild).
+  auto weights = [](const Coupled &c) {
+    std::map<std::int32_t, double> w;
+    for (std::size_t k = 0; k < c.system->n_tied(); ++k)
+      w[c.system->tied_particle(k)] = c.system->subtraction_weight(k);
+    return w;
+  };
+  const auto before = weights(*local);
+  const auto full_initial = local->system->correction();
+  local->region.set_roles(roles, *local->pd);
+  all->region.set_roles(roles, *all->pd);
+  const auto rl = local->system->rebuild(local->region);
+  const auto ra = all->system->rebuild(all->region, coupling::CorrectionScope::all);
+  const auto &cl = local->system->correction(), &ca = all->system->correction(), &cf = fresh->system->correction();
+  std::printf("  %zu of %zu PD cells to FE: dofs %u -> %u, tied %zu -> %zu; correction unknowns (rows): fresh %zu (%zu), "
+              "rebuild over all %zu (%zu), local %zu (%zu); residual fresh %.2e, local %.2e; at set-up %zu (%zu)\n",
+              n_changed, pd_cells, static_cast<unsigned>(rl.roles.dofs_before), static_cast<unsigned>(rl.roles.dofs_after),
+              before.size(), rl.n_tied, cf.columns, cf.rows, ca.columns, ca.rows, cl.columns, cl.rows, cf.residual,
+              cl.residual, full_initial.columns, full_initial.rows);
+
+  // T8: the rebuild over all tied particles is a fresh set-up.
+  ASSERT_EQ(all->fe->n_dofs(), fresh->fe->n_dofs());
+  ASSERT_EQ(all->system->n_tied(), fresh->system->n_tied());
+  ASSERT_EQ(local->system->n_tied(), fresh->system->n_tied());
+  EXPECT_EQ(ra.n_tied, fresh->system->n_tied());
+  EXPECT_EQ(ca.columns, cf.columns);
+  EXPECT_EQ(ca.rows, cf.rows);
+  const auto wf = weights(*fresh), wa = weights(*all), wl = weights(*local);
+  double     largest = 0, worst_all = 0;
+  for (const auto &[i, w] : wf)
+    {
+      ASSERT_EQ(wa.count(i), 1u);
+      ASSERT_EQ(wl.count(i), 1u);
+      largest   = std::max(largest, std::abs(w));
+      worst_all = std::max(worst_all, std::abs(wa.at(i) - w));
+    }
+  EXPECT_LE(worst_all, 1e-12 * largest);
+
+  // The local correction: fewer unknowns, the weights away from the change kept exactly.
+  EXPECT_LT(cl.columns, ca.columns / 2);
+  std::vector<std::uint8_t> near_change(local->tria.n_active_cells(), 0);
+  for (const auto &c : local->tria.active_cell_iterators())
+    for (const auto v : c->vertex_indices())
+      near_change[c->active_cell_index()] |= changed_vertices.count(c->vertex_index(v)) > 0 ? 1 : 0;
+  std::size_t kept = 0, away = 0;
+  for (const auto &[i, w] : before)
+    {
+      if (near_change[local->region.host_cell[i]])
+        continue;
+      ++away;
+      kept += wl.at(i) == w ? 1 : 0;
+    }
+  std::printf("  tied particles whose cell shares no vertex with a changed cell: %zu, weight kept exactly: %zu\n", away,
+              kept);
+  EXPECT_GT(away, before.size() / 2);
+  EXPECT_EQ(kept, away);
+
+  // The V4 patch test (once per system: it leaves the particles' incremental law state behind).
+  const auto ga = patch_test(*all), gl = patch_test(*local);
+  std::printf("  V4 layer after the change: rebuild over all (= fresh) %.4e, local %.4e; away from the layer %.1e / "
+              "%.1e; free particles %.1e / %.1e\n",
+              ga.layer, gl.layer, ga.far, gl.far, ga.core, gl.core);
+  EXPECT_LE(gl.layer, 1e-2);
+  for (const auto &g : {ga, gl})
+    {
+      EXPECT_LE(g.far, 1e-10);
+      EXPECT_LE(g.core, 1e-10);
+    }
+
+  // And back, the slab PD again: a solve over all gives the set-up's weights; the local one,
+  // from the fresh system with the slab FE, the V4 target.
+  all->region.set_roles(initial, *all->pd);
+  all->system->rebuild(all->region, coupling::CorrectionScope::all);
+  fresh->region.set_roles(initial, *fresh->pd);
+  const auto back = fresh->system->rebuild(fresh->region);
+  const auto wb = weights(*all), wfb = weights(*fresh);
+  double     worst_back = 0, worst_local = 0;
+  for (const auto &[i, w] : before)
+    {
+      worst_back  = std::max(worst_back, std::abs(wb.at(i) - w));
+      worst_local = std::max(worst_local, std::abs(wfb.at(i) - w));
+    }
+  const auto &cb = fresh->system->correction();
+  const auto  gb = patch_test(*fresh);
+  std::printf("  back to the initial roles: tied %zu (%zu at set-up); over all: max |w - w(set-up)| / max |w| = %.2e; "
+              "local: %zu unknowns (%zu rows), max |w - w(set-up)| / max |w| = %.2e, V4 layer %.4e, away %.1e\n",
+              back.n_tied, before.size(), worst_back / largest, cb.columns, cb.rows, worst_local / largest, gb.layer,
+              gb.far);
+  EXPECT_EQ(back.n_tied, before.size());
+  EXPECT_LE(worst_back, 1e-12 * largest);
+  EXPECT_LT(cb.columns, ca.columns / 2);
+  EXPECT_LE(gb.layer, 1e-2);
+  EXPECT_LE(gb.far, 1e-10);
+  EXPECT_LE(gb.core, 1e-10);
+}
+
+// Issue 14: a checkpoint after a change of roles. A free cube vibrating (the V5 field) has all
+// its PD cells turned FE at step 5 (a local correction) and is saved at step 8 (particles: their
+// tied flags and weight corrections with the other state fields; the far field through
+// Triangulation::save). A system built again from the deck, which has the deck's roles, takes
+// the saved roles and weights from the checkpoint (CoupledSystem::restore) and must continue as
+// the uninterrupted run did, bit for bit over 6 more steps: the nodes' and particles' u and v,
+// the weights, the energy.
+TEST(Coupling, RestartAfterAChangeOfRoles)
+{
+  const std::string folder = "output/restart_after_roles";
+  std::filesystem::remove_all(folder);
+  std::filesystem::create_directories(folder);
+  auto make = [](const std::string &mesh) {
+    return std::make_unique<Coupled>(
+      shard::testing::box(3, "0.03, 0.03, 0.03", "15, 15, 15", 1e-3, 1, "assembled") + shard::testing::steel(),
+      Vector3d::Constant(7.5e-3), Vector3d::Constant(22.5e-3), 1e-3, 2.0, coupling::Profile::cubic, true,
+      std::function<void(coupling::BlendedRegion &)>{}, true, std::function<void(Coupled &)>{}, mesh);
+  };
+  auto       a = make("");
+  const auto initial = a->region.fe_cell;
+  const std::vector<std::uint8_t> all(initial.size(), 1);
+  a->set_velocity([](const Vector3d &x) {
+    const double s = std::sin(M_PI * x[0] / 0.03) * std::sin(M_PI * x[1] / 0.03) * std::sin(M_PI * x[2] / 0.03);
+    return Vector3d(0.2 * s, -0.1 * s, 0.3 * s);
+  });
+  time::VelocityVerlet ia(*a->system);
+  ia.initialise(0.0);
+  const double dt = 0.5 * a->system->stable_time_step();
+  for (int k = 1; k <= 8; ++k)
+    {
+      ia.step(dt);
+      if (k == 5)
+        {
+          a->region.set_roles(all, *a->pd);
+          a->system->rebuild(a->region);
+        }
+    }
+  ASSERT_GT(std::count(initial.begin(), initial.end(), 0), 0);
+  a->pd->save_checkpoint(folder);
+  const auto scalars = a->fe->save_checkpoint(folder + "/mesh");
+  const double t = ia.time(), E0 = ia.initial_stored_energy();
+  const unsigned long steps = ia.n_steps();
+  for (int k = 0; k < 6; ++k)
+    ia.step(dt);
+
+  auto b = make(folder + "/mesh");
+  EXPECT_NE(b->fe->n_dofs(), a->fe->n_dofs()); // the deck's roles
+  b->pd->load_checkpoint(folder);
+  EXPECT_TRUE(b->system->restore(b->region));
+  b->fe->load_checkpoint(scalars);
+  EXPECT_EQ(b->region.fe_cell, all);
+  ASSERT_EQ(b->fe->n_dofs(), a->fe->n_dofs());
+  ASSERT_EQ(b->system->n_tied(), a->system->n_tied());
+  for (std::size_t k = 0; k < a->system->n_tied(); ++k)
+    {
+      ASSERT_EQ(b->system->tied_particle(k), a->system->tied_particle(k));
+      ASSERT_EQ(b->system->subtraction_weight(k), a->system->subtraction_weight(k));
+    }
+  time::VelocityVerlet ib(*b->system);
+  ib.restore(t, steps, E0);
+  for (int k = 0; k < 6; ++k)
+    ib.step(dt);
+  std::size_t differ = 0;
+  for (types::global_dof_index g = 0; g < a->fe->n_dofs(); ++g)
+    differ += a->fe->displacement()[g] != b->fe->displacement()[g] || a->fe->velocity()[g] != b->fe->velocity()[g];
+  for (std::size_t i = 0; i < a->pd->size(); ++i)
+    for (int d = 0; d < 3; ++d)
+      differ += a->pd->u[d][i] != b->pd->u[d][i] || a->pd->v[d][i] != b->pd->v[d][i];
+  std::printf("  restart after a change of roles (%u dofs, %zu tied): %zu values differ after 6 steps; energy %.17g / "
+              "%.17g\n",
+              static_cast<unsigned>(a->fe->n_dofs()), a->system->n_tied(), differ, a->system->energies().total(),
+              b->system->energies().total());
+  EXPECT_EQ(differ, 0u);
+  EXPECT_EQ(a->system->energies().total(), b->system->energies().total());
+  EXPECT_GT(a->system->energies().kinetic, 0.0);
+}
+
 namespace
 {
   /// V5: a free coupled cube (30 mm, h = 2 mm, dx = 1 mm, cubic layer of 2 horizons) set
@@ -757,21 +977,25 @@ namespace
 
 namespace
 {
-  /// Both profiles, 2 and 3 horizons: the incident peak above `incident`, the transmitted peak
-  /// within 2 %, and (when `reflected` > 0) the reflection at most `reflected` of the incident.
+  using Layer = std::pair<coupling::Profile, double>; ///< profile, width in horizons
+  const std::vector<Layer> all_layers{
+    {coupling::Profile::linear, 2.0}, {coupling::Profile::linear, 3.0}, {coupling::Profile::cubic, 2.0}, {coupling::Profile::cubic, 3.0}};
+
+  /// The layers given (default: both profiles, 2 and 3 horizons): the incident peak above
+  /// `incident`, the transmitted peak within 2 %, and (when `reflected` > 0) the reflection at
+  /// most `reflected` of the incident.
   template <int dim>
   void
-  check_waves(const WaveCase &w, const double incident, const double reflected)
+  check_waves(const WaveCase &w, const double incident, const double reflected, const std::vector<Layer> &layer_set = all_layers)
   {
-    for (const auto profile : {coupling::Profile::linear, coupling::Profile::cubic})
-      for (const double layers : {2.0, 3.0})
-        {
-          const auto r = wave_through_layers<dim>(w, profile, layers, true);
-          EXPECT_GT(r.incident, incident);
-          if (reflected > 0)
-            EXPECT_LE(r.reflected, reflected);
-          EXPECT_LT(std::abs(r.transmitted), 0.02);
-        }
+    for (const auto &[profile, layers] : layer_set)
+      {
+        const auto r = wave_through_layers<dim>(w, profile, layers, true);
+        EXPECT_GT(r.incident, incident);
+        if (reflected > 0)
+          EXPECT_LE(r.reflected, reflected);
+        EXPECT_LT(std::abs(r.transmitted), 0.02);
+      }
   }
 
   // The smooth pulse of V3 (docs/validation.md: so that PD dispersion does not dominate): a 6 us
@@ -783,7 +1007,14 @@ namespace
 TEST(Coupling, WaveThroughTheLayersV3)
 {
   // The issue's targets, asserted: reflected at most 1 % of the incident, transmitted within 2 %.
-  check_waves<3>(smooth_pulse, 0.9, 0.01);
+  // The default suite runs the narrow linear and the wide cubic layer in 3D (each profile and
+  // width once; 2D runs all four); LongCoupling.WaveThroughTheLayersV3OtherLayers the other two.
+  check_waves<3>(smooth_pulse, 0.9, 0.01, {{coupling::Profile::linear, 2.0}, {coupling::Profile::cubic, 3.0}});
+}
+
+TEST(LongCoupling, WaveThroughTheLayersV3OtherLayers)
+{
+  check_waves<3>(smooth_pulse, 0.9, 0.01, {{coupling::Profile::linear, 3.0}, {coupling::Profile::cubic, 2.0}});
 }
 
 TEST(Coupling, WaveThroughTheLayersV3In2D)

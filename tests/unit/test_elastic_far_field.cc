@@ -12,6 +12,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <algorithm>
+#include <set>
 #include <map>
 #include <random>
 
@@ -396,6 +398,94 @@ TEST(ElasticFarField, RolesKeepAnAffineField)
   EXPECT_EQ(field.stable_time_step(), dt0);
   EXPECT_NEAR(field.total_mass(), M, 1e-12 * M);
   EXPECT_NEAR(field.energies().strain, exact, 1e-10 * exact);
+}
+
+// Issue 14: hanging nodes where FE_Nothing takes part, on the face x = 10 mm between the refined
+// corner cell of refined_box (3D; children of 5 mm) and the coarse cell at x in [10, 20] mm.
+//   (a) The coarse cell has no elements, the children all have theirs. deal.II's hanging-node
+//       constraints leave the fine nodes on the face free (FE_Q against a non-dominating
+//       FE_Nothing has no requirements); the far field constrains them to the coarse face's
+//       corners as a coarse element would (ElasticFarField::constrain_under_cells_without_elements),
+//       so that the element field, extended into the PD cell, is its Q1 field: what the coupling's
+//       consistency correction integrates there.
+//   (b) The coarse cell keeps its elements and the children on the face with y < 5 mm have none:
+//       deal.II constrains the fine nodes itself, and the far field's constraints are its.
+// Asserted: every fine node on the face that is not a coarse corner is constrained, the
+// constraint reproduces every affine field (weights summing to 1, the weighted corners at the
+// node), and deal.II alone leaves some free in (a) (12 of 15 dofs: it constrains only the edge
+// node it shares with a coarse element across y = 10 mm) and none in (b).
+TEST(ElasticFarField, HangingNodesUnderCellsWithoutElements)
+{
+  if (Utilities::MPI::n_mpi_processes(comm) > 1)
+    GTEST_SKIP() << "the support points of the masters are checked on one rank";
+  const io::Input deck = parse(refined_box(3, 1, "assembled"));
+  const double    h    = 1e-3;
+  for (const bool coarse_pd : {true, false})
+    {
+      parallel::distributed::Triangulation<3> tria(comm);
+      io::create_mesh(deck, tria);
+      std::vector<std::uint8_t> roles(tria.n_active_cells(), 1);
+      for (const auto &cell : tria.active_cell_iterators())
+        {
+          const auto c = cell->center();
+          if (coarse_pd ? (c[0] > 10 * h && c[0] < 20 * h && c[1] < 10 * h) : (c[0] > 5 * h && c[0] < 10 * h && c[1] < 5 * h))
+            roles[cell->active_cell_index()] = 0;
+        }
+      ASSERT_EQ(std::count(roles.begin(), roles.end(), 0), coarse_pd ? 1 : 2);
+      fem::ElasticFarField<3> field(deck, tria, fem::elastic_materials(deck, 3), {}, roles);
+      const auto             &dh = field.get_dof_handler();
+      std::map<types::global_dof_index, Point<3>> points;
+      DoFTools::map_dofs_to_support_points(MappingQ<3>(1), dh, points);
+
+      std::set<types::global_dof_index> on_face;
+      for (const auto &[dof, x] : points)
+        {
+          const bool face   = std::abs(x[0] - 10 * h) < 1e-9 && x[1] < 10 * h + 1e-9 && x[2] < 10 * h + 1e-9;
+          const bool corner = (std::abs(x[1]) < 1e-9 || std::abs(x[1] - 10 * h) < 1e-9) &&
+                              (std::abs(x[2]) < 1e-9 || std::abs(x[2] - 10 * h) < 1e-9);
+          if (face && !corner)
+            on_face.insert(dof);
+        }
+      const auto               &constraints = field.get_hanging_constraints();
+      AffineConstraints<double> dealii_only;
+      dealii_only.reinit(DoFTools::extract_locally_relevant_dofs(dh));
+      DoFTools::make_hanging_node_constraints(dh, dealii_only);
+      dealii_only.close();
+      std::size_t constrained = 0, by_dealii = 0, same = 0;
+      double      worst = 0;
+      for (const auto g : on_face)
+        {
+          by_dealii += dealii_only.is_constrained(g) ? 1 : 0;
+          const auto *entries = constraints.get_constraint_entries(g);
+          if (!entries)
+            continue;
+          ++constrained;
+          double   sum = 0;
+          Point<3> at;
+          for (const auto &[j, w] : *entries)
+            {
+              sum += w;
+              at += w * points.at(j);
+            }
+          worst = std::max({worst, std::abs(sum - 1), at.distance(points.at(g)) / h});
+          if (const auto *theirs = dealii_only.get_constraint_entries(g))
+            same += *theirs == *entries ? 1 : 0;
+        }
+      std::printf("  (%s) %zu fine nodes on the coarse face (dofs): %zu constrained, by deal.II alone %zu (%zu the same); "
+                  "worst affine error %.1e\n",
+                  coarse_pd ? "coarse cell without elements" : "fine cells without elements", on_face.size(), constrained,
+                  by_dealii, same, worst);
+      // (a) the face centre and four edge midpoints; (b) the fourth midpoint (y = 0) touches only
+      // cells without elements and is no node. 3 components each.
+      EXPECT_EQ(on_face.size(), 3u * (coarse_pd ? 5 : 4));
+      EXPECT_EQ(constrained, on_face.size());
+      if (coarse_pd)
+        EXPECT_LT(by_dealii, on_face.size());
+      else
+        EXPECT_EQ(by_dealii, on_face.size());
+      EXPECT_EQ(same, by_dealii); // where deal.II constrains a node, the far field keeps its line
+      EXPECT_LE(worst, 1e-12);
+    }
 }
 
 TEST(ElasticFarField, StableStepBoundsTheHighestFrequency)

@@ -102,6 +102,13 @@ namespace shard::coupling
     double          energy_before = 0; ///< total energy before (the caller compares energies() after)
   };
 
+  /// Which tied particles a rebuild solves the consistency correction for.
+  enum class CorrectionScope
+  {
+    changed_cells, ///< those that reach a node of a cell whose role changed (the rest keep their weights)
+    all            ///< all of them, from w = beta V: the weights a fresh set-up with these roles has
+  };
+
   template <int dim>
   class CoupledSystem : public time::ExplicitSystem
   {
@@ -117,11 +124,24 @@ namespace shard::coupling
     /// Rebuild after a change of cell roles (between steps; collective): `region` holds the new
     /// fe_cell and tied flags (BlendedRegion::set_roles). The far field changes roles
     /// (ElasticFarField::set_cell_roles; the nodes a cell gains take the affine least-squares fit
-    /// of its particles' u, v, a), the particle system its tied flags, and the tie and the
-    /// subtraction weights are built again as a fresh set-up would (the consistency correction is
-    /// solved again over all tied particles). Particles freed keep the field's u, v at the end of
-    /// the step; newly tied ones follow the field.
-    RebuildReport rebuild(const BlendedRegion &region);
+    /// of its particles' u, v, a), the particle system its tied flags, and the tie is built again
+    /// as a fresh set-up builds it. The consistency correction (`scope`): by default only the
+    /// weights of the tied particles that reach a node of a changed cell are solved for again,
+    /// against the equations of every node they reach, the others' weights held (so the
+    /// equations of the nodes away from the change still hold as they did); CorrectionScope::all
+    /// solves over all tied particles from w = beta V, as a fresh set-up does. Particles freed
+    /// keep the field's u, v at the end of the step; newly tied ones follow the field.
+    RebuildReport rebuild(const BlendedRegion &region, CorrectionScope scope = CorrectionScope::changed_cells);
+
+    /// After the particle system's state was read from a checkpoint (collective; before the far
+    /// field's vectors are, since they have the saved dofs): the cell roles of its tied flags
+    /// (the particles of an FE cell are tied, those of a PD cell free; a cell without particles
+    /// keeps its role). Where they differ from `region`'s (a rebuild changed them during the run),
+    /// the region, the particle system's ghosts and the far field take them. The tie is built
+    /// again and the weights are beta V plus the saved corrections, bit for bit (no solve: a
+    /// rebuild's local correction depends on the history of the roles). Returns whether the
+    /// roles changed; std::invalid_argument (on every rank) if the flags follow no cell roles.
+    bool restore(BlendedRegion &region);
 
     /// What the consistency correction did: the largest |gamma_i - beta_i| over the tied
     /// particles, the relative residual of its least-squares solve, the number of node rows.
@@ -130,6 +150,7 @@ namespace shard::coupling
       double       max_change = 0; ///< max |gamma_i - beta_i|
       double       residual   = 0; ///< |B dw - r| / |r| after
       std::size_t  rows       = 0;
+      std::size_t  columns    = 0; ///< tied particles whose weights were solved for
       unsigned int iterations = 0;
     };
     const Correction &correction() const { return corr; }
@@ -161,6 +182,8 @@ namespace shard::coupling
     /// u_h at tied particle k's reference point, from the current FE field (for tests).
     Eigen::Vector3d interpolated_displacement(std::size_t k) const;
     std::int32_t    tied_particle(std::size_t k) const { return tied_index[k]; }
+    /// The subtraction weight w_k of tied particle k (beta V, corrected when consistent) [m^3].
+    double          subtraction_weight(std::size_t k) const { return weight[k]; }
 
   private:
     fem::ElasticFarField<dim>                   &fe;
@@ -188,7 +211,10 @@ namespace shard::coupling
     bool consistent = true;
     /// The tie of the tied particles of `region` (the constructor's and rebuild's).
     void build_tie(const BlendedRegion &region);
-    void correct_subtraction_weights(const BlendedRegion &region);
+    /// `changed` (per active cell, read on the owned cells; nullptr: every tied particle is
+    /// solved for): solve only for the tied particles that reach a node of a changed cell, the
+    /// current weights of the others held.
+    void correct_subtraction_weights(const BlendedRegion &region, const std::vector<std::uint8_t> *changed = nullptr);
     /// u, v of the owned tied particles from the ghosted FE vectors.
     void interpolate_tied();
     void gather_tied_forces();

@@ -156,6 +156,12 @@ namespace shard::fem
       return !with_roles || cell->active_fe_index() == 0;
     }
 
+    /// The dof of each component at every vertex of an element cell this rank sees (locally
+    /// owned or ghost), by vertex index. A vertex touched only by cells without elements has none.
+    /// Q1 fields by vertex: the role change, the hanging constraints under FE_Nothing and the
+    /// coupling's consistency correction read it.
+    std::map<unsigned int, std::array<dealii::types::global_dof_index, dim>> vertex_dofs() const;
+
     /// Sum over ranks of the lumped mass of component 0 (equals the body's mass) [kg].
     double total_mass() const;
     /// Smallest cell diameter over ranks [m].

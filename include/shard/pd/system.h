@@ -364,6 +364,11 @@ namespace shard::pd
     /// ghosts included.
     void   set_tied(std::vector<std::uint8_t> tied);
     bool   is_tied(std::size_t i) const { return !tied.empty() && tied[i] != 0; }
+    /// The coupled model's correction of tied particle i's subtraction weight, w_i = beta_i V_i +
+    /// dw_i [m^3] (coupling::CoupledSystem, its consistency correction): kept here as a state
+    /// field, with the tied flags, so that a checkpoint restores both (a rebuild's local correction
+    /// depends on the history of the roles). 0 for a free particle. Empty before set_blending.
+    std::vector<double> &weight_corrections() { return weight_correction; }
     double energy_weight(std::size_t i) const { return beta.empty() ? 1.0 : beta[i]; }
     /// The weights of correspondence particle i's deformation gradient, F_i = I + sum_j
     /// (u_j - u_i) (x) c_ij with c_ij = w_ij K_i^-1 xi_ij over its intact bonds: calls
@@ -440,6 +445,7 @@ namespace shard::pd
     std::vector<double>        Bpk;             ///< A - (G_s c / delta) F per particle (force-pass scratch)
     std::vector<double>        beta;            ///< blending weight per particle (empty: 1)
     std::vector<std::uint8_t>  tied;            ///< follows the FE field (empty: none)
+    std::vector<double>        weight_correction; ///< dw of the coupled model's subtraction weight [m^3]
     struct EndData                              ///< the breaking data of a bond end (force-pass scratch)
     {
       double        g; ///< Silling's G_s c
