@@ -16,6 +16,7 @@ namespace shard::pd
       std::int64_t  id;
       double        x, y, z, volume;
       double        kx, ky, kz; ///< the key position
+      std::int64_t  weight;     ///< the cost the ranges balance (1 without weights)
       std::int32_t  body, material;
 
       bool
@@ -59,14 +60,28 @@ namespace shard::pd
     }
   } // namespace
 
+  static int
+  range_owner(const long long inclusive, const long long total, const int size)
+  {
+    // The largest r with total r < size inclusive (inclusive >= 1): r <= (size inclusive - 1) / total.
+    return static_cast<int>(std::min<long long>(size - 1, (size * inclusive - 1) / total));
+  }
+
   OwnedParticles
   morton_partition(const MPI_Comm comm, const Particles &mine, const std::vector<std::int64_t> &ids, const double cell,
-                   const std::vector<double> *keys)
+                   const std::vector<double> *keys, const std::vector<std::int64_t> *weights)
   {
     if (ids.size() != mine.size())
       throw std::invalid_argument("particle partition: one generation number per particle is needed");
     if (keys && keys->size() != 3 * mine.size())
       throw std::invalid_argument("particle partition: three key coordinates per particle are needed");
+    if (weights && weights->size() != mine.size())
+      throw std::invalid_argument("particle partition: one weight per particle is needed");
+    if (weights)
+      for (const auto w : *weights)
+        if (w < 1 || w > max_partition_weight)
+          throw std::invalid_argument("particle partition: a weight is " + std::to_string(w) + ", not in 1.." +
+                                      std::to_string(max_partition_weight));
     auto key = [&](const std::size_t i) {
       return keys ? Eigen::Vector3d((*keys)[3 * i], (*keys)[3 * i + 1], (*keys)[3 * i + 2]) : mine.position(i);
     };
@@ -96,7 +111,7 @@ namespace shard::pd
       {
         const Eigen::Vector3d k = key(i);
         local[i] = {morton_code(k, origin, cell), ids[i], mine.x[i], mine.y[i], mine.z[i], mine.volume[i], k[0], k[1], k[2],
-                    mine.body[i], mine.material[i]};
+                    weights ? (*weights)[i] : 1, mine.body[i], mine.material[i]};
       }
     std::sort(local.begin(), local.end());
 
@@ -129,24 +144,30 @@ namespace shard::pd
         local = send_records(comm, out);
         std::sort(local.begin(), local.end());
 
-        // The exact ranges n r / p: the records at global positions [start, start + n) move to
-        // the ranks whose ranges they fall in (order kept: a rank's part is contiguous).
-        long long n = static_cast<long long>(local.size()), start = 0, total = 0;
+        // The exact ranges: the records at global positions [start, start + n) move to the ranks
+        // whose ranges they fall in (order kept: a rank's part is contiguous). A record of
+        // inclusive prefix weight W_g (its own weight and all before it, over all ranks; W the
+        // total) goes to the largest r with W r < p W_g: the ranges split the cumulative weight
+        // into p equal shares, each rank's cost within one weight of W / p. With unit weights
+        // (no weights given) W_g = g + 1 and W = n, and W r < p (g + 1) is floor(n r / p) <= g:
+        // the count ranges n r / p .. n (r + 1) / p. Integer sums: exact, so the split is the
+        // same on every rank and whatever the records' distribution before the sort.
+        long long n = 0, start = 0, total = 0;
+        for (const auto &rec : local)
+          n += rec.weight;
         check(MPI_Exscan(&n, &start, 1, MPI_LONG_LONG, MPI_SUM, comm), "MPI_Exscan");
         if (rank == 0)
           start = 0;
         check(MPI_Allreduce(&n, &total, 1, MPI_LONG_LONG, MPI_SUM, comm), "MPI_Allreduce");
+        if (total > std::numeric_limits<long long>::max() / size)
+          throw std::runtime_error("particle partition: the total weight overflows");
         for (auto &o : out)
           std::vector<Record>().swap(o);
-        for (long long k = 0; k < n; ++k)
+        long long inclusive = start;
+        for (const auto &rec : local)
           {
-            const long long g     = start + k;
-            int             owner = static_cast<int>(g * size / total);
-            while (owner + 1 < size && total * (owner + 1) / size <= g)
-              ++owner;
-            while (owner > 0 && total * owner / size > g)
-              --owner;
-            out[owner].push_back(local[k]);
+            inclusive += rec.weight;
+            out[range_owner(inclusive, total, size)].push_back(rec);
           }
         std::vector<Record>().swap(local);
         local = send_records(comm, out);
@@ -170,6 +191,9 @@ namespace shard::pd
       {
         p.add(Eigen::Vector3d(rec.x, rec.y, rec.z), rec.volume, rec.body, rec.material);
         result.ids.push_back(rec.id);
+        result.cost += rec.weight;
+        if (weights)
+          result.weights.push_back(rec.weight);
         if (keys)
           result.keys.insert(result.keys.end(), {rec.kx, rec.ky, rec.kz});
       }
