@@ -8,7 +8,8 @@
 //            stabilisation / PMB / contact energy of the last step, support and body-force work,
 //            |work|), the replicated values (time of the last force evaluation, the contact
 //            list's check and build counters and whether contact ghosts are active, the number of
-//            repartitions and of particles they moved, the work of
+//            repartitions and of particles they moved, the rebalancing counters: rebalances,
+//            particles moved, steps, imbalance before and after the last, the work of
 //            the prescribed rigid bodies) and every rigid body's position, velocity, force,
 //            penalty energy and work
 //   records  per owned particle: its reference position and body (the identity of a particle on
@@ -39,7 +40,7 @@ namespace shard::pd
   namespace
   {
     constexpr char          magic[8]       = {'S', 'H', 'A', 'R', 'D', 'P', 'D', '\0'};
-    constexpr std::uint32_t format_version = 2; // 2: the repartition counters
+    constexpr std::uint32_t format_version = 3; // 2: the repartition counters; 3: rebalancing
 
     std::uint64_t
     fnv1a(const char *data, const std::size_t n)
@@ -202,6 +203,11 @@ namespace shard::pd
     w.put(static_cast<std::uint8_t>(contact && contact->ghosts_active));
     w.put(static_cast<std::uint64_t>(n_repartitions));
     w.put(static_cast<std::uint64_t>(n_migrated));
+    w.put(static_cast<std::uint64_t>(balanced.rebalances));
+    w.put(static_cast<std::uint64_t>(balanced.moved));
+    w.put(static_cast<std::uint64_t>(balanced.step));
+    w.put(balanced.before);
+    w.put(balanced.after);
     w.put(static_cast<std::uint32_t>(rigid.size()));
     for (const auto &r : rigid)
       {
@@ -303,6 +309,12 @@ namespace shard::pd
             const bool          ghosts      = r.get<std::uint8_t>() != 0;
             const std::uint64_t partitions  = r.get<std::uint64_t>();
             const std::uint64_t migrants    = r.get<std::uint64_t>();
+            Balance             saved_balance;
+            saved_balance.rebalances = r.get<std::uint64_t>();
+            saved_balance.moved      = r.get<std::uint64_t>();
+            saved_balance.step       = r.get<std::uint64_t>();
+            saved_balance.before     = r.get<double>();
+            saved_balance.after      = r.get<double>();
             const auto          n_rigid     = r.get<std::uint32_t>();
             if (n_rigid != rigid.size())
               r.fail("it has " + std::to_string(n_rigid) + " rigid bodies, this input " + std::to_string(rigid.size()));
@@ -326,6 +338,7 @@ namespace shard::pd
                   contact->checks = checks, contact->builds = builds, contact->ghosts_active = ghosts;
                 n_repartitions = partitions;
                 n_migrated     = migrants;
+                balanced       = saved_balance;
               }
             const auto n_records = r.get<std::uint64_t>();
             for (std::uint64_t k = 0; k < n_records; ++k)
@@ -393,12 +406,12 @@ namespace shard::pd
     if (failed)
       throw InputError("", "", error.empty() ? "another rank could not read the checkpoint in '" + folder + "'" : error);
 
-    // The partition of the last repartition (migration): the order the run had, which rebuilds
-    // the contact list too.
+    // The partition of the last repartition (migration) or rebalance: the order the run had and
+    // its split points (the saved keys and weights), which rebuilds the contact list too.
     if (!partition_key[0].empty())
       {
         unsigned long moved = 0;
-        rebuild(Particles(), {}, {}, PartitionKey::stored, moved);
+        rebuild(Particles(), {}, {}, PartitionKey::stored, moved, PartitionSplit::stored);
         return;
       }
     // The contact list as it was built: from the positions of its last build.

@@ -9,8 +9,8 @@
 // initialise_particles, the same functions as the set-up), and the records are unpacked. A
 // particle whose family changed keeps its state but has its shape tensor rebuilt at the next
 // step, from its new family and its restored broken bonds. The ghosts then receive their owners'
-// state records (Halo::exchange_records). Migration and rebalancing will use the same path with
-// another key.
+// state records (Halo::exchange_records). Migration (repartition: the current positions as the
+// key) and rebalancing (rebalance: the last partition's keys, split by cost) use the same path.
 #include <shard/pd/halo.h>
 #include <shard/pd/partition.h>
 #include <shard/pd/system.h>
@@ -56,16 +56,56 @@ namespace shard::pd
   PeridynamicSystem::repartition()
   {
     unsigned long moved = 0;
-    rebuild(Particles(), {}, {}, PartitionKey::current, moved);
+    rebuild(Particles(), {}, {}, PartitionKey::current, moved,
+            cfg.rebalance_imbalance > 0 ? PartitionSplit::cost : PartitionSplit::count);
     ++n_repartitions;
     n_migrated += moved;
+    return moved;
+  }
+
+  std::int64_t
+  PeridynamicSystem::cost(const std::size_t i) const
+  {
+    std::int64_t intact = 0;
+    for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+      intact += fam.bond_state[b] ? 1 : 0;
+    return particle_cost + intact;
+  }
+
+  double
+  PeridynamicSystem::imbalance() const
+  {
+    if (!halo)
+      return 1.0;
+    long long mine = 0;
+    for (std::size_t i = own_lo; i < own_hi; ++i)
+      mine += cost(i);
+    std::vector<long long> all(halo->n_ranks());
+    if (MPI_Allgather(&mine, 1, MPI_LONG_LONG, all.data(), 1, MPI_LONG_LONG, halo->communicator()) != MPI_SUCCESS)
+      throw std::runtime_error("peridynamics: MPI_Allgather of the rank costs failed");
+    long long most = 0, total = 0;
+    for (const long long c : all)
+      most = std::max(most, c), total += c;
+    return total > 0 ? static_cast<double>(most) * static_cast<double>(all.size()) / static_cast<double>(total) : 1.0;
+  }
+
+  std::size_t
+  PeridynamicSystem::rebalance()
+  {
+    unsigned long moved = 0;
+    const double  before = imbalance();
+    rebuild(Particles(), {}, {}, PartitionKey::stored, moved, PartitionSplit::cost);
+    ++balanced.rebalances;
+    balanced.moved += moved;
+    balanced.before = before;
+    balanced.after  = imbalance();
     return moved;
   }
 
   std::size_t
   PeridynamicSystem::rebuild(const Particles &added, const std::vector<std::int64_t> &added_ids,
                              const std::function<void(std::size_t)> &initialise, const PartitionKey key,
-                             unsigned long &moved)
+                             unsigned long &moved, const PartitionSplit split)
   {
     if (added_ids.size() != added.size())
       throw std::invalid_argument("peridynamics: insert needs one id per new particle");
@@ -97,10 +137,20 @@ namespace shard::pd
         for (int d = 0; d < 3; ++d)
           keys.push_back(added.position(k)[d]);
       }
+    // The weights of a split by cost (a new particle: its particle term, its family is not built).
+    const bool                weighted = !partition_weight.empty() && split != PartitionSplit::count;
+    std::vector<std::int64_t> weights;
+    if (weighted)
+      {
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          weights.push_back(split == PartitionSplit::stored ? partition_weight[i] : cost(i));
+        weights.resize(all.size(), particle_cost);
+      }
     unsigned long n_added = added.size();
     if (halo)
       n_added = halo->sum(n_added);
-    OwnedParticles next = morton_partition(comm, all, all_ids, cfg.delta, &keys);
+    OwnedParticles next = morton_partition(comm, all, all_ids, cfg.delta, &keys, weighted ? &weights : nullptr);
+    std::vector<std::int64_t>().swap(weights);
     all = Particles();
     std::vector<std::int64_t>().swap(all_ids);
 
@@ -179,6 +229,10 @@ namespace shard::pd
       for (std::size_t i = own_lo; i < own_hi; ++i)
         for (int d = 0; d < 3; ++d)
           partition_key[d][i] = next.keys[3 * (i - own_lo) + d];
+    // The weights it split by (1: by count), so that a restart splits the same way.
+    if (!partition_weight.empty())
+      for (std::size_t i = own_lo; i < own_hi; ++i)
+        partition_weight[i] = weighted ? next.weights[i - own_lo] : 1;
 
     // The new particles' own state, then every ghost from its owner.
     for (std::size_t i = own_lo; i < own_hi; ++i)

@@ -330,8 +330,10 @@ namespace shard::pd
       fields.add("body_force_old", body_force_old, 3 * n_body_conditions, R::state);
     if (contact)
       fields.add("contact_y_at_build", contact->y_at_build, R::state);
-    if (cfg.repartition_distance > 0)
+    if (cfg.repartition_distance > 0 || cfg.rebalance_imbalance > 0)
       fields.add("partition_key", partition_key, R::state);
+    if (cfg.rebalance_imbalance > 0)
+      fields.add("partition_weight", partition_weight, 1, R::state, 1.0);
     // What the ghosts need from their owners, and when (Halo::exchange of a group).
     fields.carry("u", HaloGroup::motion);
     fields.carry("v", HaloGroup::motion);
@@ -788,6 +790,13 @@ namespace shard::pd
           far = -halo->min(-far);
         if (far > cfg.repartition_distance * cfg.repartition_distance)
           repartition();
+      }
+    // Rebalancing: one collective every rebalance_interval steps (none on one rank).
+    ++balanced.step;
+    if (cfg.rebalance_imbalance > 0 && beta.empty() && halo && balanced.step % cfg.rebalance_interval == 0)
+      {
+        if (imbalance() > cfg.rebalance_imbalance)
+          rebalance();
       }
   }
 

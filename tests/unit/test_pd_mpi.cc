@@ -15,6 +15,7 @@
 #include <gtest/gtest.h>
 #include <mpi.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <numeric>
@@ -62,6 +63,8 @@ namespace
     double        peak_rigid_force = 0;
     unsigned long contact_ghosts   = 0; ///< largest over the ranks, at the end
     unsigned long repartitions_serial = 0, repartitions_parallel = 0, migrated = 0;
+    PeridynamicSystem::Balance balance;  ///< of the decomposed system
+    double imbalance_bound = 1; ///< 1 + p (largest particle cost) / total cost, at the end
   };
 
   /// One rank: the whole set in Morton order. Decomposed: every rank gives every p-th particle
@@ -206,8 +209,20 @@ namespace
     r.repartitions_serial   = serial->repartitions();
     r.repartitions_parallel = parallel->repartitions();
     r.migrated              = parallel->migrated();
+    r.balance               = parallel->balance();
     int ranks               = 1;
     MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+    {
+      // The theory of the weighted split: every rank's cost within one particle's of the mean.
+      long long total = 0, largest = 0;
+      for (std::size_t i = parallel->owned_begin(); i < parallel->owned_end(); ++i)
+        total += parallel->cost(i),
+          largest = std::max<long long>(largest, PeridynamicSystem::particle_cost +
+                                                   static_cast<long long>(parallel->families().family_size(i)));
+      MPI_Allreduce(MPI_IN_PLACE, &total, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
+      MPI_Allreduce(MPI_IN_PLACE, &largest, 1, MPI_LONG_LONG, MPI_MAX, MPI_COMM_WORLD);
+      r.imbalance_bound = 1 + static_cast<double>(ranks) * static_cast<double>(largest) / static_cast<double>(total);
+    }
     const unsigned long ghosts = parallel->n_contact_ghosts();
     MPI_Allreduce(&ghosts, &r.contact_ghosts, 1, MPI_UNSIGNED_LONG, MPI_MAX, MPI_COMM_WORLD);
     if (rank == 0)
@@ -357,6 +372,127 @@ TEST(PdMpi, MigrationMatchesOneRank)
   if (ranks > 1)
     EXPECT_GT(r.migrated, 0u);
   expect_contact_problem_agrees(r);
+}
+
+TEST(PdMpi, RebalanceMatchesOneRank)
+{
+  // The migration case with rebalancing: every 5 steps the ranks compare their costs (10 per
+  // particle + its intact bonds); above 1.01 the ranges are split again by cost along the same
+  // order. The decomposed system must still agree with one rank (which never rebalances), repartition
+  // at the same steps (a rebalance keeps the keys of the migration trigger), and after a rebalance
+  // each rank's cost is within one particle's cost of the mean: imbalance <= 1 + p w_max / W.
+  auto pr                          = pmb_contact_problem();
+  pr.settings.repartition_distance = 0.3 * dx;
+  pr.settings.rebalance_imbalance  = 1.01;
+  pr.settings.rebalance_interval   = 5;
+  const auto r                     = compare(pr, 50);
+  int        ranks = 1, rank = 0;
+  MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  if (rank == 0)
+    std::printf("  %d rank(s): %lu rebalances, %lu particles moved by them, last imbalance %.5f -> %.5f (bound "
+                "%.5f); repartitions %lu (1 rank) %lu\n",
+                ranks, r.balance.rebalances, r.balance.moved, r.balance.before, r.balance.after, r.imbalance_bound,
+                r.repartitions_serial, r.repartitions_parallel);
+  EXPECT_GT(r.repartitions_serial, 1u);
+  EXPECT_EQ(r.repartitions_parallel, r.repartitions_serial);
+  if (ranks > 1)
+    {
+      EXPECT_GT(r.balance.rebalances, 0u);
+      EXPECT_GT(r.balance.moved, 0u);
+      EXPECT_GT(r.balance.before, pr.settings.rebalance_imbalance);
+      EXPECT_LT(r.balance.after, pr.settings.rebalance_imbalance);
+      EXPECT_LE(r.balance.after, r.imbalance_bound);
+    }
+  else
+    EXPECT_EQ(r.balance.rebalances, 0u);
+  expect_contact_problem_agrees(r);
+}
+
+TEST(PdMpi, WeightedPartitionKeepsTheOrderAndSplitsTheCost)
+{
+  // morton_partition with a weight per particle (1..40, a hash of the id, and 25 more on one body)
+  // against the same particles without weights: the same global order, each rank's cost within
+  // one particle's largest weight of the ideal share W / p, every particle exactly once, and unit
+  // weights give exactly the count ranges.
+  Particles all;
+  fill_box(all, Vector3d::Zero(), Vector3d(12 * dx, 6 * dx, 6 * dx), dx, 0, 1);
+  fill_box(all, Vector3d(3 * dx, 1 * dx, 6 * dx), Vector3d(7 * dx, 5 * dx, 9 * dx), dx, 1, 1);
+  int rank = 0, size = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  auto weight_of = [&](const std::size_t i) {
+    return static_cast<std::int64_t>(1 + (i * 2654435761u) % 40 + (all.body[i] == 1 ? 25 : 0));
+  };
+  Particles                 share;
+  std::vector<std::int64_t> ids, weights, ones;
+  for (std::size_t i = rank; i < all.size(); i += size) // every p-th: not the ranges
+    {
+      share.add(all.position(i), all.volume[i], all.body[i], all.material[i]);
+      ids.push_back(static_cast<std::int64_t>(i));
+      weights.push_back(weight_of(i));
+      ones.push_back(1);
+    }
+  const double cell = 3.015 * dx;
+  const auto   plain     = morton_partition(MPI_COMM_WORLD, share, ids, cell);
+  const auto   weighted  = morton_partition(MPI_COMM_WORLD, share, ids, cell, nullptr, &weights);
+  const auto   unit      = morton_partition(MPI_COMM_WORLD, share, ids, cell, nullptr, &ones);
+
+  // Every rank's ids of each partition, in rank order (a test may gather its small set).
+  auto gather = [&](const std::vector<std::int64_t> &mine) {
+    int              n = static_cast<int>(mine.size());
+    std::vector<int> counts(size), displs(size + 1, 0);
+    MPI_Allgather(&n, 1, MPI_INT, counts.data(), 1, MPI_INT, MPI_COMM_WORLD);
+    for (int q = 0; q < size; ++q)
+      displs[q + 1] = displs[q] + counts[q];
+    std::vector<std::int64_t> out(displs[size]);
+    MPI_Allgatherv(mine.data(), n, MPI_INT64_T, out.data(), counts.data(), displs.data(), MPI_INT64_T, MPI_COMM_WORLD);
+    return out;
+  };
+  const auto order_plain = gather(plain.ids), order_weighted = gather(weighted.ids), order_unit = gather(unit.ids);
+  ASSERT_EQ(order_plain.size(), all.size());
+  EXPECT_EQ(order_weighted, order_plain);
+  EXPECT_EQ(order_unit, order_plain);
+  std::vector<std::int64_t> sorted = order_weighted;
+  std::sort(sorted.begin(), sorted.end());
+  for (std::size_t k = 0; k < sorted.size(); ++k)
+    ASSERT_EQ(sorted[k], static_cast<std::int64_t>(k)) << "a particle lost or duplicated";
+
+  // The weights travel with their particles; the costs split as the theory says.
+  std::int64_t total = 0, largest = 0, mine = 0;
+  for (std::size_t i = 0; i < all.size(); ++i)
+    total += weight_of(i), largest = std::max(largest, weight_of(i));
+  ASSERT_EQ(weighted.weights.size(), weighted.ids.size());
+  for (std::size_t k = 0; k < weighted.ids.size(); ++k)
+    {
+      EXPECT_EQ(weighted.weights[k], weight_of(static_cast<std::size_t>(weighted.ids[k])));
+      mine += weighted.weights[k];
+    }
+  EXPECT_EQ(weighted.cost, mine);
+  const double ideal = static_cast<double>(total) / size;
+  std::int64_t most  = mine;
+  MPI_Allreduce(MPI_IN_PLACE, &most, 1, MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD);
+  std::int64_t plain_cost = 0;
+  for (const auto id : plain.ids)
+    plain_cost += weight_of(static_cast<std::size_t>(id));
+  std::int64_t plain_most = plain_cost;
+  MPI_Allreduce(MPI_IN_PLACE, &plain_most, 1, MPI_INT64_T, MPI_MAX, MPI_COMM_WORLD);
+  if (rank == 0)
+    std::printf("  %zu particles, total weight %lld, %d rank(s): largest rank cost / mean %.5f by weight, %.5f by "
+                "count (bound 1 + p w_max / W = %.5f)\n",
+                all.size(), static_cast<long long>(total), size, most / ideal, plain_most / ideal,
+                1 + size * static_cast<double>(largest) / static_cast<double>(total));
+  EXPECT_LT(std::abs(static_cast<double>(mine) - ideal), static_cast<double>(largest));
+  EXPECT_LE(weighted.first + static_cast<std::int64_t>(weighted.ids.size()), weighted.global);
+  EXPECT_EQ(unit.first, plain.first);
+  EXPECT_EQ(unit.ids, plain.ids);
+  EXPECT_EQ(unit.cost, static_cast<std::int64_t>(plain.ids.size()));
+  EXPECT_EQ(plain.cost, static_cast<std::int64_t>(plain.ids.size()));
+  if (size == 1)
+    EXPECT_EQ(weighted.ids, plain.ids);
+  // owner() of the weighted partition names the rank that holds each particle.
+  for (std::size_t k = 0; k < weighted.ids.size(); ++k)
+    EXPECT_EQ(weighted.owner(weighted.particles.position(k), weighted.ids[k]), rank);
 }
 
 TEST(PdMpi, HaloHoldsEveryFamily)

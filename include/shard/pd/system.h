@@ -204,6 +204,12 @@ namespace shard::pd
     /// Migration: partition again by the current positions once a particle has moved this far
     /// since the last partition (PeridynamicSystem::repartition); 0: never [m].
     double          repartition_distance = 0;
+    /// Rebalancing: every rebalance_interval steps the ranks compare their costs (the sum of
+    /// PeridynamicSystem::cost over their particles); when the largest over the mean exceeds
+    /// rebalance_imbalance (> 1), the ranges are split again by cost along the order of the last
+    /// partition (PeridynamicSystem::rebalance), and every migration splits by cost too. 0: never.
+    double          rebalance_imbalance = 0;
+    unsigned int    rebalance_interval  = 10;
   };
 
   /// Run-time totals for history.csv.
@@ -314,13 +320,38 @@ namespace shard::pd
     /// tie are set once: std::logic_error).
     std::size_t insert(const Particles &added, const std::vector<std::int64_t> &added_ids,
                        const std::function<void(std::size_t)> &initialise = {});
-    /// Migration and rebalancing (collective, between steps): the same rebuild with the particles
-    /// ordered along the Morton curve of their current positions (ties by id), so that every rank
-    /// owns a compact region of the current configuration and the same count (n r / p). The
+    /// Migration (collective, between steps): the same rebuild with the particles ordered along
+    /// the Morton curve of their current positions (ties by id), so that every rank owns a compact
+    /// region of the current configuration and the same count (n r / p), or with rebalancing the
+    /// same cost (rebalance). The
     /// order, and so every sum, is the same on any number of ranks. finish_step calls it when
     /// Settings::repartition_distance is set and a particle has moved that far since the last
     /// partition. Returns the particles that changed rank (over all ranks).
     std::size_t repartition();
+    /// The cost of owned particle i in the partition's balance: particle_cost for the work per
+    /// particle (kick, drift, kinematics, the law's update, the contact search) plus one per
+    /// intact bond (the bond loops; a broken bond costs only its state-byte test). Measured with
+    /// bench/pd_cost.cc (docs/performance.md, "Rebalancing").
+    std::int64_t cost(std::size_t i) const;
+    static constexpr std::int64_t particle_cost = 10;
+    /// The largest rank cost over the mean rank cost (collective: one MPI_Allgather of one
+    /// integer per rank; 1 on one rank or without particles).
+    double imbalance() const;
+    /// Rebalancing (collective, between steps): the particles keep the order of the last
+    /// partition (the Morton curve of its keys, so the migration trigger is unchanged) and the
+    /// ranges are split by cost, each rank's within one particle's cost of the mean; the same
+    /// rebuild as repartition. finish_step calls it when Settings::rebalance_imbalance is set and
+    /// the check every rebalance_interval steps finds imbalance() above it. Returns the
+    /// particles that changed rank (over all ranks).
+    std::size_t rebalance();
+    struct Balance
+    {
+      unsigned long rebalances = 0;  ///< so far
+      unsigned long moved      = 0;  ///< particles that changed rank in them
+      unsigned long step       = 0;  ///< finish_step calls so far
+      double        before = 1, after = 1; ///< imbalance() around the last rebalance
+    };
+    const Balance &balance() const { return balanced; }
     /// Partitions by current positions so far, and particles that changed rank in them.
     unsigned long repartitions() const { return n_repartitions; }
     unsigned long migrated() const { return n_migrated; }
@@ -452,17 +483,26 @@ namespace shard::pd
     std::vector<std::vector<std::size_t>> condition_particles;
     std::vector<std::int64_t>  ids;             ///< stable identity per particle (reference)
     std::array<std::vector<double>, 3> partition_key; ///< position the last partition sorted by (with repartitioning)
+    std::vector<std::int64_t> partition_weight; ///< the weight the last partition split by (with rebalancing; 1: by count)
     unsigned long n_repartitions = 0, n_migrated = 0, n_layouts = 0;
+    Balance       balanced;
     enum class PartitionKey
     {
       reference, ///< the reference positions (set-up, insertion)
       current,   ///< x + u (migration)
       stored     ///< partition_key as it is (a restart restores the last partition)
     };
+    enum class PartitionSplit
+    {
+      count,  ///< n r / p (the set-up, insertion, and every partition without rebalancing)
+      cost,   ///< by cost() (with rebalancing: migration and rebalance)
+      stored  ///< by partition_weight (a restart restores the last partition)
+    };
     /// Insertion and repartition: see src/pd/insertion.cc. Returns the particles added and sets
     /// `moved` to those that changed rank (over all ranks).
     std::size_t rebuild(const Particles &added, const std::vector<std::int64_t> &added_ids,
-                        const std::function<void(std::size_t)> &initialise, PartitionKey key, unsigned long &moved);
+                        const std::function<void(std::size_t)> &initialise, PartitionKey key, unsigned long &moved,
+                        PartitionSplit split = PartitionSplit::count);
 
     double last_time = 0;
     bool   initialised = false;
