@@ -773,7 +773,6 @@ namespace shard::pd
   void
   PeridynamicSystem::finish_step(const double t, const double dt)
   {
-    (void)dt;
     impose_conditions(t);
     // Migration: once a particle has moved repartition_distance from where the last partition
     // saw it (an exact maximum: the same decision on any number of ranks).
@@ -791,9 +790,11 @@ namespace shard::pd
         if (far > cfg.repartition_distance * cfg.repartition_distance)
           repartition();
       }
-    // Rebalancing: one collective every rebalance_interval steps (none on one rank).
-    ++balanced.step;
-    if (cfg.rebalance_imbalance > 0 && beta.empty() && halo && balanced.step % cfg.rebalance_interval == 0)
+    // Rebalancing: one collective every rebalance_interval steps (none on one rank; the
+    // integrator's initialise, dt = 0, is not a step).
+    if (dt > 0)
+      ++balanced.step;
+    if (cfg.rebalance_imbalance > 0 && beta.empty() && halo && dt > 0 && balanced.step % cfg.rebalance_interval == 0)
       {
         if (imbalance() > cfg.rebalance_imbalance)
           rebalance();
