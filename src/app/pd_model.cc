@@ -136,6 +136,16 @@ Expressions::operator()(const Vector3d &x, const double t) const
                        "migration is for 'Problem/model = pd' (the coupled model's particles stay with their "
                        "mesh cells): set it to 0");
     settings.repartition_distance     = in.repartition_distance;
+    if (input.model != "pd" && in.rebalance_imbalance > 0)
+      throw InputError(input.file, "Peridynamics/rebalance imbalance",
+                       "rebalancing is for 'Problem/model = pd' (the coupled model's particles stay with their "
+                       "mesh cells): set it to 0");
+    if (in.rebalance_imbalance > 0 && !(in.rebalance_imbalance > 1))
+      throw InputError(input.file, "Peridynamics/rebalance imbalance",
+                       "is " + std::to_string(in.rebalance_imbalance) +
+                         ": the threshold on the largest over the mean rank cost must be above 1 (0: off)");
+    settings.rebalance_imbalance      = in.rebalance_imbalance;
+    settings.rebalance_interval       = in.rebalance_interval;
     settings.contact.enabled          = in.contact;
     settings.contact.radius           = in.contact_radius;
     settings.contact.stiffness_factor = in.contact_stiffness_factor;
@@ -701,6 +711,27 @@ Expressions::operator()(const Vector3d &x, const double t) const
         if (pd_system->settings().repartition_distance > 0)
           j << "  \"repartitions\": " << pd_system->repartitions() << ",\n"
             << "  \"migrated_particles\": " << pd_system->migrated() << ",\n";
+        if (pd_system->settings().rebalance_imbalance > 0)
+          {
+            const auto &b = pd_system->balance();
+            j << "  \"rebalances\": " << b.rebalances << ",\n"
+              << "  \"rebalanced_particles\": " << b.moved << ",\n"
+              << "  \"last_rebalance_imbalance_before\": " << b.before << ",\n"
+              << "  \"last_rebalance_imbalance_after\": " << b.after << ",\n";
+          }
+      }
+
+      void
+      report_step(std::ostream &log, const unsigned long step) override
+      {
+        // Every rebalance since the last call (the counters are the same on every rank).
+        const auto &b = pd_system->balance();
+        if (b.rebalances > reported_rebalances)
+          log << "rebalance   step " << step << ": imbalance (largest / mean rank cost) " << b.before << " -> "
+              << b.after << ", threshold " << pd_system->settings().rebalance_imbalance << ", "
+              << b.moved - reported_moved << " particles changed rank\n";
+        reported_rebalances = b.rebalances;
+        reported_moved      = b.moved;
       }
 
       std::vector<std::string> history_columns() const override { return history->columns(); }
@@ -768,6 +799,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
       load_checkpoint(const std::string &folder, const std::vector<double> &) override
       {
         pd_system->load_checkpoint(folder);
+        reported_rebalances = pd_system->balance().rebalances;
+        reported_moved      = pd_system->balance().moved;
       }
 
       std::string
@@ -787,6 +820,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
       std::unique_ptr<pd::PeridynamicSystem>  pd_system;
       double                                  total_mass = 0;
       std::size_t                             most_ghosts = 0; ///< ghosts of the rank with the most
+      unsigned long                           reported_rebalances = 0, reported_moved = 0; ///< report_step
       unsigned long                           pre_cracked = 0; ///< bonds cut by the pre-cracks
       std::unique_ptr<PdHistory>              history;
       mutable pd::Totals                      last_totals; ///< of the last collective totals() call

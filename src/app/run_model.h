@@ -34,6 +34,9 @@ namespace shard::app
     /// "key": value pairs for run.json (each line ends with ",\n").
     virtual void describe_json(std::ostream &json) const = 0;
 
+    /// Lines for the run log after step `step` (rank 0 calls it after every step; not collective).
+    virtual void report_step(std::ostream &log, unsigned long step) { (void)log, (void)step; }
+
     virtual std::vector<std::string> history_columns() const { return {}; }
     virtual std::vector<double>      history_values() const { return {}; }
 

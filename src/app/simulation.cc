@@ -592,6 +592,12 @@ namespace shard::app
             while (integrator.n_steps() < plan.steps)
               {
                 integrator.step(plan.dt);
+                if (rank == 0)
+                  {
+                    std::ostringstream lines;
+                    model->report_step(lines, integrator.n_steps());
+                    progress.message(lines.str());
+                  }
                 const bool last        = integrator.n_steps() == plan.steps;
                 const bool history_due = integrator.time() >= next_history - tolerance;
                 const bool output_due  = input.output_interval > 0 && integrator.time() >= next_output - tolerance;

@@ -43,6 +43,17 @@ namespace shard
   }
 
   void
+  Progress::message(const std::string &lines)
+  {
+    if (!enabled || lines.empty())
+      return;
+    if (open_line)
+      out << '\n';
+    open_line = false;
+    out << lines << std::flush;
+  }
+
+  void
   Progress::finish(const unsigned long step, const double time)
   {
     if (enabled)
@@ -62,7 +73,10 @@ namespace shard
          << std::fixed << std::setprecision(0) << rate << " steps/s  " << std::setprecision(1)
          << left << " s left";
     if (terminal)
-      out << '\r' << line.str() << (final_line ? "\n" : "") << std::flush;
+      {
+        out << '\r' << line.str() << (final_line ? "\n" : "") << std::flush;
+        open_line = !final_line;
+      }
     else
       out << line.str() << '\n' << std::flush;
   }

@@ -774,6 +774,16 @@ namespace shard::io
                         "(fragments and projectiles go to the rank that owns their region, every rank gets "
                         "the same count); on any number of ranks at the same steps, so 1 and N ranks agree; "
                         "0: never (all-PD model only) [m]");
+      prm.declare_entry("rebalance imbalance", "0", Patterns::Double(0, max_double),
+                        "Rebalancing: when the largest rank cost over the mean rank cost exceeds this (> 1; "
+                        "1.1 to 1.2 is a fair choice), the particles keep their order along the Morton curve "
+                        "and the ranks' ranges are split again by cost (a particle: 10 + its intact bonds), "
+                        "and every migration ('repartition distance') splits by cost too; the run log reports "
+                        "each rebalance with the imbalance before and after. Moves particles between ranks "
+                        "only: 1 and N ranks agree as without it; 0: never (all-PD model only) [-]");
+      prm.declare_entry("rebalance interval", "10", Patterns::Integer(1),
+                        "Rebalancing: steps between two checks of the imbalance (one MPI_Allgather of an "
+                        "integer per rank each); used when 'rebalance imbalance' is set [-]");
       prm.declare_entry("lattice", "centred", Patterns::Selection("centred|origin"),
                         "centred: points at (i + 1/2) dx in each shape's bounding box, volumes scaled to the "
                         "exact volume of the shape; origin: points at integer multiples of dx with surface "
@@ -1444,6 +1454,8 @@ namespace shard::io
       pd.horizon_factor  = keys.real("horizon factor");
       pd.partial_volume  = keys.flag("partial volume");
       pd.repartition_distance = keys.real("repartition distance");
+      pd.rebalance_imbalance  = keys.real("rebalance imbalance");
+      pd.rebalance_interval   = static_cast<unsigned int>(keys.integer("rebalance interval", 1, int_max));
       pd.lattice         = keys.text("lattice");
       pd.thickness       = keys.real("thickness");
       prm.enter_subsection("Contact");

@@ -200,6 +200,13 @@ shard_regression(coupled_bar_2d INPUT ${IN}/coupled_bar_2d.prm EXIT 0
                  REGEX "particles +240 \\(208 tied.*mass +1\\.884 kg" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
 shard_regression(coupled_repartition INPUT ${IN}/coupled_repartition.prm EXIT 2
                  REGEX "Peridynamics/repartition distance'?: migration is for 'Problem/model = pd'")
+shard_regression(coupled_rebalance INPUT ${IN}/coupled_rebalance.prm EXIT 2
+                 REGEX "Peridynamics/rebalance imbalance'?: rebalancing is for 'Problem/model = pd'")
+# Rebalancing (issue 14): a threshold at or below 1, and no steps between the checks.
+shard_regression(pd_rebalance_below_one INPUT ${IN}/pd_rebalance_below_one.prm EXIT 2
+                 REGEX "pd_rebalance_below_one\\.prm.*Peridynamics/rebalance imbalance'?: is 0\\.9.*must be above 1")
+shard_regression(pd_rebalance_interval_zero INPUT ${IN}/pd_rebalance_interval_zero.prm EXIT 2
+                 REGEX "pd_rebalance_interval_zero\\.prm.*rebalance interval")
 shard_regression(coupled_thin_layer INPUT ${IN}/coupled_thin_layer.prm EXIT 2
                  REGEX "Coupling/layer width'?: expected at least 2 horizons")
 shard_regression(coupled_core_outside INPUT ${IN}/coupled_core_outside.prm EXIT 2

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <iosfwd>
+#include <string>
 
 namespace shard
 {
@@ -14,6 +15,9 @@ namespace shard
     Progress(std::ostream &out, double end_time, bool enabled);
 
     void update(unsigned long step, double time);
+    /// Lines of the log during the run (each ending in a newline): after the rewritten progress
+    /// line, if one is shown, on their own lines.
+    void message(const std::string &lines);
     void finish(unsigned long step, double time);
 
   private:
@@ -21,6 +25,7 @@ namespace shard
     double        end_time;
     bool          enabled;
     bool          terminal;
+    bool          open_line = false; ///< a rewritten progress line without its newline is shown
     int           last_decile = 0;
     std::chrono::steady_clock::time_point start;
     std::chrono::steady_clock::time_point last_print;

@@ -128,6 +128,8 @@ namespace shard::io
     double       horizon_factor  = 0; ///< m in delta = m dx
     bool         partial_volume  = true;
     double       repartition_distance = 0; ///< migration trigger [m]; 0: never
+    double       rebalance_imbalance  = 0;  ///< rebalancing trigger (max / mean rank cost, > 1); 0: never
+    unsigned int rebalance_interval   = 10; ///< steps between imbalance checks
     std::string  lattice         = "centred"; ///< centred | origin
     double       thickness       = 1.0;      ///< 2D [m]
     bool         contact         = true;
