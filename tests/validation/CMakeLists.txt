@@ -36,13 +36,17 @@ shard_compare_ranks(coupled_empty_rank ranks_coupled_empty_rank.prm coupled)
 shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
 
 # V12 (issue 14): checkpoint and restart. shard_restart(name input first "seconds" steps total
-# side other_side): the run stopped at step `steps` on `first` ranks, continued to step `total` on
+# side other_side [first_log]): the run stopped at step `steps` on `first` ranks, continued to step `total` on
 # each rank count of `seconds`, against the uninterrupted run (bit-identical on `first` ranks for
 # history.csv and `side`, 1e-10 on another for history.csv and `other_side`).
 function(shard_restart name input first seconds steps total side other_side)
   string(LENGTH "${steps}" digits)
   math(EXPR pad "10 - ${digits}")
   string(REPEAT "0" ${pad} zeros)
+  set(first_log "")
+  if(ARGC GREATER 8)
+    set(first_log "${ARGV8}")
+  endif()
   set(test validation.v12_${name})
   set(labels validation)
   set(procs 1)
@@ -56,7 +60,8 @@ function(shard_restart name input first seconds steps total side other_side)
             -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
             -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_${name}
             -DFIRST=${first} "-DSECOND=${seconds}" -DSTEPS=${steps} -DSTEPS_PADDED=${zeros}${steps} -DTOTAL=${total}
-            "-DSIDE=${side}" "-DSIDE_OTHER_RANKS=${other_side}" -P ${CMAKE_CURRENT_SOURCE_DIR}/restart.cmake)
+            "-DSIDE=${side}" "-DSIDE_OTHER_RANKS=${other_side}" "-DFIRST_LOG=${first_log}"
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/restart.cmake)
   set_tests_properties(${test} PROPERTIES LABELS "${labels}" PROCESSORS ${procs})
 endfunction()
 # The restart steps lie where the physics is under way: the wave is in the bar (fe), the sphere
@@ -70,6 +75,9 @@ shard_restart(pd_2 ranks_pd_impact.prm 2 "2;3" 400 434 bodies.csv "")
 # With migration (issue 14): two repartitions before the checkpoint at step 300, one after; the
 # restart rebuilds the partition from the saved keys (bit-identical on 2 ranks, 1e-10 on 3).
 shard_restart(pd_migration_2 ranks_ceramic_migration.prm 2 "2;3" 300 523 bodies.csv "")
+# With rebalancing (issue 14): rebalances by cost before the checkpoint (the first part's log
+# must report one); the restart restores the ranges from the saved keys and weights.
+shard_restart(pd_rebalance_2 ranks_pd_rebalance.prm 2 "2;3" 50 80 bodies.csv "" "rebalance   step")
 shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv "")
 shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv probes.csv)
 add_test(NAME validation.v12_refusals
@@ -114,6 +122,16 @@ shard_compare_ranks(pd_impact ranks_pd_impact.prm pd)
 # V11 with migration (issue 14): the ceramic example past its end time, partitioned again by the
 # current positions whenever a particle has moved 0.5 mm; particles change rank on 2 ranks.
 shard_compare_ranks(ceramic_migration ranks_ceramic_migration.prm pd migrated_particles)
+# V11 with rebalancing (issue 14): a sphere into a plate beside a thin sheet (unequal costs per
+# particle), split again by cost when the largest rank cost passes 1.05 x the mean, with
+# migration; 1, 2 and 3 ranks, and every logged rebalance goes from above 1.05 to below it.
+add_test(NAME mpi.v11_pd_rebalance_ranks
+  COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
+          -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
+          -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_rebalance.prm
+          -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_pd_rebalance -DMODEL=pd -DPOSITIVE=rebalanced_particles
+          -DTHIRD=ON -DREBALANCE=ON -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
+set_tests_properties(mpi.v11_pd_rebalance_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
 
 # V13 (issue 13): crack branching in soda-lime glass (Ha & Bobaru 2010), the correspondence model
 # (scaled families, energy criterion) against the bond-based PMB on the same lattice, with the

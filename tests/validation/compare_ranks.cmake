@@ -7,6 +7,9 @@
 # -DMODEL=coupled (Problem/model = coupled): history.csv and probes.csv; the 2-rank run wrote a
 # .pvtu record of the mesh and a particle piece per rank, listed with it in the .vtm, and its last
 # snapshot holds as many particles as the 1-rank one (each particle written once, by its owner).
+# -DTHIRD=ON: the input runs on 3 ranks as well and its history.csv is compared with the 1-rank one.
+# -DREBALANCE=ON (with Peridynamics/rebalance imbalance): the run log of every multi-rank run
+# reports at least one rebalance, each from an imbalance above the threshold to one below it.
 file(REMOVE_RECURSE ${WORKDIR})
 file(MAKE_DIRECTORY ${WORKDIR}/one ${WORKDIR}/two)
 set(flags ${MPIEXEC_FLAGS})
@@ -20,9 +23,45 @@ execute_process(COMMAND ${MPIEXEC} ${flags} -np 2 ${SHARD} run ${INPUT} WORKING_
 if(NOT r2 EQUAL 0)
   message(FATAL_ERROR "2-rank run failed (${r2}):\n${o2}")
 endif()
+set(runs 2)
+if(THIRD)
+  file(MAKE_DIRECTORY ${WORKDIR}/three)
+  execute_process(COMMAND ${MPIEXEC} ${flags} -np 3 ${SHARD} run ${INPUT} WORKING_DIRECTORY ${WORKDIR}/three
+                  RESULT_VARIABLE r3 TIMEOUT 900 OUTPUT_VARIABLE o3 ERROR_VARIABLE o3)
+  if(NOT r3 EQUAL 0)
+    message(FATAL_ERROR "3-rank run failed (${r3}):\n${o3}")
+  endif()
+  list(APPEND runs 3)
+endif()
 get_filename_component(name ${INPUT} NAME_WE)
 set(one ${WORKDIR}/one/output/${name})
 set(two ${WORKDIR}/two/output/${name})
+set(three ${WORKDIR}/three/output/${name})
+
+# The rebalances the runs logged: "rebalance   step N: imbalance (...) before -> after, threshold T".
+if(REBALANCE)
+  foreach(ranks IN LISTS runs)
+    set(log "${o${ranks}}")
+    string(REGEX MATCHALL "rebalance   step [0-9]+: imbalance \\(largest / mean rank cost\\) [0-9.e+-]+ -> [0-9.e+-]+, threshold [0-9.e+-]+"
+           lines "${log}")
+    list(LENGTH lines n)
+    if(n EQUAL 0)
+      message(FATAL_ERROR "the ${ranks}-rank run logged no rebalance:\n${log}")
+    endif()
+    foreach(line IN LISTS lines)
+      string(REGEX MATCH "step ([0-9]+): .* ([0-9.e+-]+) -> ([0-9.e+-]+), threshold ([0-9.e+-]+)" m "${line}")
+      set(step ${CMAKE_MATCH_1})
+      set(before ${CMAKE_MATCH_2})
+      set(after ${CMAKE_MATCH_3})
+      set(threshold ${CMAKE_MATCH_4})
+      message("${ranks} ranks, step ${step}: imbalance ${before} -> ${after} (threshold ${threshold})")
+      if(NOT before GREATER threshold OR NOT after LESS threshold)
+        message(FATAL_ERROR "the rebalance at step ${step} on ${ranks} ranks did not go from above the threshold "
+                            "to below it: ${line}")
+      endif()
+    endforeach()
+  endforeach()
+endif()
 
 # The tables must agree to 1e-10 of each column's scale.
 function(compare_tables)
@@ -78,6 +117,14 @@ if(MODEL STREQUAL "coupled")
   endif()
 elseif(MODEL STREQUAL "pd")
   compare_tables(history.csv)
+  if(THIRD)
+    execute_process(COMMAND ${COMPARE} ${one}/history.csv ${three}/history.csv 1e-10
+                    RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
+    message("history.csv, 1 vs 3 ranks: ${out}")
+    if(NOT rc EQUAL 0)
+      message(FATAL_ERROR "history.csv differs between 1 and 3 ranks")
+    endif()
+  endif()
   # -DPOSITIVE=key: the 2-rank run.json has "key": N with N > 0 (migration: migrated_particles).
   if(POSITIVE)
     file(READ ${two}/run.json json)
