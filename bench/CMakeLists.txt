@@ -14,3 +14,9 @@ target_compile_options(bench_material_point PRIVATE -Wall -Wextra -Wpedantic)
 add_executable(bench_pd_throughput pd_throughput.cc)
 target_link_libraries(bench_pd_throughput shard_pd)
 target_compile_options(bench_pd_throughput PRIVATE -Wall -Wextra -Wpedantic)
+
+# The cost model of the partition's balance (PeridynamicSystem::cost): time per particle, per
+# intact and per broken bond of a step, from three cubes (docs/performance.md, "Rebalancing").
+add_executable(bench_pd_cost pd_cost.cc)
+target_link_libraries(bench_pd_cost shard_pd)
+target_compile_options(bench_pd_cost PRIVATE -Wall -Wextra -Wpedantic)

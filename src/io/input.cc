@@ -777,7 +777,8 @@ namespace shard::io
       prm.declare_entry("rebalance imbalance", "0", Patterns::Double(0, max_double),
                         "Rebalancing: when the largest rank cost over the mean rank cost exceeds this (> 1; "
                         "1.1 to 1.2 is a fair choice), the particles keep their order along the Morton curve "
-                        "and the ranks' ranges are split again by cost (a particle: 10 + its intact bonds), "
+                        "and the ranks' ranges are split again by cost (a particle weighs 20 intact bonds, a "
+                        "broken bond half of one: bench/pd_cost.cc), "
                         "and every migration ('repartition distance') splits by cost too; the run log reports "
                         "each rebalance with the imbalance before and after. Moves particles between ranks "
                         "only: 1 and N ranks agree as without it; 0: never (all-PD model only) [-]");

@@ -69,7 +69,8 @@ namespace shard::pd
     std::int64_t intact = 0;
     for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
       intact += fam.bond_state[b] ? 1 : 0;
-    return particle_cost + intact;
+    const auto broken = static_cast<std::int64_t>(fam.family_size(i)) - intact;
+    return particle_cost + intact_bond_cost * intact + broken_bond_cost * broken;
   }
 
   double

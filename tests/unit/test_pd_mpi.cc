@@ -218,7 +218,8 @@ namespace
       for (std::size_t i = parallel->owned_begin(); i < parallel->owned_end(); ++i)
         total += parallel->cost(i),
           largest = std::max<long long>(largest, PeridynamicSystem::particle_cost +
-                                                   static_cast<long long>(parallel->families().family_size(i)));
+                                                   PeridynamicSystem::intact_bond_cost *
+                                                     static_cast<long long>(parallel->families().family_size(i)));
       MPI_Allreduce(MPI_IN_PLACE, &total, 1, MPI_LONG_LONG, MPI_SUM, MPI_COMM_WORLD);
       MPI_Allreduce(MPI_IN_PLACE, &largest, 1, MPI_LONG_LONG, MPI_MAX, MPI_COMM_WORLD);
       r.imbalance_bound = 1 + static_cast<double>(ranks) * static_cast<double>(largest) / static_cast<double>(total);
@@ -376,8 +377,8 @@ TEST(PdMpi, MigrationMatchesOneRank)
 
 TEST(PdMpi, RebalanceMatchesOneRank)
 {
-  // The migration case with rebalancing: every 5 steps the ranks compare their costs (10 per
-  // particle + its intact bonds); above 1.01 the ranges are split again by cost along the same
+  // The migration case with rebalancing: every 5 steps the ranks compare their costs
+  // (PeridynamicSystem::cost); above 1.01 the ranges are split again by cost along the same
   // order. The decomposed system must still agree with one rank (which never rebalances), repartition
   // at the same steps (a rebalance keeps the keys of the migration trigger), and after a rebalance
   // each rank's cost is within one particle's cost of the mean: imbalance <= 1 + p w_max / W.

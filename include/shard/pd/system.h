@@ -328,12 +328,15 @@ namespace shard::pd
     /// Settings::repartition_distance is set and a particle has moved that far since the last
     /// partition. Returns the particles that changed rank (over all ranks).
     std::size_t repartition();
-    /// The cost of owned particle i in the partition's balance: particle_cost for the work per
-    /// particle (kick, drift, kinematics, the law's update, the contact search) plus one per
-    /// intact bond (the bond loops; a broken bond costs only its state-byte test). Measured with
-    /// bench/pd_cost.cc (docs/performance.md, "Rebalancing").
+    /// The cost of owned particle i in the partition's balance, in units of half an intact bond:
+    /// particle_cost for the work per particle (kick, drift, kinematics, the law's update, the
+    /// contact search), intact_bond_cost per intact bond (the bond loops) and broken_bond_cost per
+    /// broken one (its state-byte test and the branch). Measured with bench/pd_cost.cc
+    /// (bench/results/pd_cost.txt, docs/performance.md "Rebalancing"): correspondence + JH-2, a
+    /// particle 21.6 intact bonds, a broken bond 0.57; PMB a broken bond 0.51 (its particle term
+    /// fitted below zero: the cost per bond grows with the family); rounded to 20 and 1/2.
     std::int64_t cost(std::size_t i) const;
-    static constexpr std::int64_t particle_cost = 10;
+    static constexpr std::int64_t particle_cost = 40, intact_bond_cost = 2, broken_bond_cost = 1;
     /// The largest rank cost over the mean rank cost (collective: one MPI_Allgather of one
     /// integer per rank; 1 on one rank or without particles).
     double imbalance() const;
