@@ -5,3 +5,8 @@ calc() { awk "BEGIN { print $1 }"; }
 median() { sort -g | awk '{a[NR]=$1} END {print (NR%2 ? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2)}'; }
 json() { sed -n "s/.*\"$2\": \([0-9.e+-]*\).*/\1/p" "$1" | head -1; }
 last_col() { awk -F, -v c="$2" 'NR == 1 {for (i = 1; i <= NF; ++i) if ($i == c) k = i; next} {v = $k} END {print v}' "$1"; }
+# need SCRIPT FILE...: exit 2 naming the first missing file (the binary: scripts/build).
+need() { local s=$1; shift; for f in "$@"; do [ -e "$f" ] || { echo "$s: missing $f (scripts/build)" >&2; exit 2; }; done; }
+# need_mpi SCRIPT LAUNCHER: exit 2 without the launcher; then mpi_flags gives root's flags.
+need_mpi() { command -v "$2" > /dev/null || { echo "$1: no $2 (scripts/install-deps)" >&2; exit 2; }; }
+mpi_flags() { [ "$(id -u)" = 0 ] && echo "--allow-run-as-root --oversubscribe" || true; }

@@ -16,11 +16,11 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 shard=${SHARD:-$root/build/shard}
 mpiexec=${MPIEXEC:-mpiexec}
 input=$root/tests/validation/inputs/ranks_pd_rebalance.prm
-for f in "$input" "$shard"; do
-  [ -e "$f" ] || { echo "rebalance.sh: missing $f (scripts/build)" >&2; exit 2; }
-done
-command -v "$mpiexec" > /dev/null || { echo "rebalance.sh: no $mpiexec (scripts/install-deps)" >&2; exit 2; }
-flags=""; [ "$(id -u)" = 0 ] && flags="--allow-run-as-root --oversubscribe"
+# shellcheck source=bench/common.sh
+. "$root/bench/common.sh"
+need rebalance.sh "$input" "$shard"
+need_mpi rebalance.sh "$mpiexec"
+flags=$(mpi_flags)
 work=$(mktemp -d /tmp/shard_bench_rebalance.XXXXXX)
 trap 'rm -rf "$work"' EXIT
 for mode in on off; do
@@ -31,8 +31,6 @@ for mode in on off; do
     "Time/max steps=150" "Peridynamics/rebalance imbalance=$threshold"
 done
 
-# shellcheck source=bench/common.sh
-. "$root/bench/common.sh"
 : > "$work/loads"
 for mode in on off; do : > "$work/${mode}_wall"; : > "$work/${mode}_loop"; done
 for r in $(seq "$repeats"); do
