@@ -17,6 +17,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <cstdio>
 #include <numeric>
 #include <functional>
@@ -408,6 +409,52 @@ TEST(PdMpi, RebalanceMatchesOneRank)
   else
     EXPECT_EQ(r.balance.rebalances, 0u);
   expect_contact_problem_agrees(r);
+}
+
+TEST(PdMpi, RestartRestoresTheRebalancedRanges)
+{
+  // A checkpoint written after rebalances, read into a system built from the same problem (whose
+  // ranges are by count): the restored system has the same ranges (each rank the same particles
+  // in the same order), the same imbalance and the same rebalance counters.
+  auto pr                          = pmb_contact_problem();
+  pr.settings.repartition_distance = 0.3 * dx;
+  pr.settings.rebalance_imbalance  = 1.01;
+  pr.settings.rebalance_interval   = 5;
+  int ranks = 1, rank = 0;
+  MPI_Comm_size(MPI_COMM_WORLD, &ranks);
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  auto         run   = make(pr, MPI_COMM_WORLD);
+  const double dt    = 0.5 * run->stable_time_step();
+  const double speed = pr.speed_factor * pr.settings.delta / (50 * dt);
+  for (std::size_t i = 0; i < run->size(); ++i)
+    {
+      const Vector3d v = speed * pr.velocity(run->particles().position(i));
+      for (int d = 0; d < 3; ++d)
+        run->v[d][i] = v[d];
+    }
+  time::VelocityVerlet integrator(*run);
+  integrator.initialise(0.0);
+  for (int k = 0; k < 30; ++k)
+    integrator.step(dt);
+  const std::string folder = "pd_mpi_rebalance_checkpoint_" + std::to_string(ranks);
+  if (rank == 0)
+    std::filesystem::create_directories(folder);
+  MPI_Barrier(MPI_COMM_WORLD);
+  run->save_checkpoint(folder);
+  auto restored = make(pr, MPI_COMM_WORLD);
+  restored->load_checkpoint(folder);
+  const double before = run->imbalance(), after = restored->imbalance();
+  if (rank == 0)
+    std::printf("  %d rank(s): %lu rebalances before the checkpoint; imbalance %.6f saved, %.6f restored\n", ranks,
+                run->balance().rebalances, before, after);
+  if (ranks > 1)
+    EXPECT_GT(run->balance().rebalances, 0u);
+  EXPECT_EQ(restored->balance().rebalances, run->balance().rebalances);
+  EXPECT_EQ(restored->balance().step, run->balance().step);
+  EXPECT_EQ(after, before);
+  ASSERT_EQ(restored->owned_end() - restored->owned_begin(), run->owned_end() - run->owned_begin());
+  for (std::size_t k = 0; k < run->owned_end() - run->owned_begin(); ++k)
+    ASSERT_EQ(restored->particle_id(restored->owned_begin() + k), run->particle_id(run->owned_begin() + k));
 }
 
 TEST(PdMpi, WeightedPartitionKeepsTheOrderAndSplitsTheCost)
