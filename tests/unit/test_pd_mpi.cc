@@ -376,6 +376,21 @@ TEST(PdMpi, MigrationMatchesOneRank)
   expect_contact_problem_agrees(r);
 }
 
+namespace
+{
+  /// The PMB contact problem with migration (every 0.3 dx) and rebalancing (checked every 5
+  /// steps, above 1.01).
+  Problem
+  rebalancing_problem()
+  {
+    auto pr                          = pmb_contact_problem();
+    pr.settings.repartition_distance = 0.3 * dx;
+    pr.settings.rebalance_imbalance  = 1.01;
+    pr.settings.rebalance_interval   = 5;
+    return pr;
+  }
+} // namespace
+
 TEST(PdMpi, RebalanceMatchesOneRank)
 {
   // The migration case with rebalancing: every 5 steps the ranks compare their costs
@@ -383,10 +398,7 @@ TEST(PdMpi, RebalanceMatchesOneRank)
   // order. The decomposed system must still agree with one rank (which never rebalances), repartition
   // at the same steps (a rebalance keeps the keys of the migration trigger), and after a rebalance
   // each rank's cost is within one particle's cost of the mean: imbalance <= 1 + p w_max / W.
-  auto pr                          = pmb_contact_problem();
-  pr.settings.repartition_distance = 0.3 * dx;
-  pr.settings.rebalance_imbalance  = 1.01;
-  pr.settings.rebalance_interval   = 5;
+  const auto pr = rebalancing_problem();
   const auto r                     = compare(pr, 50);
   int        ranks = 1, rank = 0;
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
@@ -416,10 +428,7 @@ TEST(PdMpi, RestartRestoresTheRebalancedRanges)
   // A checkpoint written after rebalances, read into a system built from the same problem (whose
   // ranges are by count): the restored system has the same ranges (each rank the same particles
   // in the same order), the same imbalance and the same rebalance counters.
-  auto pr                          = pmb_contact_problem();
-  pr.settings.repartition_distance = 0.3 * dx;
-  pr.settings.rebalance_imbalance  = 1.01;
-  pr.settings.rebalance_interval   = 5;
+  const auto pr = rebalancing_problem();
   int ranks = 1, rank = 0;
   MPI_Comm_size(MPI_COMM_WORLD, &ranks);
   MPI_Comm_rank(MPI_COMM_WORLD, &rank);
