@@ -330,8 +330,10 @@ namespace shard::pd
       fields.add("body_force_old", body_force_old, 3 * n_body_conditions, R::state);
     if (contact)
       fields.add("contact_y_at_build", contact->y_at_build, R::state);
-    if (cfg.repartition_distance > 0)
+    if (cfg.repartition_distance > 0 || cfg.rebalance_imbalance > 0)
       fields.add("partition_key", partition_key, R::state);
+    if (cfg.rebalance_imbalance > 0)
+      fields.add("partition_weight", partition_weight, 1, R::state, 1.0);
     // What the ghosts need from their owners, and when (Halo::exchange of a group).
     fields.carry("u", HaloGroup::motion);
     fields.carry("v", HaloGroup::motion);
@@ -775,7 +777,6 @@ namespace shard::pd
   void
   PeridynamicSystem::finish_step(const double t, const double dt)
   {
-    (void)dt;
     impose_conditions(t);
     // Migration: once a particle has moved repartition_distance from where the last partition
     // saw it (an exact maximum: the same decision on any number of ranks).
@@ -792,6 +793,15 @@ namespace shard::pd
           far = -halo->min(-far);
         if (far > cfg.repartition_distance * cfg.repartition_distance)
           repartition();
+      }
+    // Rebalancing: one collective every rebalance_interval steps (none on one rank; the
+    // integrator's initialise, dt = 0, is not a step).
+    if (dt > 0)
+      ++balanced.step;
+    if (cfg.rebalance_imbalance > 0 && beta.empty() && halo && dt > 0 && balanced.step % cfg.rebalance_interval == 0)
+      {
+        if (imbalance() > cfg.rebalance_imbalance)
+          rebalance();
       }
   }
 
