@@ -88,6 +88,17 @@ namespace shard::app
                            "cells of " + number_text(widest) + " m in the blended region are coarser than the layer (" +
                              number_text(blending.width) + " m, 'Coupling/layer width' horizons): refine the mesh there");
 
+        // The partition balances the work, not the cells: a cell with particles costs far more per
+        // step than one with elements only. On a fresh run (a restart keeps the saved partition)
+        // the mesh is partitioned again with cell weights and the region filled again.
+        if (ranks > 1 && restart.empty() && input.coupling.partition_by_work)
+          {
+            balance.before = work_spread(region, in.lattice_spacing, delta);
+            partition_by_work(region, in.lattice_spacing, delta);
+            region        = coupling::fill_blended_region<dim>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
+            balance.after = work_spread(region, in.lattice_spacing, delta);
+          }
+
         double stiffest = 0;
         const auto models = pd_material_models(input, stiffest);
         const std::vector<std::string> names = add_projectiles();
@@ -198,6 +209,9 @@ namespace shard::app
             log << "weights     consistent: " << c.rows << " node rows, max |gamma - beta| " << c.max_change
                 << ", least-squares residual " << c.residual << " after " << c.iterations << " iterations\n";
           }
+        if (balance.before > 0)
+          log << "partition   by work: largest / mean rank work " << balance.before << " by cells, " << balance.after
+              << " with cell weights\n";
         report_pre_cracks(log, input, pre_cracked);
         log
             << "mass        " << mass << " kg\n";
@@ -273,6 +287,52 @@ namespace shard::app
         field->load_checkpoint(scalars);
       }
 
+      /// The estimated work per step of a cell, in units of one intact correspondence bond: its
+      /// elements, about 60 (the phases of the mpi.v11 coupled decks' run.json: about 1.2 us per
+      /// element cell per step, against about 20 ns per bond), and its particles (the cost model
+      /// of bench/pd_cost.cc: a particle 20 bonds plus its family, the lattice points within a
+      /// horizon). Per active cell of this rank, from the region `filled`.
+      std::vector<unsigned int>
+      cell_work(const coupling::BlendedRegion &filled, const double dx, const double delta) const
+      {
+        const double       r        = delta / dx;
+        const double       family   = dim == 3 ? 4.0 / 3.0 * M_PI * r * r * r : M_PI * r * r;
+        const auto         particle = static_cast<unsigned int>(std::lround(20 + family));
+        std::vector<unsigned int> work(tria.n_active_cells(), 60);
+        for (const auto c : filled.host_cell)
+          if (c != coupling::BlendedRegion::no_cell)
+            work[c] += particle;
+        return work;
+      }
+
+      /// Largest over mean of the ranks' work (collective).
+      double
+      work_spread(const coupling::BlendedRegion &filled, const double dx, const double delta) const
+      {
+        const auto    work = cell_work(filled, dx, delta);
+        unsigned long mine = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned())
+            mine += work[cell->active_cell_index()];
+        const unsigned long most = dealii::Utilities::MPI::max(mine, comm), total = dealii::Utilities::MPI::sum(mine, comm);
+        return total > 0 ? static_cast<double>(most) * dealii::Utilities::MPI::n_mpi_processes(comm) / total : 1.0;
+      }
+
+      /// Partition the mesh again with p4est cell weights (Triangulation::signals.weight, then
+      /// repartition) from cell_work (collective; before anything is built on the mesh).
+      void
+      partition_by_work(const coupling::BlendedRegion &filled, const double dx, const double delta)
+      {
+        const auto work       = cell_work(filled, dx, delta);
+        auto       connection = tria.signals.weight.connect(
+          [&work](const typename dealii::Triangulation<dim>::cell_iterator &cell,
+                  const typename dealii::Triangulation<dim>::CellStatus) -> unsigned int {
+            return cell->is_active() ? work[cell->active_cell_index()] : 60u;
+          });
+        tria.repartition();
+        connection.disconnect();
+      }
+
       /// The cell roles as cell data (1 FE cell, 0 PD cell).
       std::vector<float>
       role_output() const
@@ -311,6 +371,10 @@ namespace shard::app
       std::unique_ptr<PdHistory>                       history;
       double                                           mass  = 0;
       unsigned long                                    bonds = 0;
+      struct
+      {
+        double before = 0, after = 0; ///< work spread by cells and with cell weights (0: not partitioned by work)
+      } balance;
       std::size_t                                      n_particles = 0, n_tied = 0, n_hanging = 0; ///< over the ranks
       unsigned long                                    pre_cracked = 0; ///< bonds cut by the pre-cracks
 

@@ -9,8 +9,9 @@ set_tests_properties(validation.fe_waves.long PROPERTIES LABELS "validation;long
 add_executable(shard_compare_csv compare_csv.cc)
 target_link_libraries(shard_compare_csv shard_lib)
 deal_ii_setup_target(shard_compare_csv)
-# shard_compare_ranks(name input [model]): run the input on 1 and 2 ranks and compare the tables
-# (model: fe, the default, pd or coupled).
+# shard_compare_ranks(name input [model [positive [work]]]): run the input on 1 and 2 ranks and
+# compare the tables (model: fe, the default, pd or coupled; work ON: the coupled model's log line
+# of the partition by work, see compare_ranks.cmake).
 function(shard_compare_ranks name input)
   set(model fe)
   if(ARGC GREATER 2)
@@ -20,11 +21,16 @@ function(shard_compare_ranks name input)
   if(ARGC GREATER 3)
     set(positive ${ARGV3})
   endif()
+  set(work OFF)
+  if(ARGC GREATER 4)
+    set(work ${ARGV4})
+  endif()
   add_test(NAME mpi.v11_${name}_ranks
     COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DCOMPARE=$<TARGET_FILE:shard_compare_csv>
             -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
             -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v11_${name}
-            -DMODEL=${model} -DPOSITIVE=${positive} -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
+            -DMODEL=${model} -DPOSITIVE=${positive} -DWORK_PARTITION=${work}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/compare_ranks.cmake)
   set_tests_properties(mpi.v11_${name}_ranks PROPERTIES LABELS "mpi;validation" PROCESSORS 2)
 endfunction()
 shard_compare_ranks(wave_bar ranks_wave_bar.prm)
@@ -33,6 +39,7 @@ shard_compare_ranks(refined_plate ranks_refined_plate.prm)
 shard_compare_ranks(coupled_block ranks_coupled_block.prm coupled)
 shard_compare_ranks(coupled_impact ranks_coupled_impact.prm coupled)
 shard_compare_ranks(coupled_empty_rank ranks_coupled_empty_rank.prm coupled)
+shard_compare_ranks(coupled_work ranks_coupled_work.prm coupled "" ON)
 shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
 
 # V12 (issue 14): checkpoint and restart. shard_restart(name input first "seconds" steps total

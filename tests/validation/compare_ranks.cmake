@@ -39,6 +39,22 @@ set(two ${WORKDIR}/two/output/${name})
 set(three ${WORKDIR}/three/output/${name})
 
 # The rebalances the runs logged: "rebalance   step N: imbalance (...) before -> after, threshold T".
+# -DWORK_PARTITION=ON (the coupled model, Coupling/partition by work): the 2-rank run's log
+# reports the largest over the mean rank work by cells and with the cell weights; the weights
+# must lower it, to at most 1.25 (one cell of particles is the granularity).
+if(WORK_PARTITION)
+  string(REGEX MATCH "partition   by work: largest / mean rank work ([0-9.e+-]+) by cells, ([0-9.e+-]+) with cell weights"
+         line "${o2}")
+  if(NOT line)
+    message(FATAL_ERROR "the 2-rank run logged no partition by work:\n${o2}")
+  endif()
+  set(by_cells ${CMAKE_MATCH_1})
+  set(weighted ${CMAKE_MATCH_2})
+  message(STATUS "partition by work (2 ranks): largest / mean rank work ${by_cells} by cells, ${weighted} with weights")
+  if(NOT weighted LESS by_cells OR weighted GREATER 1.25)
+    message(FATAL_ERROR "the cell weights did not balance the work: ${by_cells} by cells, ${weighted} with them")
+  endif()
+endif()
 if(REBALANCE)
   foreach(ranks IN LISTS runs)
     set(log "${o${ranks}}")
