@@ -57,10 +57,8 @@ namespace shard::app
         const std::string &file = input.file;
         io::create_mesh(input, tria, restart.empty() ? "" : checkpoint_mesh_file(restart));
         const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
-        const auto  &in    = input.peridynamics;
-        const double delta = in.delta();
+        const double delta = input.peridynamics.delta();
 
-        coupling::Blending blending;
         blending.width   = input.coupling.layer_width * delta;
         blending.profile = coupling::profile_from_name(input.coupling.profile);
         if (input.coupling.core.kind == "material")
@@ -71,13 +69,15 @@ namespace shard::app
             check_core_in_mesh(blending);
           }
 
-        region = coupling::fill_blended_region<dim>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
-        if (dealii::Utilities::MPI::sum(region.particles.size(), comm) == 0)
-          throw InputError(file, "Coupling", "no lattice point of the mesh cells lies in the core or its layer");
+        fill_region();
         // The layer must span at least one element: cells that hold particles are no wider than it.
         std::vector<bool> hosts(tria.n_active_cells(), false);
+        std::size_t       in_cells = 0;
         for (const auto c : region.host_cell)
-          hosts[c] = true;
+          if (c != coupling::BlendedRegion::no_cell)
+            hosts[c] = true, ++in_cells;
+        if (dealii::Utilities::MPI::sum(in_cells, comm) == 0)
+          throw InputError(file, "Coupling", "no lattice point of the mesh cells lies in the core or its layer");
         double widest = 0;
         for (const auto &cell : tria.active_cell_iterators())
           if (hosts[cell->active_cell_index()])
@@ -89,66 +89,24 @@ namespace shard::app
                              number_text(blending.width) + " m, 'Coupling/layer width' horizons): refine the mesh there");
 
         // The partition balances the work, not the cells: a cell with particles costs far more per
-        // step than one with elements only. On a fresh run (a restart keeps the saved partition)
-        // the mesh is partitioned again with cell weights and the region filled again.
+        // step than one with elements only. On a fresh run the mesh is partitioned again with cell
+        // weights and the region filled again; a restart (deal.II's load partitions by cells) moves
+        // to the same partition after its state is read (load_checkpoint).
         if (ranks > 1 && restart.empty() && input.coupling.partition_by_work)
           {
-            balance.before = work_spread(region, in.lattice_spacing, delta);
-            partition_by_work(region, in.lattice_spacing, delta);
-            region        = coupling::fill_blended_region<dim>(tria, blending, in.lattice_spacing, 1.0, 0, delta);
-            balance.after = work_spread(region, in.lattice_spacing, delta);
+            balance.before = partition_by_work();
+            fill_region();
+            balance.after = work_spread();
           }
 
-        double stiffest = 0;
-        const auto models = pd_material_models(input, stiffest);
-        const std::vector<std::string> names = add_projectiles();
-        // This rank's particles are its region (its mesh cells, and on the last rank the
-        // projectiles): the global order is the ranks' regions in rank order.
-        pd::Settings settings = pd_settings(input);
-        // The particle system's checks look at this rank's particles: a failure on one rank is
-        // raised on every rank (its halo, the only collective, is built before them), as an
-        // InputError of the Peridynamics section.
-        auto peridynamics_check = [&](const std::function<void()> &f) {
-          collective_check(comm, [&] {
-            try
-              {
-                f();
-              }
-            catch (const std::invalid_argument &e)
-              {
-                throw InputError(file, "Peridynamics", e.what());
-              }
-          });
-        };
-        peridynamics_check([&] {
-          pd_system = std::make_unique<pd::PeridynamicSystem>(region.particles, settings, models,
-                                                              rigid_bodies_of(input, stiffest),
-                                                              std::vector<pd::ParticleCondition>{},
-                                                              ranks > 1 ? comm : MPI_COMM_NULL);
-        });
-        collective_check(comm, [&] {
-          check_bodies_apart(pd_system->particles(), pd_system->owned_begin(), pd_system->owned_end(), names,
-                             input.file, in.lattice_spacing);
-        });
-        region.localise(*pd_system); // internal invariants only: no input can fail here
-        region.assign_roles(*pd_system);
-        peridynamics_check([&] { pd_system->set_blending(region.beta, region.tied); });
-        pre_cracked = apply_pre_cracks(input, *pd_system, 1); // collective: the same error on every rank
+        build_particles();
         collective_check(comm, [this] { check_boundaries_on_elements(); });
         // PD cells get no elements (FE_Nothing): no dofs, mass or stiffness there.
         field = std::make_unique<fem::ElasticFarField<dim>>(
           input, tria, reference_materials(input),
           [this](const unsigned int cell, const dealii::Point<dim> &) { return region.fe_weight(cell); },
           region.fe_cell);
-        try
-          {
-            coupled = std::make_unique<coupling::CoupledSystem<dim>>(*field, *pd_system, region, tria,
-                                                                   input.coupling.consistent);
-          }
-        catch (const std::invalid_argument &e)
-          {
-            throw InputError(file, "Mesh", e.what());
-          }
+        build_coupling();
 
         // Free particles start with their material's initial velocity (the nodes, and so the tied
         // particles, have theirs from the far field).
@@ -169,24 +127,7 @@ namespace shard::app
               for (int d = 0; d < 3; ++d)
                 pd_system->v[d][i] = v0[d];
             }
-
-        // beta and the cell role on the mesh (beta at the cell centre).
-        std::vector<float> beta(tria.n_active_cells());
-        for (const auto &cell : tria.active_cell_iterators())
-          beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(cell->center())));
-        field->add_cell_output("beta", beta);
-        field->add_cell_output("fe_cell", role_output());
-
-        double free_mass = 0;
-        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
-          if (!pd_system->is_tied(i))
-            free_mass += pd_system->mass(i);
-        mass            = field->total_mass() + dealii::Utilities::MPI::sum(free_mass, comm);
-        n_particles     = pd_system->global_size();
-        n_tied          = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
-        n_hanging       = dealii::Utilities::MPI::sum(coupled->n_hanging(), comm);
-        history = std::make_unique<PdHistory>(input, *pd_system);
-        bonds   = history->last().bonds;
+        finish_set_up();
       }
 
       time::ExplicitSystem &system() override { return *coupled; }
@@ -270,8 +211,18 @@ namespace shard::app
       load_checkpoint(const std::string &folder, const std::vector<double> &scalars) override
       {
         pd_system->load_checkpoint(folder);
-        // The cell roles of the checkpoint (a rebuild may have changed them during the run) and
-        // the saved weights, before the far field's vectors are read: they have the saved dofs.
+        restore_roles(folder);
+        field->load_checkpoint(scalars);
+        if (dealii::Utilities::MPI::n_mpi_processes(comm) > 1 && input.coupling.partition_by_work)
+          move_to_work_partition(folder);
+      }
+
+      /// The cell roles of the checkpoint (a rebuild may have changed them during the run) and the
+      /// saved weights, from the particles just read (before the far field's vectors: they have
+      /// the saved dofs).
+      void
+      restore_roles(const std::string &folder)
+      {
         bool changed = false;
         try
           {
@@ -284,32 +235,164 @@ namespace shard::app
           }
         if (changed)
           field->set_cell_output("fe_cell", role_output());
-        field->load_checkpoint(scalars);
       }
 
-      /// The estimated work per step of a cell, in units of one intact correspondence bond: its
-      /// elements, about 60 (the phases of the mpi.v11 coupled decks' run.json: about 1.2 us per
-      /// element cell per step, against about 20 ns per bond), and its particles (the cost model
-      /// of bench/pd_cost.cc: a particle 20 bonds plus its family, the lattice points within a
-      /// horizon). Per active cell of this rank, from the region `filled`.
-      std::vector<unsigned int>
-      cell_work(const coupling::BlendedRegion &filled, const double dx, const double delta) const
+      /// A restart with the partition by work: deal.II's load partitioned the mesh by cells, and
+      /// the state read on it. The far field's vectors move with their cells to the partition of
+      /// the cell weights, which is the uninterrupted run's (p4est's weighted partition depends on
+      /// the weights along the curve only, and they come from the deck's region); the region and
+      /// particles are built there as a fresh run builds them and read again from the checkpoint.
+      /// So a restart on the same rank count continues bit for bit.
+      void
+      move_to_work_partition(const std::string &folder)
       {
-        const double       r        = delta / dx;
-        const double       family   = dim == 3 ? 4.0 / 3.0 * M_PI * r * r * r : M_PI * r * r;
-        const auto         particle = static_cast<unsigned int>(std::lround(20 + family));
-        std::vector<unsigned int> work(tria.n_active_cells(), 60);
-        for (const auto c : filled.host_cell)
+        field->prepare_repartition();
+        coupled.reset(); // it refers to the particles
+        history.reset();
+        pd_system.reset();
+        balance.before = partition_by_work();
+        fill_region();
+        field->finish_repartition();
+        build_particles();
+        // The roles came with the far field's cells: the region and tied flags take them before the
+        // tie is built.
+        std::vector<std::uint8_t> roles = region.fe_cell;
+        bool                      differ = false;
+        for (const auto &cell : field->get_dof_handler().active_cell_iterators())
+          if (cell->is_locally_owned())
+            {
+              const auto c = cell->active_cell_index();
+              roles[c]     = field->is_element_cell(cell) ? 1 : 0;
+              differ       = differ || roles[c] != region.fe_cell[c];
+            }
+        if (dealii::Utilities::MPI::logical_or(differ, comm))
+          {
+            region.set_roles(roles, *pd_system);
+            pd_system->set_tied(region.tied);
+          }
+        build_coupling();
+        finish_set_up();
+        pd_system->load_checkpoint(folder);
+        restore_roles(folder);
+        balance.after = work_spread();
+      }
+
+      /// The region of this rank's cells, from the lattice, and on the last rank the projectiles.
+      void
+      fill_region()
+      {
+        const auto &in = input.peridynamics;
+        region = coupling::fill_blended_region<dim>(tria, blending, in.lattice_spacing, 1.0, 0, in.delta());
+        projectile_names = add_projectiles();
+      }
+
+      /// The particle system of the region (collective): its checks, the blending and pre-cracks.
+      void
+      build_particles()
+      {
+        const std::string &file     = input.file;
+        const auto        &in       = input.peridynamics;
+        const unsigned int ranks    = dealii::Utilities::MPI::n_mpi_processes(comm);
+        double             stiffest = 0;
+        const auto         models   = pd_material_models(input, stiffest);
+        // This rank's particles are its region (its mesh cells, and on the last rank the
+        // projectiles): the global order is the ranks' regions in rank order.
+        pd::Settings settings = pd_settings(input);
+        // The particle system's checks look at this rank's particles: a failure on one rank is
+        // raised on every rank (its halo, the only collective, is built before them), as an
+        // InputError of the Peridynamics section.
+        auto peridynamics_check = [&](const std::function<void()> &f) {
+          collective_check(comm, [&] {
+            try
+              {
+                f();
+              }
+            catch (const std::invalid_argument &e)
+              {
+                throw InputError(file, "Peridynamics", e.what());
+              }
+          });
+        };
+        peridynamics_check([&] {
+          pd_system = std::make_unique<pd::PeridynamicSystem>(region.particles, settings, models,
+                                                              rigid_bodies_of(input, stiffest),
+                                                              std::vector<pd::ParticleCondition>{},
+                                                              ranks > 1 ? comm : MPI_COMM_NULL);
+        });
+        collective_check(comm, [&] {
+          check_bodies_apart(pd_system->particles(), pd_system->owned_begin(), pd_system->owned_end(),
+                             projectile_names, input.file, in.lattice_spacing);
+        });
+        region.localise(*pd_system); // internal invariants only: no input can fail here
+        region.assign_roles(*pd_system);
+        peridynamics_check([&] { pd_system->set_blending(region.beta, region.tied); });
+        pre_cracked = apply_pre_cracks(input, *pd_system, 1); // collective: the same error on every rank
+      }
+
+      /// The tie of the particles to the far field and its consistent weights.
+      void
+      build_coupling()
+      {
+        try
+          {
+            coupled = std::make_unique<coupling::CoupledSystem<dim>>(*field, *pd_system, region, tria,
+                                                                   input.coupling.consistent);
+          }
+        catch (const std::invalid_argument &e)
+          {
+            throw InputError(input.file, "Mesh", e.what());
+          }
+      }
+
+      /// The cell outputs, totals and history of a built model.
+      void
+      finish_set_up()
+      {
+        // beta and the cell role on the mesh (beta at the cell centre).
+        std::vector<float> beta(tria.n_active_cells());
+        for (const auto &cell : tria.active_cell_iterators())
+          beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(cell->center())));
+        field->add_cell_output("beta", beta);
+        field->add_cell_output("fe_cell", role_output());
+
+        double free_mass = 0;
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+          if (!pd_system->is_tied(i))
+            free_mass += pd_system->mass(i);
+        mass        = field->total_mass() + dealii::Utilities::MPI::sum(free_mass, comm);
+        n_particles = pd_system->global_size();
+        n_tied      = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
+        n_hanging   = dealii::Utilities::MPI::sum(coupled->n_hanging(), comm);
+        history     = std::make_unique<PdHistory>(input, *pd_system);
+        bonds       = history->last().bonds;
+      }
+
+      /// The estimated work per step of a cell, in the particle system's cost units (half an intact
+      /// bond, pd::PeridynamicSystem::cost): its elements, element_cell_cost (the phases of the
+      /// mpi.v11 coupled decks' run.json: about 1.2 us per element cell per step, against about
+      /// 20 ns per bond), and its particles, each particle_cost plus intact_bond_cost per member of
+      /// its full family (the lattice points within a horizon; nothing is broken at set-up). Per
+      /// active cell of this rank, from the current region.
+      std::vector<unsigned int>
+      cell_work() const
+      {
+        using System              = pd::PeridynamicSystem;
+        const double r            = input.peridynamics.delta() / input.peridynamics.lattice_spacing;
+        const double family       = dim == 3 ? 4.0 / 3.0 * M_PI * r * r * r : M_PI * r * r;
+        const auto   particle     = static_cast<unsigned int>(
+          std::lround(static_cast<double>(System::particle_cost) + static_cast<double>(System::intact_bond_cost) * family));
+        std::vector<unsigned int> work(tria.n_active_cells(), element_cell_cost);
+        for (const auto c : region.host_cell)
           if (c != coupling::BlendedRegion::no_cell)
             work[c] += particle;
         return work;
       }
+      static constexpr unsigned int element_cell_cost = 120; ///< about 60 intact bonds
 
-      /// Largest over mean of the ranks' work (collective).
+      /// Largest over mean of the ranks' work in `work` (collective).
       double
-      work_spread(const coupling::BlendedRegion &filled, const double dx, const double delta) const
+      work_spread(const std::vector<unsigned int> &work) const
       {
-        const auto    work = cell_work(filled, dx, delta);
         unsigned long mine = 0;
         for (const auto &cell : tria.active_cell_iterators())
           if (cell->is_locally_owned())
@@ -317,20 +400,24 @@ namespace shard::app
         const unsigned long most = dealii::Utilities::MPI::max(mine, comm), total = dealii::Utilities::MPI::sum(mine, comm);
         return total > 0 ? static_cast<double>(most) * dealii::Utilities::MPI::n_mpi_processes(comm) / total : 1.0;
       }
+      double work_spread() const { return work_spread(cell_work()); }
 
       /// Partition the mesh again with p4est cell weights (Triangulation::signals.weight, then
-      /// repartition) from cell_work (collective; before anything is built on the mesh).
-      void
-      partition_by_work(const coupling::BlendedRegion &filled, const double dx, const double delta)
+      /// repartition) from cell_work of the current region (collective; whatever is built on the
+      /// mesh must be rebuilt or carried). Returns the work spread before.
+      double
+      partition_by_work()
       {
-        const auto work       = cell_work(filled, dx, delta);
-        auto       connection = tria.signals.weight.connect(
+        const auto   work   = cell_work();
+        const double before = work_spread(work);
+        auto         connection = tria.signals.weight.connect(
           [&work](const typename dealii::Triangulation<dim>::cell_iterator &cell,
                   const typename dealii::Triangulation<dim>::CellStatus) -> unsigned int {
-            return cell->is_active() ? work[cell->active_cell_index()] : 60u;
+            return cell->is_active() ? work[cell->active_cell_index()] : element_cell_cost;
           });
         tria.repartition();
         connection.disconnect();
+        return before;
       }
 
       /// The cell roles as cell data (1 FE cell, 0 PD cell).
@@ -363,7 +450,9 @@ namespace shard::app
       const io::Input                                 &input;
       MPI_Comm                                         comm;
       dealii::parallel::distributed::Triangulation<dim> tria;
+      coupling::Blending                               blending;
       coupling::BlendedRegion                          region;
+      std::vector<std::string>                         projectile_names; ///< of the bodies add_projectiles added
       std::unique_ptr<pd::PeridynamicSystem>           pd_system;
       std::unique_ptr<fem::ElasticFarField<dim>>       field;
       std::unique_ptr<coupling::CoupledSystem<dim>>    coupled;

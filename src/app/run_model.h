@@ -52,7 +52,8 @@ namespace shard::app
     /// Checkpoint (collective): the state of every system into `folder` (which exists and is
     /// empty); returns the replicated scalars the driver stores with it.
     virtual std::vector<double> save_checkpoint(const std::string &folder) = 0;
-    /// Restore (collective) a model constructed with that folder as its restart folder.
+    /// Restore (collective) a model constructed with that folder as its restart folder. It may
+    /// build the model's systems again: system() is taken after it.
     virtual void load_checkpoint(const std::string &folder, const std::vector<double> &scalars) = 0;
     /// Rows of the side tables (probes.csv, bodies.csv), and their restoration at a restart.
     virtual std::vector<std::size_t> table_rows() const { return {}; }

@@ -396,13 +396,16 @@ namespace shard::app
       RunSummary
       run()
       {
+        const auto start_stepping = Clock::now();
+        const bool restarted      = !restart.empty();
+        // First: reading a checkpoint may build the model's systems again (the coupled model's
+        // partition by work), so the integrator takes the system after it.
+        if (restarted)
+          model->load_checkpoint(restart, saved.model_scalars);
         auto                &system = model->system();
         time::VelocityVerlet integrator(system);
-        const auto           start_stepping = Clock::now();
-        const bool           restarted      = !restart.empty();
         if (restarted)
           {
-            model->load_checkpoint(restart, saved.model_scalars);
             integrator.restore(saved.time, saved.step, saved.initial_stored);
             const auto &e = saved.initial_energies;
             if (e.size() != 5)

@@ -377,15 +377,7 @@ namespace shard::fem
     constexpr unsigned int n_state = 4; // u, v, a, f_applied_old
     std::map<unsigned int, std::array<double, n_state * dim>> at_vertex;
     {
-      const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
-      std::vector<VectorType> old(n_state);
-      const VectorType       *state[n_state] = {&u, &v, &a, &f_applied_old};
-      for (unsigned int k = 0; k < n_state; ++k)
-        {
-          old[k].reinit(dof_handler.locally_owned_dofs(), relevant, comm);
-          old[k].copy_locally_owned_data_from(*state[k]);
-          old[k].update_ghost_values();
-        }
+      const std::vector<VectorType> old = ghosted_state();
       for (const auto &[vertex, dofs] : vertex_dofs())
         {
           auto &x = at_vertex[vertex];
@@ -1012,15 +1004,7 @@ namespace shard::fem
   std::vector<double>
   ElasticFarField<dim>::save_checkpoint(const std::string &mesh_file) const
   {
-    const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
-    std::vector<VectorType> ghosted(4);
-    const VectorType       *state[] = {&u, &v, &a, &f_applied_old};
-    for (unsigned int k = 0; k < 4; ++k)
-      {
-        ghosted[k].reinit(dof_handler.locally_owned_dofs(), relevant, comm);
-        ghosted[k].copy_locally_owned_data_from(*state[k]);
-        ghosted[k].update_ghost_values();
-      }
+    const std::vector<VectorType> ghosted = ghosted_state();
     parallel::distributed::SolutionTransfer<dim, VectorType> transfer(dof_handler);
     transfer.prepare_for_serialization(std::vector<const VectorType *>{&ghosted[0], &ghosted[1], &ghosted[2], &ghosted[3]});
     tria.save(mesh_file);
@@ -1034,24 +1018,99 @@ namespace shard::fem
   }
 
   template <int dim>
+  std::vector<VectorType>
+  ElasticFarField<dim>::ghosted_state() const
+  {
+    const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+    std::vector<VectorType> ghosted(4);
+    const VectorType       *state[] = {&u, &v, &a, &f_applied_old};
+    for (unsigned int k = 0; k < 4; ++k)
+      {
+        ghosted[k].reinit(dof_handler.locally_owned_dofs(), relevant, comm);
+        ghosted[k].copy_locally_owned_data_from(*state[k]);
+        ghosted[k].update_ghost_values();
+      }
+    return ghosted;
+  }
+
+  namespace
+  {
+    /// Read u, v, a and f_applied_old from a SolutionTransfer (a checkpoint or a repartition)
+    /// into the far field's vectors: SolutionTransfer writes every dof of the owned cells, so the
+    /// targets need the ghost entries.
+    template <int dim, typename Read>
+    void
+    read_state(const DoFHandler<dim> &dof_handler, MPI_Comm comm, const std::array<VectorType *, 4> &state,
+               const Read &read)
+    {
+      const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
+      std::vector<VectorType> loaded(4);
+      for (auto &x : loaded)
+        x.reinit(dof_handler.locally_owned_dofs(), relevant, comm);
+      std::vector<VectorType *> targets{&loaded[0], &loaded[1], &loaded[2], &loaded[3]};
+      read(targets);
+      for (unsigned int k = 0; k < 4; ++k)
+        state[k]->copy_locally_owned_data_from(loaded[k]);
+      state[0]->update_ghost_values();
+      state[1]->update_ghost_values();
+    }
+  } // namespace
+
+  template <int dim>
+  struct ElasticFarField<dim>::Carried
+  {
+    std::vector<VectorType>                                                     vectors;
+    std::unique_ptr<parallel::distributed::SolutionTransfer<dim, VectorType>> transfer;
+  };
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::prepare_repartition()
+  {
+    if (carried)
+      throw std::logic_error("far field: prepare_repartition called twice");
+    carried           = std::make_unique<Carried>();
+    carried->vectors  = ghosted_state();
+    carried->transfer = std::make_unique<parallel::distributed::SolutionTransfer<dim, VectorType>>(dof_handler);
+    const auto &x     = carried->vectors;
+    carried->transfer->prepare_for_coarsening_and_refinement(std::vector<const VectorType *>{&x[0], &x[1], &x[2], &x[3]});
+  }
+
+  template <int dim>
+  void
+  ElasticFarField<dim>::finish_repartition()
+  {
+    if (!carried)
+      throw std::logic_error("far field: finish_repartition without prepare_repartition");
+    if (with_roles)
+      {
+        // The active fe indices came with the owned cells; the other entries are not read.
+        roles.assign(tria.n_active_cells(), 0);
+        for (const auto &cell : dof_handler.active_cell_iterators())
+          if (cell->is_locally_owned())
+            roles[cell->active_cell_index()] = cell->active_fe_index() == 0 ? 1 : 0;
+      }
+    setup_dofs();
+    setup_operator();
+    setup_mass();
+    setup_boundary_conditions();
+    setup_probes();
+    compute_stable_time_step();
+    read_state(dof_handler, comm, {{&u, &v, &a, &f_applied_old}},
+               [this](std::vector<VectorType *> &targets) { carried->transfer->interpolate(targets); });
+    carried.reset();
+    cell_outputs.clear();
+  }
+
+  template <int dim>
   void
   ElasticFarField<dim>::load_checkpoint(const std::vector<double> &scalars)
   {
     if (scalars.size() != 7)
       throw std::invalid_argument("far field checkpoint: 7 scalars expected, got " + std::to_string(scalars.size()));
-    // SolutionTransfer writes every dof of the owned cells, so the vectors need the ghost entries.
-    const IndexSet          relevant = DoFTools::extract_locally_relevant_dofs(dof_handler);
-    std::vector<VectorType> loaded(4);
-    for (auto &x : loaded)
-      x.reinit(dof_handler.locally_owned_dofs(), relevant, comm);
     parallel::distributed::SolutionTransfer<dim, VectorType> transfer(dof_handler);
-    std::vector<VectorType *>                                 targets{&loaded[0], &loaded[1], &loaded[2], &loaded[3]};
-    transfer.deserialize(targets);
-    VectorType *state[] = {&u, &v, &a, &f_applied_old};
-    for (unsigned int k = 0; k < 4; ++k)
-      state[k]->copy_locally_owned_data_from(loaded[k]);
-    u.update_ghost_values();
-    v.update_ghost_values();
+    read_state(dof_handler, comm, {{&u, &v, &a, &f_applied_old}},
+               [&transfer](std::vector<VectorType *> &targets) { transfer.deserialize(targets); });
     external_work                   = scalars[0];
     work_magnitude                  = scalars[1];
     current_energies.kinetic        = scalars[2];

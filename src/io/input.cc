@@ -859,12 +859,11 @@ namespace shard::io
                         "Correct the particles' share of the element energy once at the start so that every "
                         "uniform stress gives the pure-FE nodal forces (the patch test V4; docs/theory.md Sec. 13); "
                         "false keeps the plain beta V weights");
-      prm.declare_entry("partition by work", "false", Patterns::Bool(),
+      prm.declare_entry("partition by work", "true", Patterns::Bool(),
                         "On several ranks: the mesh partition (p4est) balances an estimate of each cell's work per "
                         "step, its elements plus its particles (each particle 20 bonds' cost plus its family, "
-                        "bench/pd_cost.cc), instead of the number of cells; false: by cells. A restart is "
-                        "partitioned by cells (deal.II's load), so with this on it agrees with the uninterrupted "
-                        "run to round-off, not bit for bit");
+                        "bench/pd_cost.cc), instead of the number of cells; false: by cells. A restart moves to the "
+                        "same weighted partition after reading the checkpoint (bit for bit on the same rank count)");
       prm.leave_subsection();
     }
 

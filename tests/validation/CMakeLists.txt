@@ -86,7 +86,7 @@ shard_restart(pd_migration_2 ranks_ceramic_migration.prm 2 "2;3" 300 523 bodies.
 # must report one); the restart restores the ranges from the saved keys and weights.
 shard_restart(pd_rebalance_2 ranks_pd_rebalance.prm 2 "2;3" 50 80 bodies.csv "" "rebalance   step")
 shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv "")
-shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv probes.csv)
+shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv probes.csv "partition   by work")
 add_test(NAME validation.v12_refusals
   COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050

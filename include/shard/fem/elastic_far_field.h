@@ -204,6 +204,17 @@ namespace shard::fem
     /// that file (collective). `scalars`: what save_checkpoint returned.
     void load_checkpoint(const std::vector<double> &scalars);
 
+    /// Move to a new partition of the mesh (collective), in two calls around the caller's
+    /// Triangulation::repartition(): prepare_repartition attaches u, v, a and the last applied
+    /// force to the cells (deal.II's SolutionTransfer); finish_repartition sets the far field up
+    /// again on the new partition and reads them back, exactly. The cell roles travel with their
+    /// cells (deal.II's DoFHandler carries the active fe indices). The cell outputs are dropped
+    /// (they are by active cell index, which the move changes): the caller adds them again. The
+    /// far field's point weight is called again by the set-up, so whatever it reads must follow
+    /// the new partition before finish_repartition.
+    void prepare_repartition();
+    void finish_repartition();
+
   private:
     struct KinematicDof
     {
@@ -271,6 +282,11 @@ namespace shard::fem
     double         external_work  = 0;
     double         work_magnitude = 0;
     time::Energies current_energies;
+    struct Carried; ///< the state attached to the cells between prepare_ and finish_repartition
+    std::unique_ptr<Carried> carried;
+
+    /// u, v, a and f_applied_old as vectors with this rank's relevant dofs as ghosts.
+    std::vector<VectorType> ghosted_state() const;
 
     ElasticFarField(const io::Input &input, const dealii::parallel::distributed::Triangulation<dim> &tria,
                     MaterialTable materials, PointWeight<dim> weight, const std::vector<std::uint8_t> *fe_cell);

@@ -150,7 +150,7 @@ namespace shard::io
     double      layer_width = 2;       ///< in horizons, >= 2
     std::string profile     = "cubic"; ///< linear | cubic
     bool        consistent  = true;    ///< correct the subtraction weights (patch test)
-    bool        partition_by_work = false; ///< p4est cell weights from the elements and particles of a cell
+    bool        partition_by_work = true;  ///< p4est cell weights from the elements and particles of a cell
     std::vector<unsigned int> material_ids; ///< core.kind == "material": the core's cells
   };
 
