@@ -234,7 +234,10 @@ namespace shard::app
                              e.what());
           }
         if (changed)
-          field->set_cell_output("fe_cell", role_output());
+          {
+            field->set_cell_output("fe_cell", role_output());
+            probe_particle.clear(); // the tied flags choose the probes' particles
+          }
       }
 
       /// A restart with the partition by work: deal.II's load partitioned the mesh by cells, and
@@ -365,6 +368,7 @@ namespace shard::app
         n_hanging   = dealii::Utilities::MPI::sum(coupled->n_hanging(), comm);
         history     = std::make_unique<PdHistory>(input, *pd_system);
         bonds       = history->last().bonds;
+        probe_particle.clear(); // a new particle system
       }
 
       /// The estimated work per step of a cell, in the particle system's cost units (half an intact
@@ -488,12 +492,45 @@ namespace shard::app
 
       /// A probe in a PD cell (no elements there) reads the free particle nearest to it in the
       /// reference configuration (ties by the smaller id, so every rank count picks the same one):
-      /// its u, v and Cauchy stress. Collective; valid on rank 0 as probe_values.
+      /// its u, v and Cauchy stress. Collective; valid on rank 0 as probe_values. The particle is
+      /// found once per particle layout (find_probe_particles).
       void
       probes_from_particles(std::vector<fem::ProbeValues> &values) const
       {
-        const auto &p = pd_system->particles();
+        if (probe_particle.size() != values.size() || probe_layout != pd_system->layout_version())
+          find_probe_particles(values.size());
         for (unsigned int k = 0; k < values.size(); ++k)
+          {
+            if (field->probe_in_element(k))
+              continue;
+            std::array<double, 12> packed{};
+            if (const auto mine = probe_particle[k]; mine != no_particle)
+              {
+                const Eigen::Matrix3d s = pd_system->stress(mine);
+                for (int d = 0; d < 3; ++d)
+                  packed[d] = pd_system->u[d][mine], packed[3 + d] = pd_system->v[d][mine];
+                const double voigt[6] = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
+                for (int c = 0; c < 6; ++c)
+                  packed[6 + c] = voigt[c];
+              }
+            MPI_Allreduce(MPI_IN_PLACE, packed.data(), 12, MPI_DOUBLE, MPI_SUM, comm);
+            for (int d = 0; d < 3; ++d)
+              values[k].u[d] = packed[d], values[k].v[d] = packed[3 + d];
+            for (int c = 0; c < 6; ++c)
+              values[k].stress[c] = packed[6 + c];
+          }
+      }
+
+      /// For each probe in a PD cell, the owned particle it reads on this rank (no_particle on the
+      /// other ranks). Collective: every rank searches its owned free particles, and the nearest
+      /// over ranks (then the smallest id) wins.
+      void
+      find_probe_particles(const std::size_t n) const
+      {
+        const auto &p = pd_system->particles();
+        probe_particle.assign(n, no_particle);
+        probe_layout = pd_system->layout_version();
+        for (unsigned int k = 0; k < n; ++k)
           {
             if (field->probe_in_element(k))
               continue;
@@ -513,23 +550,15 @@ namespace shard::app
               }
             const double nearest = dealii::Utilities::MPI::min(best, comm);
             const auto   chosen  = dealii::Utilities::MPI::min(best == nearest ? id : std::numeric_limits<std::int64_t>::max(), comm);
-            std::array<double, 12> packed{};
             if (best == nearest && id == chosen && best < std::numeric_limits<double>::max())
-              {
-                const Eigen::Matrix3d s = pd_system->stress(mine);
-                for (int d = 0; d < 3; ++d)
-                  packed[d] = pd_system->u[d][mine], packed[3 + d] = pd_system->v[d][mine];
-                const double voigt[6] = {s(0, 0), s(1, 1), s(2, 2), s(0, 1), s(1, 2), s(0, 2)};
-                for (int c = 0; c < 6; ++c)
-                  packed[6 + c] = voigt[c];
-              }
-            MPI_Allreduce(MPI_IN_PLACE, packed.data(), 12, MPI_DOUBLE, MPI_SUM, comm);
-            for (int d = 0; d < 3; ++d)
-              values[k].u[d] = packed[d], values[k].v[d] = packed[3 + d];
-            for (int c = 0; c < 6; ++c)
-              values[k].stress[c] = packed[6 + c];
+              probe_particle[k] = mine;
           }
       }
+      static constexpr std::size_t no_particle = std::numeric_limits<std::size_t>::max();
+      /// Per probe, the particle find_probe_particles chose on this rank, and the particle layout it
+      /// holds for (a change of cell roles at run time must clear it: the tied flags choose).
+      mutable std::vector<std::size_t> probe_particle;
+      mutable unsigned long            probe_layout = 0;
 
       /// The Body sections: free particles of body 1, 2, ... (beta = 1, no host cell), which must not
       /// overlap the target's mesh cells at the start (collective); the last rank takes them. Returns

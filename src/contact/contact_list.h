@@ -15,8 +15,11 @@ namespace shard::pd
 {
   namespace contact_detail
   {
-    /// Points hashed into cubic cells of edge h: the cell list of the contact searches (a hash
-    /// collision only adds candidates, which the callers' distance test removes).
+    /// Points in cubic cells of edge h, hashed by their integer coordinates: the cell list of the
+    /// contact searches. A cell is found by its exact coordinates (a collision of hashes costs a
+    /// comparison, never a wrong cell), so the 27 cells around a point are 27 distinct cells and
+    /// their points distinct: no sort is needed. The order of candidates is fixed by the data
+    /// (the 27 cells in a fixed order, each cell's points in the order inserted).
     class HashedCells
     {
     public:
@@ -28,9 +31,9 @@ namespace shard::pd
       void
       insert(const std::int32_t k, const double x, const double y, const double z)
       {
-        cells[key(index(x), index(y), index(z))].push_back(k);
+        cells[{index(x), index(y), index(z)}].push_back(k);
       }
-      /// The points of the 27 cells around (x, y, z), sorted, each once.
+      /// The points of the 27 cells around (x, y, z), each once.
       void
       candidates(const double x, const double y, const double z, std::vector<std::int32_t> &out) const
       {
@@ -40,23 +43,25 @@ namespace shard::pd
           for (long long B = -1; B <= 1; ++B)
             for (long long C = -1; C <= 1; ++C)
               {
-                const auto it = cells.find(key(ci + A, cj + B, ck + C));
+                const auto it = cells.find({ci + A, cj + B, ck + C});
                 if (it != cells.end())
                   out.insert(out.end(), it->second.begin(), it->second.end());
               }
-        std::sort(out.begin(), out.end());
-        out.erase(std::unique(out.begin(), out.end()), out.end());
       }
 
     private:
-      double                                                   h;
-      std::unordered_map<long long, std::vector<std::int32_t>> cells;
-      long long index(const double q) const { return static_cast<long long>(std::floor(q / h)); }
-      static long long
-      key(const long long a, const long long b, const long long d)
+      using Cell = std::array<long long, 3>;
+      struct CellHash
       {
-        return (a * 73856093LL) ^ (b * 19349663LL) ^ (d * 83492791LL);
-      }
+        std::size_t
+        operator()(const Cell &c) const
+        {
+          return static_cast<std::size_t>((c[0] * 73856093LL) ^ (c[1] * 19349663LL) ^ (c[2] * 83492791LL));
+        }
+      };
+      double                                                     h;
+      std::unordered_map<Cell, std::vector<std::int32_t>, CellHash> cells;
+      long long index(const double q) const { return static_cast<long long>(std::floor(q / h)); }
     };
     /// The contact repulsion of a pair at squared distance r2 closer than d: |f| = k (d - r) /
     /// delta along the pair, returned as g = |f| / r (f_i -= g b, f_j += g b, b = y_j - y_i) and the

@@ -46,6 +46,7 @@ namespace
     std::unique_ptr<pd::PeridynamicSystem>         pd;
     std::unique_ptr<coupling::CoupledSystem<dim>>  system;
     double                                         L, dx, delta;
+    bool patch_tested = false; ///< patch_test ran on this system (it can run once: see there)
 
     CoupledT(const double L_, const unsigned int n, const double dx_, const double core_half, const double layers,
              const coupling::Profile profile, const std::string &op = "assembled", const bool consistent = true)
@@ -253,10 +254,14 @@ namespace
 
   /// V4: impose u = eps x (reached in 10 increments, so that the incremental PD law builds its
   /// stress) on every FE node and free particle, and measure the forces at the nodes off the
-  /// mesh boundary and at the free particles.
+  /// mesh boundary and at the free particles. Once per system: the increments start from the
+  /// particles' initial law state and leave theirs behind (a second call on one system gave 1.78
+  /// in the layer), so a second call fails the test.
   GhostForces
   patch_test(Coupled &c)
   {
+    EXPECT_FALSE(c.patch_tested) << "patch_test runs once per system (it leaves the law state behind)";
+    c.patch_tested = true;
     Eigen::Matrix3d eps;
     eps << 1.0, 0.3, 0.2, 0.3, -0.5, 0.1, 0.2, 0.1, 0.7;
     eps *= 1e-4;
