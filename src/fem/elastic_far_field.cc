@@ -201,6 +201,18 @@ namespace shard::fem
 
   template <int dim>
   void
+  ElasticFarField<dim>::set_up_again()
+  {
+    setup_dofs();
+    setup_operator();
+    setup_mass();
+    setup_boundary_conditions();
+    setup_probes();
+    compute_stable_time_step();
+  }
+
+  template <int dim>
+  void
   ElasticFarField<dim>::setup_dofs()
   {
     if (with_roles)
@@ -398,12 +410,7 @@ namespace shard::fem
     roles                                  = fe_cell;
 
     const double dt_before = stable_dt;
-    setup_dofs();
-    setup_operator();
-    setup_mass();
-    setup_boundary_conditions();
-    setup_probes();
-    compute_stable_time_step();
+    set_up_again();
     if (stable_dt != dt_before)
       throw std::logic_error("far field: the stable step changed with the cell roles");
 
@@ -1090,12 +1097,7 @@ namespace shard::fem
           if (cell->is_locally_owned())
             roles[cell->active_cell_index()] = cell->active_fe_index() == 0 ? 1 : 0;
       }
-    setup_dofs();
-    setup_operator();
-    setup_mass();
-    setup_boundary_conditions();
-    setup_probes();
-    compute_stable_time_step();
+    set_up_again();
     read_state(dof_handler, comm, {{&u, &v, &a, &f_applied_old}},
                [this](std::vector<VectorType *> &targets) { carried->transfer->interpolate(targets); });
     carried.reset();

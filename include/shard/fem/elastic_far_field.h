@@ -296,6 +296,8 @@ namespace shard::fem
                                                bool time_dependent);
     /// The set-up steps, each callable again: dofs and constraints, the MatrixFree object and the
     /// vectors, the operator, the lumped mass, the boundary lists (cleared first).
+    /// The set-up steps that follow the mesh or the cell roles (all but the initial velocity).
+    void set_up_again();
     void setup_dofs();
     void constrain_under_cells_without_elements();
     void setup_operator();
