@@ -2,12 +2,14 @@
 #include <shard/app/material_command.h>
 #include <shard/io/particle_output.h>
 #include <shard/app/simulation.h>
+#include <shard/app/study.h>
 #include <shard/base/errors.h>
 #include <shard/base/version.h>
 #include <shard/io/input.h>
 
 #include <deal.II/base/mpi.h>
 
+#include <cstdlib>
 #include <iostream>
 #include <new>
 #include <string>
@@ -22,13 +24,17 @@ commands:
                           embedded default example (examples/wave_bar/wave_bar.prm)
   check INPUT             parse and validate INPUT, load the mesh, report the problem size and
                           the stable time step; runs nothing
+  study STUDY [--jobs N] [--dry-run]
+                          a parameter study: runs of a base input over lists of key values,
+                          resumable; runs.csv, convergence.csv, report.md (docs/study.md)
   material INPUT          drive one material point along a path (uniaxial strain or stress,
                           hydrostatic, simple or pure shear, rotated, or an F(t) table); CSV out
   particles FILE          peridynamic particles of a snapshot (.vtm or .vtp) as CSV on stdout
                           (positions, then every field), e.g. for plotting
-  print-parameters [--format prm|json|markdown] [--material]
+  print-parameters [--format prm|json|markdown] [--material | --study]
                           every input key with its default, allowed values, unit and help
-                          (--material: the keys of a `shard material` input)
+                          (--material: the keys of a `shard material` input; --study: of a
+                          study file)
   --version               version and git revision
   --help                  this text
 
@@ -75,16 +81,34 @@ Drive one material point of a constitutive law along a path (uniaxial strain or 
 hydrostatic, simple or pure shear, rotated, or an F(t) table) and write CSV (every key:
 shard print-parameters --material).
 )";
+    if (command == "study")
+      return R"(usage: shard study STUDY.prm [--jobs N] [--dry-run]
+
+Run a parameter study: the runs of the study file's base input over the values of the keys it
+varies (every combination, or zipped), one after another or N at once, each a `shard run` in
+FOLDER/runs/run_NNN (its deck run_NNN.prm, its log run_NNN.log). Then FOLDER/runs.csv (one row
+per run: status, values, figures), convergence.csv (observed order and Richardson's estimate in
+the refinement parameter) and report.md. Every deck is checked before any run starts; a bad
+study file or a value that makes the input invalid is exit 2.
+
+Calling it again continues the study: completed runs are kept, a run with a checkpoint
+continues from it, the others start over. SIGINT / SIGTERM stop the runs with checkpoints
+(exit 130 / 143). Exit 0 when every run completed, else the first failed run's exit code.
+
+--jobs N    runs at once (overrides Study/jobs)
+--dry-run   write and check the decks, run nothing
+Keys: shard print-parameters --study (docs/study.md).
+)";
     if (command == "particles")
       return R"(usage: shard particles FILE.vtm|FILE.vtp
 
 Write the peridynamic particles of a snapshot as CSV on stdout: positions, then every field.
 )";
     if (command == "print-parameters")
-      return R"(usage: shard print-parameters [--format prm|json|markdown] [--material]
+      return R"(usage: shard print-parameters [--format prm|json|markdown] [--material | --study]
 
 Every input key with its default, allowed values, unit and help; --material: the keys of a
-shard material input.
+shard material input; --study: the keys of a shard study file.
 )";
     return nullptr;
   }
@@ -122,7 +146,7 @@ shard material input.
     if (command == "print-parameters")
       {
         std::string format   = "prm";
-        bool        material = false;
+        bool        material = false, study = false;
         for (std::size_t i = 1; i < args.size(); ++i)
           if (args[i] == "--format" && i + 1 < args.size())
             format = args[++i];
@@ -130,10 +154,15 @@ shard material input.
             format = args[i].substr(9);
           else if (args[i] == "--material")
             material = true;
+          else if (args[i] == "--study")
+            study = true;
           else
             throw shard::InputError("", args[i], "unknown option of print-parameters");
-        const std::string text =
-          material ? shard::app::material_parameter_reference(format) : shard::io::parameter_reference(format);
+        if (material && study)
+          throw shard::InputError("", "--study", "give --material or --study, not both");
+        const std::string text = material ? shard::app::material_parameter_reference(format) :
+                                 study    ? shard::app::study_parameter_reference(format) :
+                                            shard::io::parameter_reference(format);
         if (root)
           std::cout << text;
         return shard::exit_code::success;
@@ -160,6 +189,31 @@ shard material input.
         if (root)
           shard::io::write_particles_csv(std::cout, data);
         return shard::exit_code::success;
+      }
+    if (command == "study")
+      {
+        std::vector<std::string> positional;
+        shard::app::StudyOptions options;
+        for (std::size_t i = 1; i < args.size(); ++i)
+          if (args[i] == "--jobs" || args[i].rfind("--jobs=", 0) == 0)
+            {
+              const std::string value = args[i] == "--jobs" ? (i + 1 < args.size() ? args[++i] : "") : args[i].substr(7);
+              char             *end   = nullptr;
+              const long        jobs  = std::strtol(value.c_str(), &end, 10);
+              if (value.empty() || *end != '\0' || jobs < 1 || jobs > 256)
+                throw shard::InputError("", "--jobs", "expected a whole number of runs at once, 1 to 256, got '" + value + "'");
+              options.jobs = static_cast<unsigned int>(jobs);
+            }
+          else if (args[i] == "--dry-run")
+            options.dry_run = true;
+          else if (args[i].rfind("--", 0) == 0)
+            throw shard::InputError("", args[i], "unknown option; usage: shard study STUDY.prm [--jobs N] [--dry-run]");
+          else
+            positional.push_back(args[i]);
+        if (positional.size() != 1)
+          throw shard::InputError("", "", "usage: shard study STUDY.prm [--jobs N] [--dry-run]");
+        std::ostream null_stream(nullptr);
+        return shard::app::run_study(positional[0], options, comm, root ? std::cout : null_stream);
       }
     if (command == "material")
       {

@@ -341,6 +341,17 @@ namespace shard::app
       return std::make_unique<FeModel<3>>(input, comm, restart);
     }
 
+    /// The columns of history.csv: the integrator's, then the model's.
+    std::vector<std::string>
+    history_table_columns(const RunModel &model)
+    {
+      std::vector<std::string> columns{"step",          "time",          "dt", "kinetic_energy", "strain_energy",
+                                       "external_work", "total_energy"};
+      for (const auto &c : model.history_columns())
+        columns.push_back(c);
+      return columns;
+    }
+
     class Driver
     {
     public:
@@ -443,11 +454,7 @@ namespace shard::app
         write_run_json(integrator.n_steps(), "running");
 
         io::PvdSeries            series(folder + "/solution.pvd");
-        std::vector<std::string> columns{"step",          "time",          "dt", "kinetic_energy", "strain_energy",
-                                         "external_work", "total_energy"};
-        for (const auto &c : model->history_columns())
-          columns.push_back(c);
-        io::CsvTable history(folder + "/history.csv", columns);
+        io::CsvTable history(folder + "/history.csv", history_table_columns(*model));
 
         unsigned int counter         = 0;
         double       next_output     = 0;
@@ -803,6 +810,12 @@ namespace shard::app
       return driver.run();
     }
   } // namespace
+
+  std::vector<std::string>
+  history_columns(const io::Input &input, const MPI_Comm comm)
+  {
+    return history_table_columns(*make_model(input, comm, ""));
+  }
 
   RunSummary
   check(const io::Input &input, const MPI_Comm comm, std::ostream &log)

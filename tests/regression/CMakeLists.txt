@@ -100,6 +100,26 @@ shard_regression(print_parameters_markdown COMMAND "print-parameters --format ma
                  REGEX "Material <id>")
 # An unknown command is bad input.
 shard_regression(unknown_command COMMAND frobnicate EXIT 2 REGEX "unknown command 'frobnicate'")
+# --- shard study: bad study files are exit 2 before any run, naming the key -----------------------
+shard_regression(study_unknown_key COMMAND study INPUT ${IN}/study_unknown_key.prm EXIT 2
+                 REGEX "study_unknown_key\\.prm.*Parameter density/key.*has no key 'Material 1/densty'")
+shard_regression(study_bad_value COMMAND study INPUT ${IN}/study_bad_value.prm EXIT 2
+                 REGEX "Parameter density/values.*run_002 \\(density = -1\\) is not a valid input")
+shard_regression(study_unknown_metric COMMAND study INPUT ${IN}/study_unknown_metric.prm EXIT 2
+                 REGEX "Study/metrics.*no figure 'crack_speed'.*known: step, time")
+shard_regression(study_missing_base COMMAND study INPUT ${IN}/study_missing_base.prm EXIT 2
+                 REGEX "Study/base input.*no_such_input\\.prm: the input file does not exist")
+shard_regression(study_no_parameter COMMAND study INPUT ${IN}/study_no_parameter.prm EXIT 2
+                 REGEX "at least one 'subsection Parameter <name>'")
+shard_regression(study_zip_lengths COMMAND study INPUT ${IN}/study_zip_lengths.prm EXIT 2
+                 REGEX "Parameter end/values.*combine = zip needs lists of one length")
+shard_regression(study_bad_jobs COMMAND "study --jobs 0" INPUT ${IN}/study_unknown_key.prm EXIT 2
+                 REGEX "--jobs.*expected a whole number")
+# docs/study.md is the current output of print-parameters --study --format markdown.
+shard_regression(docs_study_md COMMAND "print-parameters --study --format markdown" EXIT 0
+                 OPTIONS -DEXPECT_STDOUT_FILE=${CMAKE_SOURCE_DIR}/docs/study.md
+                 "-DSTALE_MESSAGE=docs/study.md is stale: regenerate with build/shard print-parameters --study --format markdown > docs/study.md")
+
 # docs/input.md is the current output of print-parameters --format markdown.
 shard_regression(docs_input_md COMMAND "print-parameters --format markdown" EXIT 0
                  OPTIONS -DEXPECT_STDOUT_FILE=${CMAKE_SOURCE_DIR}/docs/input.md

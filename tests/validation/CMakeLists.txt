@@ -175,3 +175,10 @@ add_test(NAME validation.v13_convergence.long
   COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/fracture/convergence.py --shard $<TARGET_FILE:shard>
           --root ${CMAKE_SOURCE_DIR} --workdir ${CMAKE_CURRENT_BINARY_DIR}/v13_convergence --end-time 20e-6)
 set_tests_properties(validation.v13_convergence.long PROPERTIES LABELS "validation;long" TIMEOUT 7200)
+
+# The study driver (issue 15): 6 runs of a small FE box, their tables, the convergence order of an
+# exact figure, the resumption, and the refusal of another study in the same folder.
+add_test(NAME validation.study
+         COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/study_end_time.prm
+                 -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/study -P ${CMAKE_CURRENT_SOURCE_DIR}/study.cmake)
+set_tests_properties(validation.study PROPERTIES LABELS "validation" PROCESSORS 2)

@@ -10,6 +10,7 @@
 
 #include <iosfwd>
 #include <string>
+#include <vector>
 
 namespace shard::app
 {
@@ -43,6 +44,9 @@ namespace shard::app
   /// Run the simulation. Throws InputError (bad input, unwritable folder, unusable checkpoint),
   /// NumericalError, OutputError or Interrupted (after writing a checkpoint).
   RunSummary run(const io::Input &input, MPI_Comm comm, std::ostream &log, const RunOptions &options = {});
+
+  /// The columns history.csv of a run of `input` has (collective: the model is set up).
+  std::vector<std::string> history_columns(const io::Input &input, MPI_Comm comm);
 
   /// The embedded default example (examples/wave_bar/wave_bar.prm).
   const std::string &default_example();
