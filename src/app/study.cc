@@ -8,6 +8,7 @@
 #include <shard/base/interrupt.h>
 #include <shard/io/input.h>
 
+#include <deal.II/base/exceptions.h>
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/parameter_handler.h>
 #include <deal.II/base/utilities.h>
@@ -23,6 +24,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cctype>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
@@ -178,7 +180,18 @@ namespace shard::app
       declare_study(prm, names);
       try
         {
-          prm.parse_input_from_string(text);
+          std::istringstream in(text);
+          prm.parse_input(in, file, "", false);
+        }
+      catch (const dealii::ExceptionBase &e)
+        {
+          std::ostringstream info;
+          e.print_info(info); // deal.II's reason without its stack trace, on one line
+          std::string message;
+          for (const char c : info.str())
+            if (!std::isspace(static_cast<unsigned char>(c)) || (!message.empty() && message.back() != ' '))
+              message += std::isspace(static_cast<unsigned char>(c)) ? ' ' : c;
+          throw InputError(file, "", "cannot read the study file: " + trim(message) + " (shard print-parameters --study)");
         }
       catch (const std::exception &e)
         {

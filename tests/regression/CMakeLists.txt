@@ -113,6 +113,8 @@ shard_regression(study_no_parameter COMMAND study INPUT ${IN}/study_no_parameter
                  REGEX "at least one 'subsection Parameter <name>'")
 shard_regression(study_zip_lengths COMMAND study INPUT ${IN}/study_zip_lengths.prm EXIT 2
                  REGEX "Parameter end/values.*combine = zip needs lists of one length")
+shard_regression(study_unknown_study_key COMMAND study INPUT ${IN}/study_unknown_study_key.prm EXIT 2
+                 REGEX "Line <5> of file <.*study_unknown_study_key\\.prm>: No entry with name <metric>")
 shard_regression(study_bad_jobs COMMAND "study --jobs 0" INPUT ${IN}/study_unknown_key.prm EXIT 2
                  REGEX "--jobs.*expected a whole number")
 # docs/study.md is the current output of print-parameters --study --format markdown.
