@@ -33,6 +33,10 @@ add_custom_target(shard_version
 file(READ ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm SHARD_DEFAULT_EXAMPLE)
 configure_file(src/app/default_example.cc.in ${CMAKE_BINARY_DIR}/generated/default_example.cc @ONLY)
 set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/examples/wave_bar/wave_bar.prm)
+# So is the plot script of `shard study`, which writes it into each study's folder.
+file(READ ${CMAKE_SOURCE_DIR}/scripts/plot-study SHARD_STUDY_PLOT_SCRIPT)
+configure_file(src/app/study_plot_script.cc.in ${CMAKE_BINARY_DIR}/generated/study_plot_script.cc @ONLY)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/scripts/plot-study)
 
 # The constitutive library needs Eigen only (no deal.II, no MPI): its own small target, so it
 # builds in seconds and the single-point tests link nothing heavy.
@@ -74,7 +78,8 @@ list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/contact/.*")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/time/.*")
 list(FILTER SHARD_SOURCES EXCLUDE REGEX ".*/src/base/errors\\.cc$")
 
-add_library(shard_lib ${SHARD_SOURCES} ${CMAKE_BINARY_DIR}/generated/default_example.cc)
+add_library(shard_lib ${SHARD_SOURCES} ${CMAKE_BINARY_DIR}/generated/default_example.cc
+                      ${CMAKE_BINARY_DIR}/generated/study_plot_script.cc)
 target_include_directories(shard_lib PUBLIC
   ${CMAKE_SOURCE_DIR}/include ${CMAKE_BINARY_DIR}/generated)
 add_dependencies(shard_lib shard_version)

@@ -42,6 +42,8 @@ extern char **environ;
 
 namespace shard::app
 {
+  const std::string &study_plot_script(); // generated from scripts/plot-study
+
   namespace
   {
     using dealii::ParameterHandler;
@@ -593,6 +595,47 @@ namespace shard::app
       return pid;
     }
 
+    /// The plots: the script goes into the folder (to be run again by hand) and runs there with
+    /// python3 (it draws with gnuplot), its output in plots.log. Returns its exit code (3: no gnuplot; 127:
+    /// no python3).
+    int
+    make_plots(const Study &s, const std::string &folder)
+    {
+      std::error_code ec;
+      for (const auto &entry : fs::directory_iterator(folder, ec))
+        if (entry.path().filename().string().rfind("plot_", 0) == 0 && entry.path().extension() == ".png")
+          fs::remove(entry.path(), ec);
+      const std::string script = folder + "/plot_study.py";
+      write_file_atomically(script, study_plot_script());
+      std::vector<std::string> args{"python3", script, folder, std::to_string(s.parameters.size()),
+                                    s.parameters[s.refinement].name};
+      std::vector<char *> argv;
+      for (auto &a : args)
+        argv.push_back(a.data());
+      argv.push_back(nullptr);
+      const std::string log = folder + "/plots.log";
+      const int         fd  = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+      if (fd < 0)
+        throw OutputError("cannot write '" + log + "'");
+      const pid_t pid = ::fork();
+      if (pid == 0)
+        {
+          ::dup2(fd, 1);
+          ::dup2(fd, 2);
+          for (int other = 3; other < 1024; ++other)
+            ::close(other);
+          ::execvp(argv[0], argv.data());
+          ::_exit(127);
+        }
+      ::close(fd);
+      if (pid < 0)
+        return 127;
+      int status = 0;
+      while (::waitpid(pid, &status, 0) < 0)
+        {}
+      return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    }
+
     // --- tables -------------------------------------------------------------------------------
 
     std::vector<std::string>
@@ -737,7 +780,8 @@ namespace shard::app
     }
 
     std::string
-    report_md(const Study &s, const std::vector<Run> &runs, const std::vector<Convergence> &table, const double wall)
+    report_md(const Study &s, const std::vector<Run> &runs, const std::vector<Convergence> &table, const double wall,
+              const std::string &folder, const int plots)
     {
       std::ostringstream out;
       out << "# Study " << fs::path(s.file).stem().string() << "\n\n"
@@ -781,6 +825,26 @@ namespace shard::app
                 out << (k ? ", " : " ") << number(c.f[k]);
               out << " | " << number(c.order) << " | " << number(c.estimate) << " | " << c.note << " |\n";
             }
+        }
+      out << "\n## Plots\n\n";
+      std::vector<std::string> pictures;
+      std::error_code          ec;
+      for (const auto &entry : fs::directory_iterator(folder, ec))
+        if (entry.path().filename().string().rfind("plot_", 0) == 0 && entry.path().extension() == ".png")
+          pictures.push_back(entry.path().filename().string());
+      std::sort(pictures.begin(), pictures.end());
+      const std::string again = "python3 plot_study.py " + folder + " " + std::to_string(s.parameters.size()) + " '" +
+                                s.parameters[s.refinement].name + "'";
+      if (plots == 3)
+        out << "No plots: gnuplot is not installed (apt-get install gnuplot-nox, then `" << again
+            << "` in this folder).\n";
+      else if (plots != 0)
+        out << "No plots: the plot script failed (exit " << plots << ", see plots.log; python3 needed).\n";
+      else
+        {
+          out << "Each figure against " << s.parameters[s.refinement].name << " (`" << again << "` makes them again).\n\n";
+          for (const auto &p : pictures)
+            out << "![" << p << "](" << p << ")\n";
         }
       return out.str();
     }
@@ -939,10 +1003,12 @@ namespace shard::app
     const double wall  = std::chrono::duration<double>(Clock::now() - start_time).count();
     write_file_atomically(folder + "/runs.csv", runs_csv(s, runs));
     write_file_atomically(folder + "/convergence.csv", convergence_csv(s, table));
-    write_file_atomically(folder + "/report.md", report_md(s, runs, table, wall));
+    const int plots = make_plots(s, folder);
+    write_file_atomically(folder + "/report.md", report_md(s, runs, table, wall, folder, plots));
     const auto completed = std::count_if(runs.begin(), runs.end(), [](const Run &r) { return r.status == "completed"; });
     log << "tables      " << folder << "/runs.csv, convergence.csv, report.md (" << completed << " of " << runs.size()
-        << " runs completed)\n";
+        << " runs completed)" << (plots == 0 ? ", plot_*.png" : plots == 3 ? "; no plots: gnuplot is missing" : "; no plots (plots.log)")
+        << "\n";
     if (stop_signal)
       throw Interrupted(std::string("study interrupted by ") + InterruptGuard::name(stop_signal) +
                           "; the runs stopped with checkpoints; continue with: shard study " + file,
@@ -964,6 +1030,8 @@ namespace shard::app
       "`<folder>/runs/run_NNN.prm`; every deck is checked before any run starts. Calling the study again continues it: "
       "completed runs are kept, a run with a checkpoint continues from it (`shard run --restart`), the others start "
       "over; a folder that holds another study's decks is refused. The study writes `runs.csv` (one row per run: its "
-      "status, the parameter values, the figures), `convergence.csv` and `report.md`.");
+      "status, the parameter values, the figures), `convergence.csv`, `report.md` and, with python3 and gnuplot, one "
+      "`plot_<figure>.png` per figure against the refinement parameter (drawn by `plot_study.py`, written into the "
+      "folder).");
   }
 } // namespace shard::app

@@ -103,6 +103,20 @@ foreach(expected "| run_001 | completed | 4, 1, 1 | 4e-6 |" "| run_006 | complet
   endif()
 endforeach()
 
+# The plots, where gnuplot is installed (scripts/install-deps installs it).
+find_program(GNUPLOT gnuplot)
+if(GNUPLOT)
+  foreach(f plot_time.png plot_kinetic_energy.png plot_study.py)
+    if(NOT EXISTS "${folder}/${f}")
+      message(FATAL_ERROR "gnuplot is installed, but the study wrote no ${f}")
+    endif()
+  endforeach()
+  string(FIND "${report}" "![plot_time.png](plot_time.png)" at)
+  if(at LESS 0)
+    message(FATAL_ERROR "report.md does not show plot_time.png")
+  endif()
+endif()
+
 # 3. Again: nothing runs, the figures stay.
 file(STRINGS "${folder}/runs.csv" before)
 run_study(0 second "${study_name}")
