@@ -537,19 +537,12 @@ namespace shard::app
       return p.string();
     }
 
-    /// Start one run: its command line, stdout and stderr to its log (appended for a restart),
-    /// and the environment without the MPI variables of this process (a run starts its own job).
+    /// Start `args` (the program found on PATH) with stdout and stderr to `log` (appended or
+    /// replaced), in its own process group, with the environment without the MPI variables of
+    /// this process (a run starts its own job). Throws OutputError if the log cannot be written.
     pid_t
-    start(const Study &s, const Run &run, const std::string &shard)
+    spawn(std::vector<std::string> args, const std::string &log, const bool append)
     {
-      std::vector<std::string> args;
-      if (s.ranks > 1)
-        for (auto word : split(std::regex_replace(s.launcher, std::regex("%r"), std::to_string(s.ranks)), ' '))
-          if (!word.empty())
-            args.push_back(word);
-      args.insert(args.end(), {shard, "run", run.deck});
-      if (run.state == Run::State::restart)
-        args.emplace_back("--restart");
       std::vector<char *> argv;
       for (auto &a : args)
         argv.push_back(a.data());
@@ -565,39 +558,48 @@ namespace shard::app
       for (auto &v : env)
         envp.push_back(v.data());
       envp.push_back(nullptr);
-      const int flags = O_WRONLY | O_CREAT | (run.state == Run::State::restart ? O_APPEND : O_TRUNC);
-      const int fd    = ::open(run.log.c_str(), flags, 0644);
+      const int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | (append ? O_APPEND : O_TRUNC), 0644);
       if (fd < 0)
-        throw OutputError("cannot write the run log '" + run.log + "'");
-      const bool  search = s.ranks > 1; // the launcher is found on PATH
-      const pid_t pid    = ::fork();
+        throw OutputError("cannot write '" + log + "'");
+      const pid_t pid = ::fork();
       if (pid == 0)
         {
           // Its own process group: a Ctrl-C at the terminal reaches the study only, which passes
-          // it on once (a second signal would end the run at once, without its checkpoint).
+          // it on once (a second signal would end a run at once, without its checkpoint).
           ::setpgid(0, 0);
           ::dup2(fd, 1);
           ::dup2(fd, 2);
           for (int other = 3; other < 1024; ++other) // this process's MPI sockets and files
             ::close(other);
-          if (search)
-            {
-              environ = envp.data();
-              ::execvp(argv[0], argv.data());
-            }
-          else
-            ::execve(argv[0], argv.data(), envp.data());
+          environ = envp.data();
+          ::execvp(argv[0], argv.data());
           ::_exit(127);
         }
       ::close(fd);
       if (pid < 0)
-        throw std::runtime_error("cannot start a run (fork failed)");
+        throw std::runtime_error("cannot start '" + args.front() + "' (fork failed)");
       return pid;
     }
 
+    /// Start one run: its command line (through the launcher on several ranks), its log appended
+    /// for a restart.
+    pid_t
+    start(const Study &s, const Run &run, const std::string &shard)
+    {
+      std::vector<std::string> args;
+      if (s.ranks > 1)
+        for (auto word : split(std::regex_replace(s.launcher, std::regex("%r"), std::to_string(s.ranks)), ' '))
+          if (!word.empty())
+            args.push_back(word);
+      args.insert(args.end(), {shard, "run", run.deck});
+      if (run.state == Run::State::restart)
+        args.emplace_back("--restart");
+      return spawn(args, run.log, run.state == Run::State::restart);
+    }
+
     /// The plots: the script goes into the folder (to be run again by hand) and runs there with
-    /// python3 (it draws with gnuplot), its output in plots.log. Returns its exit code (3: no gnuplot; 127:
-    /// no python3).
+    /// python3 (it draws with gnuplot), its output in plots.log. Returns its exit code (3: no
+    /// gnuplot; 127: no python3).
     int
     make_plots(const Study &s, const std::string &folder)
     {
@@ -607,29 +609,16 @@ namespace shard::app
           fs::remove(entry.path(), ec);
       const std::string script = folder + "/plot_study.py";
       write_file_atomically(script, study_plot_script());
-      std::vector<std::string> args{"python3", script, folder, std::to_string(s.parameters.size()),
-                                    s.parameters[s.refinement].name};
-      std::vector<char *> argv;
-      for (auto &a : args)
-        argv.push_back(a.data());
-      argv.push_back(nullptr);
-      const std::string log = folder + "/plots.log";
-      const int         fd  = ::open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-      if (fd < 0)
-        throw OutputError("cannot write '" + log + "'");
-      const pid_t pid = ::fork();
-      if (pid == 0)
+      pid_t pid = -1;
+      try
         {
-          ::dup2(fd, 1);
-          ::dup2(fd, 2);
-          for (int other = 3; other < 1024; ++other)
-            ::close(other);
-          ::execvp(argv[0], argv.data());
-          ::_exit(127);
+          pid = spawn({"python3", script, folder, std::to_string(s.parameters.size()), s.parameters[s.refinement].name},
+                      folder + "/plots.log", false);
         }
-      ::close(fd);
-      if (pid < 0)
-        return 127;
+      catch (const std::runtime_error &)
+        {
+          return 127;
+        }
       int status = 0;
       while (::waitpid(pid, &status, 0) < 0)
         {}
