@@ -677,9 +677,21 @@ namespace shard::app
     {
       const double h1 = c.h[0], h2 = c.h[1], h3 = c.h[2];
       const double d12 = c.f[0] - c.f[1], d23 = c.f[1] - c.f[2];
-      if (d23 == 0 || d12 * d23 <= 0)
+      // Differences below round-off of the figures are no change.
+      const double tol = 1e-12 * std::max({std::abs(c.f[0]), std::abs(c.f[1]), std::abs(c.f[2])});
+      if (std::abs(d12) <= tol && std::abs(d23) <= tol)
         {
-          c.note = d23 == 0 && d12 == 0 ? "converged (no change)" : "not monotone: no order";
+          c.note = "converged (no change beyond round-off)";
+          return;
+        }
+      if (std::abs(d23) <= tol)
+        {
+          c.note = "no change between the two finest sizes: no order";
+          return;
+        }
+      if (d12 * d23 <= 0)
+        {
+          c.note = "not monotone: no order";
           return;
         }
       const double target = d12 / d23;
