@@ -88,8 +88,9 @@ Run a parameter study: the runs of the study file's base input over the values o
 varies (every combination, or zipped), one after another or N at once, each a `shard run` in
 FOLDER/runs/run_NNN (its deck run_NNN.prm, its log run_NNN.log). Then FOLDER/runs.csv (one row
 per run: status, values, figures), convergence.csv (observed order and Richardson's estimate in
-the refinement parameter), report.md and plot_<figure>.png (gnuplot). Every deck is checked before any run starts; a bad
-study file or a value that makes the input invalid is exit 2.
+the refinement parameter), report.md and plot_<figure>.png (gnuplot). Every deck is
+checked as an input before any run starts: a bad study file or a value that makes the input
+invalid is exit 2 (a check that needs a run's set-up, e.g. its stable step, fails that run only).
 
 Calling it again continues the study: completed runs are kept, a run with a checkpoint
 continues from it, the others start over. SIGINT / SIGTERM stop the runs with checkpoints

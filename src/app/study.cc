@@ -17,6 +17,8 @@
 #include <boost/property_tree/ptree.hpp>
 
 #include <fcntl.h>
+#include <sys/file.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -51,11 +53,24 @@ namespace shard::app
     namespace Patterns = dealii::Patterns;
     namespace fs       = std::filesystem;
 
-    constexpr std::size_t max_runs = 10000;
+    constexpr std::size_t max_runs = 1000; // each deck is checked first: about 10 ms each
 
-    /// The figures of run.json a study may collect (besides any history.csv column).
-    const std::vector<std::string> run_json_metrics = {"particles", "bonds", "broken_bonds", "tied_particles", "dofs",
-                                                       "cells",     "steps", "dt",           "stable_dt",      "wall_time"};
+    /// The figures of run.json a study may collect (besides any history.csv column), by model.
+    std::vector<std::string>
+    run_json_metrics(const std::string &model)
+    {
+      std::vector<std::string> names{"steps", "dt", "stable_dt", "wall_time", "wall_time.setup", "wall_time.time_stepping",
+                                     "wall_time.output", "wall_time.total"};
+      if (model != "pd")
+        names.insert(names.end(), {"cells", "dofs"});
+      if (model != "fe")
+        names.insert(names.end(), {"particles", "broken_bonds"});
+      if (model == "pd")
+        names.emplace_back("bonds");
+      if (model == "coupled")
+        names.emplace_back("tied_particles");
+      return names;
+    }
 
     void
     declare_study(ParameterHandler &prm, const std::vector<std::string> &parameters)
@@ -75,17 +90,19 @@ namespace shard::app
       prm.declare_entry("launcher", "mpiexec -n %r", Anything(),
                         "The command that starts a run on several ranks, %r standing for the rank count (used "
                         "when 'ranks per run' > 1; e.g. mpiexec --oversubscribe -n %r)");
-      prm.declare_entry("metrics", "broken_bonds, damaged_fraction, total_energy, wall_time", Anything(),
+      prm.declare_entry("metrics", "total_energy, wall_time", Anything(),
                         "The figures per run, separated by commas: history.csv columns (their last row, and at "
-                        "the metric times) and run.json numbers (particles, bonds, broken_bonds, tied_particles, "
-                        "dofs, cells, steps, dt, stable_dt, wall_time = the run's total, wall_time.setup, "
-                        "wall_time.time_stepping, wall_time.output)");
+                        "the metric times; e.g. broken_bonds, damaged_fraction, kinetic_energy of a pd run) and "
+                        "run.json numbers (steps, dt, stable_dt, wall_time = the run's total, wall_time.setup, "
+                        "wall_time.time_stepping, wall_time.output; fe and coupled: cells, dofs; pd and coupled: "
+                        "particles, broken_bonds; pd: bonds; coupled: tied_particles). A restarted run's wall "
+                        "times are those of its last part");
       prm.declare_entry("metric times", "", Patterns::List(Patterns::Double(0)),
                         "Simulated times at which the history.csv metrics are also reported (linear between rows; "
                         "empty after the run's end) [s]");
       prm.declare_entry("refinement parameter", "", Anything(),
                         "The Parameter the convergence table refines: a size (lattice spacing, mesh size), "
-                        "positive, finer when smaller; empty = the first Parameter");
+                        "positive, finer when smaller; empty = no convergence table");
       prm.leave_subsection();
       for (const auto &name : parameters)
         {
@@ -135,7 +152,8 @@ namespace shard::app
       std::vector<std::string> metrics;
       std::vector<double>      times;
       std::vector<Parameter>   parameters;
-      std::size_t              refinement = 0;
+      std::size_t              refinement = no_refinement; ///< the Parameter of the convergence table
+      static constexpr std::size_t no_refinement = static_cast<std::size_t>(-1);
       std::vector<std::uint8_t> from_history; ///< per metric: a history.csv column (else run.json)
     };
 
@@ -243,8 +261,14 @@ namespace shard::app
             throw InputError(file, section + "/key", "the study sets each run's Output/folder itself");
           if (!keys.insert(p.key).second)
             throw InputError(file, section + "/key", "'" + p.key + "' is varied by another Parameter too");
+          if (name.find_first_of(",\"|") != std::string::npos)
+            throw InputError(file, section, "a Parameter's name holds no comma, quote or '|' (it heads a column of runs.csv)");
           if (p.values.empty() || std::any_of(p.values.begin(), p.values.end(), [](const std::string &v) { return v.empty(); }))
             throw InputError(file, section + "/values", "expected one or more values separated by '" + separator + "', none empty");
+          for (std::size_t a = 0; a < p.values.size(); ++a)
+            for (std::size_t b = a + 1; b < p.values.size(); ++b)
+              if (p.values[a] == p.values[b])
+                throw InputError(file, section + "/values", "the value '" + p.values[a] + "' is given twice");
           for (const auto &v : p.values)
             if (v.find_first_of("#\n") != std::string::npos)
               throw InputError(file, section + "/values", "a value holds '#' or a line break: '" + v + "'");
@@ -324,6 +348,16 @@ namespace shard::app
       return out;
     }
 
+    /// The Parameter whose key an input error names (else the first).
+    const Parameter &
+    blamed(const Study &s, const InputError &e)
+    {
+      for (const auto &p : s.parameters)
+        if (e.key == p.key || e.key.rfind(p.key + "/", 0) == 0)
+          return p;
+      return s.parameters.front();
+    }
+
     std::string
     read_file(const std::string &path)
     {
@@ -342,6 +376,9 @@ namespace shard::app
       if (s.combine == "zip")
         {
           count = s.parameters.front().values.size();
+          if (count > max_runs)
+            throw InputError(s.file, "Parameter " + s.parameters.front().name + "/values",
+                             "the study would have more than " + std::to_string(max_runs) + " runs");
           for (const auto &p : s.parameters)
             if (p.values.size() != count)
               throw InputError(s.file, "Parameter " + p.name + "/values",
@@ -396,18 +433,31 @@ namespace shard::app
             }
           catch (const InputError &e)
             {
-              throw InputError(s.file, "Parameter " + s.parameters.front().name + "/values",
+              throw InputError(s.file, "Parameter " + blamed(s, e).name + "/values",
                                run.name + " (" + describe(s, run) + ") is not a valid input: " + e.what());
             }
         }
       return runs;
     }
 
-    bool
-    is_run_json_metric(const std::string &m)
+    /// RFC 4180: a field in double quotes, its quotes doubled.
+    std::string
+    csv_field(const std::string &text)
     {
-      return std::find(run_json_metrics.begin(), run_json_metrics.end(), m) != run_json_metrics.end() ||
-             m.rfind("wall_time.", 0) == 0;
+      std::string out = "\"";
+      for (const char c : text)
+        out += c == '"' ? std::string("\"\"") : std::string(1, c);
+      return out + "\"";
+    }
+
+    /// A markdown table cell: '|' escaped.
+    std::string
+    md_cell(const std::string &text)
+    {
+      std::string out;
+      for (const char c : text)
+        out += c == '|' ? std::string("\\|") : std::string(1, c);
+      return out;
     }
 
     /// history.csv as columns of numbers (a row cut short by an interruption is dropped).
@@ -527,6 +577,31 @@ namespace shard::app
 
     // --- running ----------------------------------------------------------------------------
 
+    /// Whether `program` can be started: a path to an executable, or a name found on PATH.
+    bool
+    executable(const std::string &program)
+    {
+      if (program.find('/') != std::string::npos)
+        return ::access(program.c_str(), X_OK) == 0;
+      const char *path = std::getenv("PATH");
+      for (const auto &dir : split(path ? path : "", ':'))
+        if (!dir.empty() && ::access((dir + "/" + program).c_str(), X_OK) == 0)
+          return true;
+      return false;
+    }
+
+    /// Whether a run's lock is held (a run of an earlier call of the study still lives).
+    bool
+    locked(const std::string &lock)
+    {
+      const int fd = ::open(lock.c_str(), O_RDWR);
+      if (fd < 0)
+        return false;
+      const bool busy = ::flock(fd, LOCK_EX | LOCK_NB) != 0;
+      ::close(fd);
+      return busy;
+    }
+
     std::string
     this_executable()
     {
@@ -541,7 +616,7 @@ namespace shard::app
     /// replaced), in its own process group, with the environment without the MPI variables of
     /// this process (a run starts its own job). Throws OutputError if the log cannot be written.
     pid_t
-    spawn(std::vector<std::string> args, const std::string &log, const bool append)
+    spawn(std::vector<std::string> args, const std::string &log, const bool append, const std::string &lock = "")
     {
       std::vector<char *> argv;
       for (auto &a : args)
@@ -567,10 +642,21 @@ namespace shard::app
           // Its own process group: a Ctrl-C at the terminal reaches the study only, which passes
           // it on once (a second signal would end a run at once, without its checkpoint).
           ::setpgid(0, 0);
+          // If the study dies (SIGKILL, a second signal), the run is told to stop: it writes its
+          // checkpoint, as after a signal passed on.
+          ::prctl(PR_SET_PDEATHSIG, SIGTERM);
           ::dup2(fd, 1);
           ::dup2(fd, 2);
           for (int other = 3; other < 1024; ++other) // this process's MPI sockets and files
             ::close(other);
+          // The run's lock, held while it (and what it starts) lives: a later call of the study
+          // does not start a second writer in its folder.
+          if (!lock.empty())
+            {
+              const int held = ::open(lock.c_str(), O_RDWR | O_CREAT, 0644);
+              if (held < 0 || ::flock(held, LOCK_EX | LOCK_NB) != 0)
+                ::_exit(125);
+            }
           environ = envp.data();
           ::execvp(argv[0], argv.data());
           ::_exit(127);
@@ -594,7 +680,14 @@ namespace shard::app
       args.insert(args.end(), {shard, "run", run.deck});
       if (run.state == Run::State::restart)
         args.emplace_back("--restart");
-      return spawn(args, run.log, run.state == Run::State::restart);
+      return spawn(args, run.log, run.state == Run::State::restart, run.folder + ".lock");
+    }
+
+    /// The parameter of the plots' horizontal axis: the refinement parameter, else the first.
+    std::size_t
+    axis(const Study &s)
+    {
+      return s.refinement == Study::no_refinement ? 0 : s.refinement;
     }
 
     /// The plots: the script goes into the folder (to be run again by hand) and runs there with
@@ -612,7 +705,7 @@ namespace shard::app
       pid_t pid = -1;
       try
         {
-          pid = spawn({"python3", script, folder, std::to_string(s.parameters.size()), s.parameters[s.refinement].name},
+          pid = spawn({"python3", script, folder, std::to_string(s.parameters.size()), s.parameters[axis(s)].name},
                       folder + "/plots.log", false);
         }
       catch (const std::runtime_error &)
@@ -652,7 +745,7 @@ namespace shard::app
         {
           out << r.name << ',' << r.status;
           for (const auto &v : r.values)
-            out << ",\"" << v << '"';
+            out << ',' << csv_field(v);
           for (const double f : r.figures)
             out << ',' << number(f);
           out << '\n';
@@ -720,7 +813,9 @@ namespace shard::app
     convergence(const Study &s, const std::vector<Run> &runs)
     {
       std::vector<Convergence> out;
-      const std::size_t        r = s.refinement;
+      if (s.refinement == Study::no_refinement)
+        return out;
+      const std::size_t r = s.refinement;
       std::map<std::string, std::vector<const Run *>> groups; // by the other parameters' values
       for (const auto &run : runs)
         {
@@ -766,16 +861,16 @@ namespace shard::app
     convergence_csv(const Study &s, const std::vector<Convergence> &table)
     {
       std::ostringstream out;
-      const std::string &h = s.parameters[s.refinement].name;
+      const std::string &h = s.parameters[axis(s)].name;
       out << "metric,others," << h << "_1," << h << "_2," << h << "_3,value_1,value_2,value_3,observed_order,richardson,note\n";
       for (const auto &c : table)
         {
-          out << c.metric << ",\"" << c.group << '"';
+          out << c.metric << ',' << csv_field(c.group);
           for (std::size_t k = 0; k < 3; ++k)
             out << ',' << (k < c.h.size() ? number(c.h[k]) : "");
           for (std::size_t k = 0; k < 3; ++k)
             out << ',' << (k < c.f.size() ? number(c.f[k]) : "");
-          out << ',' << number(c.order) << ',' << number(c.estimate) << ",\"" << c.note << "\"\n";
+          out << ',' << number(c.order) << ',' << number(c.estimate) << ',' << csv_field(c.note) << '\n';
         }
       return out.str();
     }
@@ -802,14 +897,19 @@ namespace shard::app
         {
           out << "| " << r.name << " | " << r.status << " |";
           for (const auto &v : r.values)
-            out << ' ' << v << " |";
+            out << ' ' << md_cell(v) << " |";
           for (const double f : r.figures)
             out << ' ' << number(f) << " |";
           out << '\n';
         }
-      out << "\n## Convergence in " << s.parameters[s.refinement].name << " (" << s.parameters[s.refinement].key
-          << ")\n\n";
-      if (table.empty())
+      if (s.refinement == Study::no_refinement)
+        out << "\n## Convergence\n\nNo table: set 'Study/refinement parameter' to the Parameter that is a size.\n";
+      else
+        out << "\n## Convergence in " << s.parameters[s.refinement].name << " (" << s.parameters[s.refinement].key
+            << ")\n\n";
+      if (s.refinement == Study::no_refinement)
+        {}
+      else if (table.empty())
         out << "No table: the refinement parameter's values are not positive sizes, or fewer than two runs completed "
                "per group.\n";
       else
@@ -818,7 +918,7 @@ namespace shard::app
                  "(Roache 1998).\n\n| metric | others | sizes | values | order | estimate | note |\n|---|---|---|---|---|---|---|\n";
           for (const auto &c : table)
             {
-              out << "| " << c.metric << " | " << c.group << " |";
+              out << "| " << c.metric << " | " << md_cell(c.group) << " |";
               for (std::size_t k = 0; k < c.h.size(); ++k)
                 out << (k ? ", " : " ") << number(c.h[k]);
               out << " |";
@@ -835,7 +935,7 @@ namespace shard::app
           pictures.push_back(entry.path().filename().string());
       std::sort(pictures.begin(), pictures.end());
       const std::string again = "python3 plot_study.py " + folder + " " + std::to_string(s.parameters.size()) + " '" +
-                                s.parameters[s.refinement].name + "'";
+                                s.parameters[axis(s)].name + "'";
       if (plots == 3)
         out << "No plots: gnuplot is not installed (apt-get install gnuplot-nox, then `" << again
             << "` in this folder).\n";
@@ -843,7 +943,7 @@ namespace shard::app
         out << "No plots: the plot script failed (exit " << plots << ", see plots.log; python3 needed).\n";
       else
         {
-          out << "Each figure against " << s.parameters[s.refinement].name << " (`" << again << "` makes them again).\n\n";
+          out << "Each figure against " << s.parameters[axis(s)].name << " (`" << again << "` makes them again).\n\n";
           for (const auto &p : pictures)
             out << "![" << p << "](" << p << ")\n";
         }
@@ -871,10 +971,12 @@ namespace shard::app
     std::vector<Run> runs = make_runs(s, base);
 
     // The figures must exist: history.csv columns (of the first run's model) or run.json numbers.
+    const auto json_names   = run_json_metrics(base.model);
+    auto       in_run_json  = [&](const std::string &m) { return std::find(json_names.begin(), json_names.end(), m) != json_names.end(); };
     std::vector<std::string> columns;
     bool                     need_columns = false;
     for (const auto &m : s.metrics)
-      need_columns = need_columns || !is_run_json_metric(m);
+      need_columns = need_columns || !in_run_json(m);
     if (need_columns)
       {
         try
@@ -883,17 +985,18 @@ namespace shard::app
           }
         catch (const InputError &e)
           {
-            throw InputError(file, "Parameter " + s.parameters.front().name + "/values",
+            throw InputError(file, "Parameter " + blamed(s, e).name + "/values",
                              runs.front().name + " (" + describe(s, runs.front()) + ") cannot be set up: " + e.what());
           }
         for (const auto &m : s.metrics)
-          if (!is_run_json_metric(m) && std::find(columns.begin(), columns.end(), m) == columns.end())
+          if (!in_run_json(m) && std::find(columns.begin(), columns.end(), m) == columns.end())
             {
               std::string known;
               for (const auto &c : columns)
                 known += (known.empty() ? "" : ", ") + c;
-              for (const auto &c : run_json_metrics)
-                known += ", " + c;
+              for (const auto &c : json_names)
+                if (std::find(columns.begin(), columns.end(), c) == columns.end())
+                  known += ", " + c;
               throw InputError(file, "Study/metrics", "no figure '" + m + "' in this study's runs; known: " + known);
             }
       }
@@ -902,11 +1005,41 @@ namespace shard::app
     for (std::size_t m = 0; m < s.metrics.size(); ++m)
       s.from_history[m] = std::find(columns.begin(), columns.end(), s.metrics[m]) != columns.end() ? 1 : 0;
 
-    // The folder: a run deck already there must be this study's (else nothing is touched).
+    // The launcher must start.
+    if (s.ranks > 1)
+      {
+        const auto words = split(s.launcher, ' ');
+        if (words.empty() || !executable(words.front()))
+          throw InputError(file, "Study/launcher", "'" + (words.empty() ? std::string() : words.front()) +
+                                                     "' is not an executable found on PATH");
+      }
+
+    // The folder: new, empty, or this study's (its run decks are this study's, and no other).
     const std::string folder = fs::absolute(s.folder).lexically_normal().string();
+    {
+      std::error_code ec;
+      if (fs::exists(folder, ec) && !fs::is_directory(folder, ec))
+        throw InputError(file, "Study/folder", "'" + folder + "' exists and is not a folder");
+      if (fs::is_directory(folder, ec) && !fs::is_empty(folder, ec) && !fs::is_directory(folder + "/runs", ec))
+        throw InputError(file, "Study/folder", "'" + folder + "' holds files and is not a study's folder (it has no runs/): "
+                                                 "choose another folder");
+      std::set<std::string> mine;
+      for (const auto &run : runs)
+        mine.insert(fs::path(run.deck).filename().string());
+      for (const auto &entry : fs::directory_iterator(folder + "/runs", ec))
+        {
+          const std::string name = entry.path().filename().string();
+          if (entry.path().extension() == ".prm" && name.rfind("run_", 0) == 0 && mine.count(name) == 0)
+            throw InputError(file, "Study/folder", "'" + folder + "' holds the runs of another study (" + name +
+                                                     " is not one of this study's runs): choose another folder or remove it");
+        }
+    }
     for (auto &run : runs)
       {
         std::error_code ec;
+        if (locked(run.folder + ".lock"))
+          throw InputError(file, "Study/folder", run.name + " of '" + folder + "' is still running (an earlier call of "
+                                                  "this study): wait for it to end, or stop it");
         if (fs::exists(run.deck, ec))
           {
             if (read_file(run.deck) != run.text)
@@ -988,16 +1121,21 @@ namespace shard::app
     int result  = exit_code::success;
     for (auto &run : runs)
       {
+        const std::string written = run.exit_code > 0 ? run_status(run.folder) : "";
         if (run.state == Run::State::done || run.exit_code == 0)
           run.status = "completed";
         else if (run.exit_code < 0)
           run.status = "not run";
-        else if (run.exit_code == 130 || run.exit_code == 143)
+        else if (run.exit_code == 130 || run.exit_code == 143 || written == "interrupted") // (a launcher says 1)
           run.status = "interrupted";
+        else if (run.exit_code == 127 || run.exit_code == 125)
+          run.status = run.exit_code == 127 ? "failed (exit 127: the command could not be started)" :
+                                              "failed (exit 125: its folder is locked by another run)";
         else
           run.status = "failed (exit " + std::to_string(run.exit_code) + ")";
+        // The study's exit code: the first failed run's, one of shard's codes.
         if (result == exit_code::success && run.status.rfind("failed", 0) == 0)
-          result = run.exit_code;
+          result = run.exit_code >= 1 && run.exit_code <= 4 ? run.exit_code : exit_code::runtime_failure;
         collect(s, run);
       }
     const auto   table = convergence(s, runs);
@@ -1008,11 +1146,13 @@ namespace shard::app
     write_file_atomically(folder + "/report.md", report_md(s, runs, table, wall, folder, plots));
     const auto completed = std::count_if(runs.begin(), runs.end(), [](const Run &r) { return r.status == "completed"; });
     log << "tables      " << folder << "/runs.csv, convergence.csv, report.md (" << completed << " of " << runs.size()
-        << " runs completed)" << (plots == 0 ? ", plot_*.png" : plots == 3 ? "; no plots: gnuplot is missing" : "; no plots (plots.log)")
+        << " runs completed)"
+        << (completed == 0 ? "" : plots == 0 ? ", plot_*.png" : plots == 3 ? "; no plots: gnuplot is missing" : "; no plots (plots.log)")
         << "\n";
     if (stop_signal)
       throw Interrupted(std::string("study interrupted by ") + InterruptGuard::name(stop_signal) +
-                          "; the runs stopped with checkpoints; continue with: shard study " + file,
+                          "; the runs were told to stop, and each writes a checkpoint once it is set up; continue with: "
+                          "shard study " + file,
                         stop_signal);
     return result;
   }
@@ -1028,7 +1168,9 @@ namespace shard::app
       "A study file (`shard study STUDY.prm`) is a deal.II parameter file: one `Study` subsection and one "
       "`Parameter <name>` subsection per key to vary (at least one). Each run's deck is the base input's complete "
       "parameter set with the study's values and its own `Output/folder` (`<folder>/runs/run_NNN`), written to "
-      "`<folder>/runs/run_NNN.prm`; every deck is checked before any run starts. Calling the study again continues it: "
+      "`<folder>/runs/run_NNN.prm`; every deck is parsed and checked as an input before any run starts (the checks that "
+      "need a run's set-up, such as its stable time step, are the run's own: one that fails them is recorded as failed). "
+      "Calling the study again continues it: "
       "completed runs are kept, a run with a checkpoint continues from it (`shard run --restart`), the others start "
       "over; a folder that holds another study's decks is refused. The study writes `runs.csv` (one row per run: its "
       "status, the parameter values, the figures), `convergence.csv`, `report.md` and, with python3 and gnuplot, one "

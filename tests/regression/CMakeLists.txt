@@ -115,6 +115,12 @@ shard_regression(study_zip_lengths COMMAND study INPUT ${IN}/study_zip_lengths.p
                  REGEX "Parameter end/values.*combine = zip needs lists of one length")
 shard_regression(study_unknown_study_key COMMAND study INPUT ${IN}/study_unknown_study_key.prm EXIT 2
                  REGEX "Line <5> of file <.*study_unknown_study_key\\.prm>: No entry with name <metric>")
+shard_regression(study_duplicate_value COMMAND study INPUT ${IN}/study_duplicate_value.prm EXIT 2
+                 REGEX "Parameter density/values.*the value '7850' is given twice")
+shard_regression(study_launcher_missing COMMAND study INPUT ${IN}/study_launcher_missing.prm EXIT 2
+                 REGEX "Study/launcher.*'no_such_launcher' is not an executable found on PATH")
+shard_regression(study_folder_file COMMAND study INPUT ${IN}/study_folder_file.prm EXIT 2
+                 REGEX "Study/folder.*notafolder' exists and is not a folder" OPTIONS -DMAKE_FILE=notafolder)
 shard_regression(study_bad_jobs COMMAND "study --jobs 0" INPUT ${IN}/study_unknown_key.prm EXIT 2
                  REGEX "--jobs.*expected a whole number")
 # docs/study.md is the current output of print-parameters --study --format markdown.
