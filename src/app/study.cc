@@ -31,6 +31,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <limits>
 #include <map>
@@ -157,30 +158,54 @@ namespace shard::app
       std::vector<std::uint8_t> from_history; ///< per metric: a history.csv column (else run.json)
     };
 
+    /// Walk a .prm text line by line. `opened(name, depth)` sees each subsection as it opens
+    /// (depth 0: top level); `visit(line, sections)` sees each other line, which it may change,
+    /// with the subsections it lies in. Returns the text as visit leaves it.
+    std::string
+    walk_prm(const std::string                                                   &text,
+             const std::function<void(const std::string &, std::size_t)>            &opened,
+             const std::function<void(std::string &, const std::vector<std::string> &)> &visit)
+    {
+      static const std::regex  subsection(R"(^\s*subsection\s+(.*?)\s*$)", std::regex::icase);
+      static const std::regex  end(R"(^\s*end\s*$)", std::regex::icase);
+      std::vector<std::string> sections;
+      std::istringstream       in(text);
+      std::ostringstream       out;
+      std::string              line;
+      std::smatch              m;
+      while (std::getline(in, line))
+        {
+          const std::string code = line.substr(0, line.find('#'));
+          if (std::regex_match(code, m, subsection))
+            {
+              if (opened)
+                opened(m[1], sections.size());
+              sections.push_back(m[1]);
+            }
+          else if (std::regex_match(code, end))
+            {
+              if (!sections.empty())
+                sections.pop_back();
+            }
+          else if (visit)
+            visit(line, sections);
+          out << line << '\n';
+        }
+      return out.str();
+    }
+
     /// The names of the top-level `subsection Parameter <name>` of a checked .prm text.
     std::vector<std::string>
     parameter_names(const std::string &text)
     {
       std::vector<std::string> names;
-      std::istringstream       in(text);
-      std::string              line;
-      int                      depth = 0;
-      const std::regex         opened(R"(^\s*subsection\s+(.*?)\s*$)", std::regex::icase);
-      const std::regex         closed(R"(^\s*end\s*$)", std::regex::icase);
-      std::smatch              m;
-      while (std::getline(in, line))
-        {
-          const std::string code = line.substr(0, line.find('#'));
-          if (std::regex_match(code, m, opened))
-            {
-              const std::string name = m[1];
-              if (depth == 0 && name.rfind("Parameter ", 0) == 0)
-                names.push_back(trim(name.substr(10)));
-              ++depth;
-            }
-          else if (std::regex_match(code, closed))
-            --depth;
-        }
+      walk_prm(
+        text,
+        [&names](const std::string &name, const std::size_t depth) {
+          if (depth == 0 && name.rfind("Parameter ", 0) == 0)
+            names.push_back(trim(name.substr(10)));
+        },
+        {});
       return names;
     }
 
@@ -286,42 +311,36 @@ namespace shard::app
       return s;
     }
 
-    /// Set `Section/.../key = value` in a complete .prm text (as ParameterHandler prints it: every
-    /// key present). Returns false if the key is not there.
-    bool
-    set_key(std::string &text, const std::string &path, const std::string &value)
+    /// Set each `Section/.../key = value` of `assignments` in a complete .prm text (as
+    /// ParameterHandler prints it: every key present), in one pass. Returns the index of the first
+    /// assignment whose key is not there, or assignments.size().
+    std::size_t
+    set_keys(std::string &text, const std::vector<std::pair<std::string, std::string>> &assignments)
     {
-      auto                     parts = split(path, '/');
-      const std::string        key   = parts.back();
-      parts.pop_back();
-      std::vector<std::string> stack;
-      std::istringstream       in(text);
-      std::ostringstream       out;
-      std::string              line;
-      bool                     done = false;
-      const std::regex         opened(R"(^\s*subsection\s+(.*?)\s*$)", std::regex::icase);
-      const std::regex         closed(R"(^\s*end\s*$)", std::regex::icase);
-      const std::regex         setting(R"(^(\s*)set\s+(.*?)\s*=.*$)", std::regex::icase);
-      std::smatch              m;
-      while (std::getline(in, line))
+      static const std::regex setting(R"(^(\s*)set\s+(.*?)\s*=.*$)", std::regex::icase);
+      std::vector<std::vector<std::string>> sections(assignments.size());
+      std::vector<std::string>              keys(assignments.size());
+      std::vector<bool>                     done(assignments.size(), false);
+      for (std::size_t a = 0; a < assignments.size(); ++a)
         {
-          const std::string code = line.substr(0, line.find('#'));
-          if (std::regex_match(code, m, opened))
-            stack.push_back(m[1]);
-          else if (std::regex_match(code, closed))
-            {
-              if (!stack.empty())
-                stack.pop_back();
-            }
-          else if (!done && stack == parts && std::regex_match(code, m, setting) && trim(m[2]) == key)
-            {
-              line = std::string(m[1]) + "set " + key + " = " + value;
-              done = true;
-            }
-          out << line << '\n';
+          sections[a] = split(assignments[a].first, '/');
+          keys[a]     = sections[a].back();
+          sections[a].pop_back();
         }
-      text = out.str();
-      return done;
+      text = walk_prm(text, {}, [&](std::string &line, const std::vector<std::string> &in) {
+        std::smatch m;
+        const std::string code = line.substr(0, line.find('#'));
+        if (!std::regex_match(code, m, setting))
+          return;
+        for (std::size_t a = 0; a < assignments.size(); ++a)
+          if (!done[a] && in == sections[a] && trim(m[2]) == keys[a])
+            {
+              line    = std::string(m[1]) + "set " + keys[a] + " = " + assignments[a].second;
+              done[a] = true;
+              return;
+            }
+      });
+      return static_cast<std::size_t>(std::find(done.begin(), done.end(), false) - done.begin());
     }
 
     struct Run
@@ -412,21 +431,18 @@ namespace shard::app
           run.deck   = folder + "/runs/" + run.name + ".prm";
           run.folder = folder + "/runs/" + run.name;
           run.log    = folder + "/runs/" + run.name + ".log";
-          run.text   = base.parameters_prm;
+          std::vector<std::pair<std::string, std::string>> assignments;
           for (std::size_t k = 0; k < s.parameters.size(); ++k)
-            if (!set_key(run.text, s.parameters[k].key, run.values[k]))
-              throw InputError(s.file, "Parameter " + s.parameters[k].name + "/key",
-                               "the input has no key '" + s.parameters[k].key + "' (shard print-parameters lists them)");
-          set_key(run.text, "Output/folder", run.folder);
+            assignments.emplace_back(s.parameters[k].key, run.values[k]);
+          assignments.emplace_back("Output/folder", run.folder);
           // The mesh file is relative to the input's folder: the run decks live elsewhere.
-          if (!base.mesh.file.empty() && fs::path(base.mesh.file).is_relative())
-            {
-              bool varied = false;
-              for (const auto &p : s.parameters)
-                varied = varied || p.key == "Mesh/file";
-              if (!varied)
-                set_key(run.text, "Mesh/file", fs::absolute(base.folder + "/" + base.mesh.file).lexically_normal().string());
-            }
+          if (!base.mesh.file.empty() && fs::path(base.mesh.file).is_relative() &&
+              std::none_of(s.parameters.begin(), s.parameters.end(), [](const Parameter &p) { return p.key == "Mesh/file"; }))
+            assignments.emplace_back("Mesh/file", fs::absolute(base.folder + "/" + base.mesh.file).lexically_normal().string());
+          run.text = base.parameters_prm;
+          if (const auto missing = set_keys(run.text, assignments); missing < s.parameters.size())
+            throw InputError(s.file, "Parameter " + s.parameters[missing].name + "/key",
+                             "the input has no key '" + s.parameters[missing].key + "' (shard print-parameters lists them)");
           try
             {
               (void)io::read_input_from_string(run.text, run.deck);
