@@ -16,17 +16,26 @@
 #include <shard/base/format.h>
 #include <shard/coupling/coupled_system.h>
 #include <shard/io/mesh.h>
+#include <shard/io/output.h>
 #include <shard/io/particle_output.h>
+#include <shard/materials/material.h>
 
 #include <deal.II/base/mpi.h>
 #include <deal.II/base/utilities.h>
 #include <deal.II/grid/grid_tools.h>
 #include <deal.II/grid/grid_tools_cache.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
 #include <limits>
+#include <sstream>
+#include <unordered_map>
 
 namespace shard::app
 {
@@ -53,9 +62,12 @@ namespace shard::app
         , comm(comm_)
         , tria(comm_)
         , probes(input_)
+        , region_table(input_.output_folder + "/region.csv",
+                       {"time", "pd_cells", "particles", "tied_particles", "bonds", "dofs"})
       {
         const std::string &file = input.file;
         io::create_mesh(input, tria, restart.empty() ? "" : checkpoint_mesh_file(restart));
+        check_lattice_extent();
         const unsigned int ranks = dealii::Utilities::MPI::n_mpi_processes(comm);
         const double delta = input.peridynamics.delta();
 
@@ -68,6 +80,8 @@ namespace shard::app
             blending.core = shape_of(input.coupling.core);
             check_core_in_mesh(blending);
           }
+        if (input.coupling.adaptivity.enabled)
+          set_up_growth(restart);
 
         fill_region();
         // The layer must span at least one element: cells that hold particles are no wider than it.
@@ -100,6 +114,10 @@ namespace shard::app
           }
 
         build_particles();
+        if (n_element_cells() == 0)
+          throw InputError(file, "Coupling",
+                           "the core and its layer leave no cell to the elements (every cell is peridynamic): use "
+                           "Problem/model = pd, or a smaller core");
         collective_check(comm, [this] { check_boundaries_on_elements(); });
         // PD cells get no elements (FE_Nothing): no dofs, mass or stiffness there.
         field = std::make_unique<fem::ElasticFarField<dim>>(
@@ -128,6 +146,8 @@ namespace shard::app
                 pd_system->v[d][i] = v0[d];
             }
         finish_set_up();
+        if (restart.empty())
+          add_region_row(0.0);
       }
 
       time::ExplicitSystem &system() override { return *coupled; }
@@ -153,6 +173,20 @@ namespace shard::app
         if (balance.before > 0)
           log << "partition   by work: largest / mean rank work " << balance.before << " by cells, " << balance.after
               << " with cell weights\n";
+        if (input.coupling.adaptivity.enabled)
+          {
+            const auto &a = input.coupling.adaptivity;
+            log << "adaptivity  every " << a.interval << " steps: cells join the core at";
+            if (a.tension_fraction > 0)
+              log << " " << a.tension_fraction << " T,";
+            if (a.strength_fraction > 0)
+              log << " " << a.strength_fraction << " of the intact strength,";
+            if (a.stress > 0)
+              log << " " << a.stress << " Pa,";
+            if (a.damage_distance > 0)
+              log << " damage within " << a.damage_distance << " horizons of the edge,";
+            log << " margin " << (a.margin >= 0 ? number_text(a.margin) + " m" : std::string("auto")) << "\n";
+          }
         report_pre_cracks(log, input, pre_cracked);
         log
             << "mass        " << mass << " kg\n";
@@ -180,14 +214,45 @@ namespace shard::app
           << "  \"layer_width_horizons\": " << input.coupling.layer_width << ",\n"
           << "  \"profile\": \"" << input.coupling.profile << "\",\n"
           << "  \"broken_bonds\": " << history->last().broken_bonds << ",\n"
+          << (input.coupling.adaptivity.enabled ?
+                "  \"growth\": {\"events\": " + std::to_string(growth.events) + ", \"converted_cells\": " +
+                  std::to_string(growth.converted_cells) + ", \"particles_added\": " +
+                  std::to_string(growth.particles_added) + ", \"conversion_energy\": " +
+                  number_text(growth.conversion_energy) + "},\n" :
+                std::string())
           << region_json(*history);
         const auto &p = coupled->phase_times();
         j << "  \"phases\": {\"pd_forces\": " << p.pd << ", \"fe_forces\": " << p.fe << ", \"tie\": " << p.tie
           << ", \"consistency_correction\": " << p.correction << "},\n";
       }
 
-      std::vector<std::string> history_columns() const override { return history->columns(); }
-      std::vector<double>      history_values() const override { return history->values(); }
+      /// The particle system's columns; with adaptivity, the growth's: cells converted so far,
+      /// particles and bonds now, the energy the conversions changed (E after - E before, summed:
+      /// total_energy - conversion_energy is what an elastic run conserves), and the tied
+      /// particles with a broken bond (the margin must keep them at 0).
+      std::vector<std::string>
+      history_columns() const override
+      {
+        auto c = history->columns();
+        if (input.coupling.adaptivity.enabled)
+          c.insert(c.end(), {"converted_cells", "particles", "bonds", "conversion_energy", "damaged_tied"});
+        return c;
+      }
+      std::vector<double>
+      history_values() const override
+      {
+        auto v = history->values();
+        if (input.coupling.adaptivity.enabled)
+          {
+            unsigned long damaged = 0;
+            for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+              damaged += pd_system->is_tied(i) && pd_system->local_damage(i) > 0 ? 1 : 0;
+            v.insert(v.end(), {static_cast<double>(growth.converted_cells), static_cast<double>(n_particles),
+                               static_cast<double>(history->last().bonds), growth.conversion_energy,
+                               static_cast<double>(dealii::Utilities::MPI::sum(damaged, comm))});
+          }
+        return v;
+      }
 
       void
       record(const double t) override
@@ -196,15 +261,29 @@ namespace shard::app
         probes_from_particles(values);
         probes.record(t, values);
       }
-      void flush() const override { probes.flush(); }
-      std::string side_files() const override { return probes.side_files(); }
-      std::vector<std::size_t> table_rows() const override { return {probes.n_rows()}; }
-      void restore_tables(const std::vector<std::size_t> &rows) override { probes.restore(rows.at(0)); }
+      void
+      flush() const override
+      {
+        probes.flush();
+        if (dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+          region_table.flush();
+      }
+      std::string side_files() const override { return probes.side_files() + ", region.csv"; }
+      std::vector<std::size_t> table_rows() const override { return {probes.n_rows(), region_table.n_rows()}; }
+      void
+      restore_tables(const std::vector<std::size_t> &rows) override
+      {
+        probes.restore(rows.at(0));
+        if (dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+          region_table.restore(rows.size() > 1 ? rows[1] : 0);
+      }
 
       std::vector<double>
       save_checkpoint(const std::string &folder) override
       {
         pd_system->save_checkpoint(folder);
+        if (input.coupling.adaptivity.enabled && dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+          save_growth(folder + "/growth.txt");
         return field->save_checkpoint(checkpoint_mesh_file(folder));
       }
       void
@@ -320,7 +399,7 @@ namespace shard::app
           pd_system = std::make_unique<pd::PeridynamicSystem>(region.particles, settings, models,
                                                               rigid_bodies_of(input, stiffest),
                                                               std::vector<pd::ParticleCondition>{},
-                                                              ranks > 1 ? comm : MPI_COMM_NULL);
+                                                              ranks > 1 ? comm : MPI_COMM_NULL, region.ids);
         });
         collective_check(comm, [&] {
           check_bodies_apart(pd_system->particles(), pd_system->owned_begin(), pd_system->owned_end(),
@@ -345,6 +424,8 @@ namespace shard::app
           {
             throw InputError(input.file, "Mesh", e.what());
           }
+        if (input.coupling.adaptivity.enabled)
+          coupled->set_step_hook([this](const double t, const double dt) { after_step(t, dt); });
       }
 
       /// The cell outputs, totals and history of a built model.
@@ -352,10 +433,7 @@ namespace shard::app
       finish_set_up()
       {
         // beta and the cell role on the mesh (beta at the cell centre).
-        std::vector<float> beta(tria.n_active_cells());
-        for (const auto &cell : tria.active_cell_iterators())
-          beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(cell->center())));
-        field->add_cell_output("beta", beta);
+        field->add_cell_output("beta", beta_output());
         field->add_cell_output("fe_cell", role_output());
 
         double free_mass = 0;
@@ -424,6 +502,17 @@ namespace shard::app
         return before;
       }
 
+      /// beta at the cell centres as cell data.
+      std::vector<float>
+      beta_output() const
+      {
+        std::vector<float> beta(tria.n_active_cells());
+        for (const auto &cell : tria.active_cell_iterators())
+          if (!cell->is_artificial())
+            beta[cell->active_cell_index()] = static_cast<float>(blending.beta(vec<dim>(cell->center())));
+        return beta;
+      }
+
       /// The cell roles as cell data (1 FE cell, 0 PD cell).
       std::vector<float>
       role_output() const
@@ -450,6 +539,389 @@ namespace shard::app
         return vtm;
       }
 
+      // ---- Growth of the core (Coupling/adaptivity; issue 15, docs/theory.md Sec. 16) ----------
+
+      /// The growth's state: replicated on every rank (the boxes are the core's additions, each
+      /// lower and upper corner), saved in a checkpoint's growth.txt.
+      struct Growth
+      {
+        std::vector<std::array<Vector3d, 2>> boxes;
+        unsigned long steps = 0, events = 0, converted_cells = 0, particles_added = 0;
+        double        conversion_energy = 0;
+        double        wave_speed        = 0; ///< the largest longitudinal speed of the materials [m/s]
+        bool          covered           = false; ///< the core reached every cell (warned once)
+        std::map<unsigned int, std::shared_ptr<const materials::Material>> laws; ///< by material id
+        std::vector<std::array<Vector3d, 2>> loaded; ///< bounding boxes of the cells with a loaded face (replicated)
+      } growth;
+
+      /// Cut `box` back so that it keeps `gap` from each box of `keep_off` (along the axis and side
+      /// that cost the least); false if nothing is left. The core then never comes within the
+      /// layer width of a cell with a loaded face: the layer stays in elements before it.
+      static bool
+      clip_box(std::array<Vector3d, 2> &box, const std::vector<std::array<Vector3d, 2>> &keep_off, const double gap)
+      {
+        for (const auto &f : keep_off)
+          {
+            Vector3d separation = Vector3d::Zero();
+            for (unsigned int d = 0; d < dim; ++d)
+              separation[d] = std::max({0.0, f[0][d] - box[1][d], box[0][d] - f[1][d]});
+            if (separation.norm() >= gap)
+              continue;
+            double best = std::numeric_limits<double>::max();
+            int    axis = -1, side = 0;
+            for (unsigned int d = 0; d < dim; ++d)
+              {
+                const double upper = f[0][d] - gap, lower = f[1][d] + gap; // the new hi or lo
+                if (upper > box[0][d] && box[1][d] - upper < best)
+                  best = box[1][d] - upper, axis = static_cast<int>(d), side = 1;
+                if (lower < box[1][d] && lower - box[0][d] < best)
+                  best = lower - box[0][d], axis = static_cast<int>(d), side = 0;
+              }
+            if (axis < 0)
+              return false;
+            if (side == 1)
+              box[1][axis] = std::min(box[1][axis], f[0][axis] - gap);
+            else
+              box[0][axis] = std::max(box[0][axis], f[1][axis] + gap);
+          }
+        return true;
+      }
+
+      /// The criterion's laws and wave speed; at a restart the grown core of the checkpoint
+      /// (before the region is filled: the particles of a restart are those of the grown core).
+      void
+      set_up_growth(const std::string &restart)
+      {
+        for (const auto &m : input.materials)
+          {
+            growth.laws[m.id] = make_law(m, input.file);
+            const double K = growth.laws[m.id]->reference_bulk_modulus(), G = growth.laws[m.id]->reference_shear_modulus();
+            const double rho = growth.laws[m.id]->density();
+            if (K > 0 && G > 0 && rho > 0)
+              growth.wave_speed = std::max(growth.wave_speed, std::sqrt((K + 4.0 * G / 3.0) / rho));
+          }
+        std::vector<double> mine;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned() && loaded_cell(cell))
+            {
+              const auto bb = cell->bounding_box();
+              for (unsigned int d = 0; d < 3; ++d)
+                mine.push_back(d < dim ? bb.lower_bound(d) : 0.0), mine.push_back(d < dim ? bb.upper_bound(d) : 0.0);
+            }
+        for (const auto &part : dealii::Utilities::MPI::all_gather(comm, mine))
+          for (std::size_t q = 0; q + 5 < part.size(); q += 6)
+            growth.loaded.push_back({{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}});
+        if (restart.empty())
+          return;
+        const std::string file = restart + "/growth.txt";
+        std::ifstream     in(file);
+        std::string       line;
+        std::size_t       n = 0;
+        auto              number = [&](double &x) {
+          std::string word;
+          if (!(in >> word))
+            return false;
+          char *end = nullptr;
+          x         = std::strtod(word.c_str(), &end);
+          return end != word.c_str() && *end == '\0' && std::isfinite(x);
+        };
+        double values[6] = {0, 0, 0, 0, 0, 0};
+        bool   ok        = std::getline(in, line) && line == "shard growth 1" &&
+                  static_cast<bool>(in >> growth.steps >> growth.events >> growth.converted_cells >>
+                                    growth.particles_added) &&
+                  number(growth.conversion_energy) && static_cast<bool>(in >> n) && n < (std::size_t(1) << 32);
+        for (std::size_t b = 0; b < n && ok; ++b)
+          {
+            for (double &x : values)
+              ok = ok && number(x);
+            growth.boxes.push_back({{Vector3d(values[0], values[1], values[2]), Vector3d(values[3], values[4], values[5])}});
+          }
+        if (!ok)
+          throw InputError(file, "", "unreadable checkpoint: the grown core of Coupling/adaptivity is missing or cut");
+        if (!growth.boxes.empty())
+          blending.grown = std::make_shared<coupling::BoxUnion>(growth.boxes, blending.width + input.peridynamics.delta());
+      }
+
+      void
+      save_growth(const std::string &file) const
+      {
+        std::ostringstream out;
+        out << "shard growth 1\n"
+            << growth.steps << " " << growth.events << " " << growth.converted_cells << " " << growth.particles_added << "\n"
+            << std::hexfloat << growth.conversion_energy << "\n"
+            << growth.boxes.size() << "\n";
+        for (const auto &b : growth.boxes)
+          out << b[0][0] << " " << b[0][1] << " " << b[0][2] << " " << b[1][0] << " " << b[1][1] << " " << b[1][2] << "\n";
+        std::ofstream f(file);
+        f << out.str();
+        if (!f.flush())
+          throw std::runtime_error("cannot write " + file);
+      }
+
+      /// The integrator's end of step (CoupledSystem's hook): a growth check every interval.
+      void
+      after_step(const double t, const double dt)
+      {
+        if (++growth.steps % input.coupling.adaptivity.interval == 0)
+          grow(t, dt);
+      }
+
+      /// The growth's stress test of a stress of material `id`: its largest principal stress against
+      /// the tension fraction of the law's tensile limit, its von Mises stress against the strength
+      /// fraction of the intact yield strength at its pressure, or either against the absolute stress.
+      bool
+      stressed(const Eigen::Matrix3d &sigma, const unsigned int id) const
+      {
+        const auto  &a        = input.coupling.adaptivity;
+        const double largest  = Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(sigma, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+        const double mises    = materials::von_mises(sigma);
+        const double pressure = -sigma.trace() / 3.0;
+        const auto   law      = growth.laws.find(id);
+        const double T        = law != growth.laws.end() ? law->second->tensile_limit() : std::numeric_limits<double>::quiet_NaN();
+        const double Y = law != growth.laws.end() ? law->second->intact_yield_strength(pressure) : std::numeric_limits<double>::quiet_NaN();
+        return (a.stress > 0 && (largest >= a.stress || mises >= a.stress)) ||
+               (a.tension_fraction > 0 && std::isfinite(T) && largest >= a.tension_fraction * T) ||
+               (a.strength_fraction > 0 && std::isfinite(Y) && mises >= a.strength_fraction * Y);
+      }
+
+      /// The boxes this rank's cells ask the core to grow by, one per flagged cell (so their number
+      /// is bounded by the cells'): an element cell whose centre stress passes the test (stressed),
+      /// a cell holding a free particle of the target whose stress passes it (the stress in the
+      /// core's PD cells, as it nears the core's edge from inside), and, widened by the damage
+      /// distance, a cell holding a damaged particle (a broken bond or law damage). Each box is
+      /// widened by the margin; one already inside the core (its corners at distance 0) is left out.
+      std::vector<double>
+      flagged_boxes(const double margin) const
+      {
+        const auto               &a = input.coupling.adaptivity;
+        constexpr std::uint8_t    by_stress = 1, by_damage = 2;
+        std::vector<std::uint8_t> flag(tria.n_active_cells(), 0);
+        const auto                stresses = field->cell_centre_stresses();
+        for (const auto &cell : tria.active_cell_iterators())
+          {
+            const auto c = cell->active_cell_index();
+            if (!cell->is_locally_owned() || !region.fe_cell[c] || !std::isfinite(stresses[c][0]))
+              continue;
+            const auto     &v = stresses[c];
+            Eigen::Matrix3d sigma;
+            sigma << v[0], v[3], v[5], v[3], v[1], v[4], v[5], v[4], v[2];
+            if (stressed(sigma, cell->material_id()))
+              flag[c] |= by_stress;
+          }
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+          {
+            const auto c = region.host_cell[i];
+            if (c == coupling::BlendedRegion::no_cell)
+              continue; // a projectile
+            if (!(flag[c] & by_stress) && !pd_system->is_tied(i) && !pd_system->is_fragment(i) &&
+                stressed(pd_system->stress(i), static_cast<unsigned int>(pd_system->particles().material[i])))
+              flag[c] |= by_stress;
+            if (a.damage_distance > 0 && !(flag[c] & by_damage))
+              {
+                const double D = pd_system->material_damage(i);
+                if (pd_system->local_damage(i) > 0 || (std::isfinite(D) && D > 0))
+                  flag[c] |= by_damage;
+              }
+          }
+        std::vector<double> mine;
+        const double        reach = a.damage_distance * input.peridynamics.delta();
+        for (const auto &cell : tria.active_cell_iterators())
+          {
+            const auto f = flag[cell->active_cell_index()];
+            if (!f)
+              continue;
+            const double widen = margin + (f & by_damage ? reach : 0.0);
+            const auto   bb    = cell->bounding_box();
+            Vector3d     lo = Vector3d::Zero(), hi = Vector3d::Zero();
+            for (unsigned int d = 0; d < dim; ++d)
+              lo[d] = bb.lower_bound(d) - widen, hi[d] = bb.upper_bound(d) + widen;
+            bool inside = true;
+            for (unsigned int k = 0; k < (1u << dim) && inside; ++k)
+              {
+                Vector3d x = Vector3d::Zero();
+                for (unsigned int d = 0; d < dim; ++d)
+                  x[d] = (k >> d) & 1 ? hi[d] : lo[d];
+                inside = blending.distance(x) <= 0;
+              }
+            if (!inside)
+              for (int d = 0; d < 3; ++d)
+                mine.push_back(lo[d]), mine.push_back(hi[d]);
+          }
+        return mine;
+      }
+
+      /// One growth check (collective, at the end of a step): the flagged boxes join the core;
+      /// the region is filled again for it (the lattice points the larger core adds get particles
+      /// on the same lattice, tied first, with the element field's u, v and its strain as their
+      /// law state), beta follows the larger core, the tie and the consistent weights of the
+      /// touched cells are rebuilt, then the cells whose particles and families all have beta = 1
+      /// lose their elements (CoupledSystem::rebuild). The energy the change makes is booked.
+      void
+      grow(const double t, const double dt)
+      {
+        const auto  &a      = input.coupling.adaptivity;
+        const double delta  = input.peridynamics.delta();
+        const double margin = a.margin >= 0 ? a.margin : growth.wave_speed * a.interval * dt + blending.width + delta;
+        std::vector<std::array<Vector3d, 2>> added;
+        for (const auto &part : dealii::Utilities::MPI::all_gather(comm, flagged_boxes(margin)))
+          for (std::size_t q = 0; q + 5 < part.size(); q += 6)
+            {
+              std::array<Vector3d, 2> box{{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}};
+              if (clip_box(box, growth.loaded, blending.width * (1 + 1e-9)))
+                added.push_back(box);
+            }
+        if (added.empty())
+          return;
+        const double e_before = coupled->energies().total();
+        coupled->sync_tied();
+        // The current particles' beta by id (owned), and the current roles.
+        std::unordered_map<std::int64_t, double> old_beta;
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+          old_beta.emplace(pd_system->particle_id(i), pd_system->energy_weight(i));
+        const std::vector<std::uint8_t> roles_before = region.fe_cell;
+        growth.boxes.insert(growth.boxes.end(), added.begin(), added.end());
+        blending.grown = std::make_shared<coupling::BoxUnion>(growth.boxes, blending.width + delta);
+        coupling::BlendedRegion current = std::move(region);
+        fill_region();
+
+        // Cells with new particles or a new beta are touched; a PD cell that receives particles
+        // gets its elements back first (its new particles are tied, from the field).
+        std::vector<std::uint8_t> touched(tria.n_active_cells(), 0), roles = roles_before;
+        unsigned long             n_new = 0;
+        for (std::size_t k = 0; k < region.ids.size(); ++k)
+          {
+            const auto c = region.host_cell[k];
+            if (c == coupling::BlendedRegion::no_cell)
+              continue;
+            const auto it = old_beta.find(region.ids[k]);
+            if (it == old_beta.end())
+              {
+                touched[c] = 1, roles[c] = 1, ++n_new;
+              }
+            else if (it->second != region.beta[k])
+              touched[c] = 1;
+          }
+        const bool any = dealii::Utilities::MPI::logical_or(
+          std::any_of(touched.begin(), touched.end(), [](const std::uint8_t x) { return x != 0; }), comm);
+        if (!any)
+          {
+            region = std::move(current); // the boxes changed no particle: the core is larger, the region the same
+            return;
+          }
+        ++growth.events;
+        // A new layout only where particles are added (or the order differs: never for the fill).
+        bool same = region.ids.size() == pd_system->owned_end() - pd_system->owned_begin();
+        for (std::size_t k = 0; k < region.ids.size() && same; ++k)
+          same = region.ids[k] == pd_system->particle_id(pd_system->owned_begin() + k);
+        if (dealii::Utilities::MPI::logical_or(!same, comm))
+          pd_system->adopt(region.particles, region.ids);
+        region.localise(*pd_system);
+        region.set_roles(roles, *pd_system);
+        pd_system->reblend(region.beta, region.tied);
+        coupled->rebuild(region, coupling::CorrectionScope::changed_cells, &touched);
+        // The new particles' law state from the element field at them.
+        for (std::size_t k = 0; k < coupled->n_tied(); ++k)
+          {
+            const auto i = static_cast<std::size_t>(coupled->tied_particle(k));
+            if (!old_beta.count(pd_system->particle_id(i)))
+              pd_system->start_deformed(i, coupled->interpolated_deformation_gradient(k), t);
+          }
+        // The conversion: cells whose particles and their families have beta = 1 lose their elements.
+        region.assign_roles(*pd_system);
+        {
+          // A cell with a loaded boundary face keeps its elements (the condition acts on them).
+          auto kept = region.fe_cell;
+          for (const auto &cell : tria.active_cell_iterators())
+            if (cell->is_locally_owned() && loaded_cell(cell))
+              kept[cell->active_cell_index()] = 1;
+          region.set_roles(kept, *pd_system);
+        }
+        if (n_element_cells() == 0)
+          {
+            // The core covers the mesh: the last elements stay (a far field without dofs is not one).
+            region.set_roles(roles, *pd_system);
+            if (!growth.covered && dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+              std::cerr << "shard: warning: at t = " << t
+                        << " s the grown core covers the whole mesh; its cells keep their elements (a pd model "
+                           "would be cheaper)\n";
+            growth.covered = true;
+          }
+        unsigned long converted = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned())
+            converted += roles_before[cell->active_cell_index()] && !region.fe_cell[cell->active_cell_index()] ? 1 : 0;
+        coupled->rebuild(region);
+        // The forces of the new configuration (no time passes: the laws do not advance), and its energy.
+        coupled->compute_accelerations(t);
+        field->refresh_energies();
+        const double e_after = coupled->energies().total();
+        growth.conversion_energy += e_after - e_before;
+        growth.converted_cells += dealii::Utilities::MPI::sum(converted, comm);
+        growth.particles_added += dealii::Utilities::MPI::sum(n_new, comm);
+        finish_growth(t, dt);
+      }
+
+      /// The totals, outputs and checks after a growth.
+      void
+      finish_growth(const double t, const double dt)
+      {
+        field->set_cell_output("beta", beta_output());
+        field->set_cell_output("fe_cell", role_output());
+        n_particles = pd_system->global_size();
+        n_tied      = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
+        bonds       = pd_system->totals().bonds;
+        probe_particle.clear();
+        add_region_row(t);
+        const double stable = coupled->stable_time_step();
+        if (stable < dt * (1 - 1e-12))
+          throw NumericalError("the grown core's stable time step " + number_text(stable) +
+                               " s is below the step in use " + number_text(dt) +
+                               " s (a material of the new cells is stiffer): lower Time/safety factor or start "
+                               "with those cells in the core");
+      }
+
+      /// Cells with elements (FE cells) over the ranks (collective).
+      unsigned long
+      n_element_cells() const
+      {
+        unsigned long n = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned())
+            n += region.fe_weight(cell->active_cell_index()) > 0 ? 1 : 0;
+        return dealii::Utilities::MPI::sum(n, comm);
+      }
+
+      /// A row of region.csv: PD cells, particles, tied particles, bonds and dofs now.
+      void
+      add_region_row(const double t)
+      {
+        unsigned long pd_cells = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned())
+            pd_cells += region.fe_cell[cell->active_cell_index()] ? 0 : 1;
+        pd_cells = dealii::Utilities::MPI::sum(pd_cells, comm);
+        const unsigned long intact = pd_system->totals().bonds;
+        region_table.add_row({t, static_cast<double>(pd_cells), static_cast<double>(pd_system->global_size()),
+                              static_cast<double>(dealii::Utilities::MPI::sum(coupled->n_tied(), comm)),
+                              static_cast<double>(intact), static_cast<double>(field->n_dofs())});
+      }
+
+      /// Lattice ids pack the lattice index per axis (coupling::lattice_id): the mesh must span
+      /// fewer lattice spacings than they hold (collective).
+      void
+      check_lattice_extent() const
+      {
+        Vector3d lo, hi;
+        mesh_box(lo, hi);
+        const double limit = dim == 2 ? double(1 << 26) : double(1 << 17);
+        for (unsigned int d = 0; d < dim; ++d)
+          if ((hi[d] - lo[d]) / input.peridynamics.lattice_spacing + 2 >= limit)
+            throw InputError(input.file, "Peridynamics/lattice spacing",
+                             "the mesh spans " + number_text((hi[d] - lo[d]) / input.peridynamics.lattice_spacing) +
+                               " lattice spacings along axis " + std::to_string(d) + "; a coupled run allows fewer than " +
+                               number_text(limit - 2));
+      }
+
     private:
       const io::Input                                 &input;
       MPI_Comm                                         comm;
@@ -461,6 +933,7 @@ namespace shard::app
       std::unique_ptr<fem::ElasticFarField<dim>>       field;
       std::unique_ptr<coupling::CoupledSystem<dim>>    coupled;
       ProbeTable                                       probes;
+      io::CsvTable                                     region_table; ///< region.csv (rank 0)
       std::unique_ptr<PdHistory>                       history;
       double                                           mass  = 0;
       unsigned long                                    bonds = 0;
@@ -596,6 +1069,7 @@ namespace shard::app
               region.particles.add(bodies.position(i), bodies.volume[i], bodies.body[i], bodies.material[i]);
               region.host_cell.push_back(coupling::BlendedRegion::no_cell);
               region.beta.push_back(1.0);
+              region.ids.push_back(coupling::projectile_id_base + static_cast<std::int64_t>(i));
             }
         return names;
       }
@@ -645,6 +1119,18 @@ namespace shard::app
         if (boxes.empty())
           throw InputError(input.file, "Coupling/material ids", "no cell of the mesh has one of these material ids");
         return std::make_shared<coupling::BoxUnion>(std::move(boxes), reach);
+      }
+
+      /// A cell with a face on a boundary that carries a condition (not free).
+      bool
+      loaded_cell(const typename dealii::Triangulation<dim>::active_cell_iterator &cell) const
+      {
+        for (const auto f : cell->face_indices())
+          if (cell->face(f)->at_boundary())
+            for (const auto &b : input.boundaries)
+              if (b.id == cell->face(f)->boundary_id() && b.type != io::BoundaryType::free)
+                return true;
+        return false;
       }
 
       /// A loaded boundary must lie on elements: the faces of PD cells carry no element, and their

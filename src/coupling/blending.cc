@@ -104,7 +104,8 @@ namespace shard::coupling
   double
   Blending::distance(const Eigen::Vector3d &x) const
   {
-    return cells ? cells->distance(x) : distance_outside(core, x);
+    const double d = cells ? cells->distance(x) : distance_outside(core, x);
+    return grown && d > 0 ? std::min(d, grown->distance(x)) : d;
   }
 
   double

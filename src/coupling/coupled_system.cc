@@ -110,6 +110,7 @@ namespace shard::coupling
       throw std::invalid_argument("coupled model: a cell with particles of the layer (beta < 1, or a bond to one) "
                                   "must keep its elements");
     fe_cell = roles;
+    tied.resize(host_cell.size());
     for (std::size_t i = 0; i < host_cell.size(); ++i)
       tied[i] = host_cell[i] == no_cell ? 0 : fe_cell[host_cell[i]];
     if (pd.distributed())
@@ -135,6 +136,23 @@ namespace shard::coupling
     host_cell = std::move(cells);
     beta      = std::move(b);
     particles = pd.particles();
+    ids.resize(n);
+    for (std::size_t i = 0; i < n; ++i)
+      ids[i] = pd.particle_id(i);
+  }
+
+  std::int64_t
+  lattice_id(const std::array<long long, 3> &index, const int dim)
+  {
+    const int       bits = dim == 2 ? 26 : 17;
+    const long long n    = 1LL << bits;
+    for (int d = 0; d < dim; ++d)
+      if (index[d] < 0 || index[d] >= n)
+        throw std::invalid_argument("coupled model: the mesh spans more than " + std::to_string(n) +
+                                    " lattice spacings along an axis (a lattice index " + std::to_string(index[d]) +
+                                    "): coarsen the lattice or shrink the mesh");
+    return static_cast<std::int64_t>(index[0]) + (static_cast<std::int64_t>(index[1]) << bits) +
+           (dim == 3 ? static_cast<std::int64_t>(index[2]) << (2 * bits) : 0);
   }
 
   template <int dim>
@@ -181,6 +199,7 @@ namespace shard::coupling
             r.particles.add(x, share, body, static_cast<int>(cell->material_id()));
             r.host_cell.push_back(cell->active_cell_index());
             r.beta.push_back(blending.beta(x));
+            r.ids.push_back(lattice_id(index, dim));
           }
       }
     return r;
@@ -322,15 +341,18 @@ namespace shard::coupling
 
   template <int dim>
   RebuildReport
-  CoupledSystem<dim>::rebuild(const BlendedRegion &region, const CorrectionScope scope)
+  CoupledSystem<dim>::rebuild(const BlendedRegion &region, const CorrectionScope scope,
+                              const std::vector<std::uint8_t> *touched)
   {
     if (!fe.has_cell_roles())
       throw std::logic_error("coupled model: rebuild needs a far field built with cell roles");
     RebuildReport report;
     report.energy_before = energies().total();
     // The tied particles take the field at the end of the step (u_{n+1}, v_{n+1}): those that are
-    // freed keep it, with their a = f / m of the last force pass.
-    interpolate_tied();
+    // freed keep it, with their a = f / m of the last force pass. After an adoption the caller
+    // did so before (sync_tied): the tie's indices are of the old layout.
+    if (!touched)
+      interpolate_tied();
 
     // An affine fit of u, v, a over the particles of a cell that gets its elements back (least
     // squares in the reference positions, Eigen; the mean where they do not span the cell).
@@ -377,7 +399,9 @@ namespace shard::coupling
     std::vector<std::uint8_t> changed(region.fe_cell.size(), 0);
     for (const auto &cell : fe.get_dof_handler().active_cell_iterators())
       if (cell->is_locally_owned())
-        changed[cell->active_cell_index()] = fe.is_element_cell(cell) != (region.fe_cell[cell->active_cell_index()] != 0);
+        changed[cell->active_cell_index()] =
+          fe.is_element_cell(cell) != (region.fe_cell[cell->active_cell_index()] != 0) ||
+          (touched && (*touched)[cell->active_cell_index()]);
 
     report.roles = fe.set_cell_roles(region.fe_cell, fit);
     pd.set_tied(region.tied);
@@ -793,6 +817,26 @@ namespace shard::coupling
   }
 
   template <int dim>
+  void
+  CoupledSystem<dim>::sync_tied()
+  {
+    interpolate_tied();
+    pd.update_ghosts();
+  }
+
+  template <int dim>
+  Eigen::Matrix3d
+  CoupledSystem<dim>::interpolated_deformation_gradient(const std::size_t k) const
+  {
+    Eigen::Matrix3d   F = Eigen::Matrix3d::Identity();
+    const std::size_t o = k * n_cell_dofs;
+    for (unsigned int m = 0; m < n_cell_dofs; ++m)
+      for (unsigned int d = 0; d < dim; ++d)
+        F(component[m], d) += fe.displacement()[dofs[o + m]] * gradient[(o + m) * dim + d];
+    return F;
+  }
+
+  template <int dim>
   Eigen::Vector3d
   CoupledSystem<dim>::interpolated_displacement(const std::size_t k) const
   {
@@ -927,6 +971,8 @@ namespace shard::coupling
   {
     fe.finish_step(t, dt);
     pd.finish_step(t, dt);
+    if (step_hook && dt > 0)
+      step_hook(t, dt);
   }
 
   template <int dim>

@@ -16,6 +16,7 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -992,16 +993,22 @@ namespace shard::fem
         work_magnitude += std::abs(increment);
       }
     f_applied_old = f_applied;
+    refresh_energies();
+    v.update_ghost_values();
+  }
 
-    // Energies; the lumped mass is zero at hanging dofs, so they are not counted twice.
+  template <int dim>
+  void
+  ElasticFarField<dim>::refresh_energies()
+  {
+    // The lumped mass is zero at hanging dofs, so they are not counted twice.
     double kinetic = 0;
     for (unsigned int i = 0; i < v.locally_owned_size(); ++i)
       kinetic += mass.local_element(i) * v.local_element(i) * v.local_element(i);
-    current_energies.kinetic       = 0.5 * Utilities::MPI::sum(kinetic, comm);
-    current_energies.strain        = 0.5 * (u * f_internal);
+    current_energies.kinetic        = 0.5 * Utilities::MPI::sum(kinetic, comm);
+    current_energies.strain         = 0.5 * (u * f_internal);
     current_energies.external_work  = external_work;
     current_energies.work_magnitude = work_magnitude;
-    v.update_ghost_values();
   }
 
   // The vectors that carry over a step boundary: u, v, a (the next half kick) and f_applied_old
@@ -1177,6 +1184,32 @@ namespace shard::fem
           result[p].stress[c + 3] = packed[p * 12 + 9 + c];
         }
     return result;
+  }
+
+  template <int dim>
+  std::vector<std::array<double, 6>>
+  ElasticFarField<dim>::cell_centre_stresses() const
+  {
+    std::vector<std::array<double, 6>> out(tria.n_active_cells());
+    for (auto &s : out)
+      s.fill(std::numeric_limits<double>::quiet_NaN());
+    Point<dim> centre;
+    for (unsigned int d = 0; d < dim; ++d)
+      centre[d] = 0.5;
+    const Quadrature<dim>                    at(std::vector<Point<dim>>{centre});
+    FEValues<dim>                            fe_values(mapping, fe, at, update_gradients);
+    std::vector<std::vector<Tensor<1, dim>>> grads(1, std::vector<Tensor<1, dim>>(dim));
+    for (const auto &cell : dof_handler.active_cell_iterators())
+      if (cell->is_locally_owned() && is_element_cell(cell))
+        {
+          fe_values.reinit(cell);
+          fe_values.get_function_gradients(u, grads);
+          Tensor<2, dim> grad;
+          for (unsigned int d = 0; d < dim; ++d)
+            grad[d] = grads[0][d];
+          out[cell->active_cell_index()] = stress(material(cell->material_id()), grad);
+        }
+    return out;
   }
 
   template <int dim>

@@ -864,6 +864,31 @@ namespace shard::io
                         "step, its elements plus its particles (each particle 20 bonds' cost plus its family, "
                         "bench/pd_cost.cc), instead of the number of cells; false: by cells. A restart moves to the "
                         "same weighted partition after reading the checkpoint (bit for bit on the same rank count)");
+      prm.declare_entry("adaptivity", "false", Patterns::Bool(),
+                        "Grow the peridynamic core during the run: every 'adaptivity interval' steps the element "
+                        "cells whose stress nears the strength of their material, and the cells of damaged "
+                        "particles near the core's edge, join the core with a margin around them; their lattice "
+                        "points get particles (state from the element strain), the layer moves outwards "
+                        "(docs/theory.md Sec. 16)");
+      prm.declare_entry("adaptivity interval", "20", Patterns::Integer(1),
+                        "Steps between two growth checks [-]");
+      prm.declare_entry("adaptivity tension fraction", "0.5", Patterns::Double(0, max_double),
+                        "A cell joins when its largest principal stress reaches this fraction of its material's "
+                        "tensile limit (JH-2: T); 0 = off; a material without a limit never triggers it [-]");
+      prm.declare_entry("adaptivity strength fraction", "0.5", Patterns::Double(0, max_double),
+                        "A cell joins when its von Mises stress reaches this fraction of its material's intact "
+                        "yield strength at the cell's pressure (JH-2: sigma_HEL A (P* + T*)^N, rate term off; "
+                        "Johnson-Cook: A); 0 = off [-]");
+      prm.declare_entry("adaptivity stress", "0", Patterns::Double(0, max_double),
+                        "A cell joins when its largest principal stress or its von Mises stress reaches this value, "
+                        "for any material (elastic ones have no strength); 0 = off [Pa]");
+      prm.declare_entry("adaptivity damage distance", "2", Patterns::Double(0, max_double),
+                        "A damaged particle (a broken bond or law damage) closer than this to the core's edge "
+                        "makes its cell join; 0 = off [horizons]");
+      prm.declare_entry("adaptivity margin", "auto", Patterns::Anything(),
+                        "Distance around the joining cells that joins with them; auto = the longitudinal wave "
+                        "speed times the check interval's duration plus the layer width plus one horizon, so that "
+                        "what triggered the growth cannot reach the layer before the next check [m]");
       prm.leave_subsection();
     }
 
@@ -1587,6 +1612,28 @@ namespace shard::io
       in.coupling.profile     = coupling.text("profile");
       in.coupling.consistent  = coupling.flag("consistent weights");
       in.coupling.partition_by_work = coupling.flag("partition by work");
+      {
+        auto &a             = in.coupling.adaptivity;
+        a.enabled           = coupling.flag("adaptivity");
+        a.interval          = static_cast<unsigned int>(coupling.integer("adaptivity interval", 1, 1000000000));
+        a.tension_fraction  = coupling.real("adaptivity tension fraction");
+        a.strength_fraction = coupling.real("adaptivity strength fraction");
+        a.stress            = coupling.real("adaptivity stress");
+        a.damage_distance   = coupling.real("adaptivity damage distance");
+        const std::string margin = coupling.text("adaptivity margin");
+        if (margin != "auto")
+          {
+            const double m = to_double(margin, file, "Coupling/adaptivity margin");
+            if (!(m >= 0))
+              throw InputError(file, "Coupling/adaptivity margin", "expected auto or a length of at least 0 m, got " + margin);
+            a.margin = m;
+          }
+        if (a.enabled && in.model == "coupled" && a.tension_fraction == 0 && a.strength_fraction == 0 &&
+            a.stress == 0 && a.damage_distance == 0)
+          throw InputError(file, "Coupling/adaptivity",
+                           "adaptivity = true with every criterion off (tension fraction, strength fraction, "
+                           "stress, damage distance all 0): nothing could make the core grow");
+      }
       prm.leave_subsection();
 
       if (in.model == "fe" && (!in.bodies.empty() || !in.rigid_bodies.empty() || !in.particle_sets.empty()))

@@ -69,4 +69,16 @@ namespace shard::materials
   {
     return std::numeric_limits<double>::quiet_NaN();
   }
+
+  double
+  Material::tensile_limit() const
+  {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+
+  double
+  Material::intact_yield_strength(double) const
+  {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
 } // namespace shard::materials

@@ -53,6 +53,14 @@ namespace shard::pd
   }
 
   std::size_t
+  PeridynamicSystem::adopt(const Particles &owned, const std::vector<std::int64_t> &owned_ids,
+                           const std::function<void(std::size_t)> &initialise)
+  {
+    unsigned long moved = 0;
+    return rebuild(owned, owned_ids, initialise, PartitionKey::given, moved);
+  }
+
+  std::size_t
   PeridynamicSystem::repartition()
   {
     unsigned long moved = 0;
@@ -110,19 +118,21 @@ namespace shard::pd
   {
     if (added_ids.size() != added.size())
       throw std::invalid_argument("peridynamics: insert needs one id per new particle");
-    if (!beta.empty() || !tied.empty())
-      throw std::logic_error("peridynamics: insertion into or migration of a coupled system (blending weights, tie) "
-                             "is not supported yet");
+    const bool given = key == PartitionKey::given;
+    if ((!beta.empty() || !tied.empty()) && !given)
+      throw std::logic_error("peridynamics: a coupled system (blending weights, tie) keeps the mesh's partition: "
+                             "only adopt rebuilds it");
     const MPI_Comm comm  = halo ? halo->communicator() : MPI_COMM_NULL;
     const int      ranks = halo ? halo->n_ranks() : 1;
     const int      me    = halo ? halo->rank() : 0;
     const bool     keyed = !partition_key[0].empty();
 
-    // The union of the owned and the new particles' identities, with the positions to order by.
+    // The union of the owned and the new particles' identities, with the positions to order by
+    // (given: `added` is the new owned set, every record stays on this rank).
     Particles                 all;
     std::vector<std::int64_t> all_ids;
     std::vector<double>       keys;
-    for (std::size_t i = own_lo; i < own_hi; ++i)
+    for (std::size_t i = own_lo; i < own_hi && !given; ++i)
       {
         all.add(p.position(i), p.volume[i], p.body[i], p.material[i]);
         all_ids.push_back(ids[i]);
@@ -131,7 +141,7 @@ namespace shard::pd
                          key == PartitionKey::current   ? all.position(all.size() - 1)[d] + u[d][i] :
                                                           partition_key[d][i]);
       }
-    for (std::size_t k = 0; k < added.size(); ++k)
+    for (std::size_t k = 0; k < added.size() && !given; ++k)
       {
         all.add(added.position(k), added.volume[k], added.body[k], added.material[k]);
         all_ids.push_back(added_ids[k]);
@@ -139,7 +149,7 @@ namespace shard::pd
           keys.push_back(added.position(k)[d]);
       }
     // The weights of a split by cost (a new particle: its particle term, its family is not built).
-    const bool                weighted = !partition_weight.empty() && split != PartitionSplit::count;
+    const bool                weighted = !given && !partition_weight.empty() && split != PartitionSplit::count;
     std::vector<std::int64_t> weights;
     if (weighted)
       {
@@ -147,10 +157,35 @@ namespace shard::pd
           weights.push_back(split == PartitionSplit::stored ? partition_weight[i] : cost(i));
         weights.resize(all.size(), particle_cost);
       }
-    unsigned long n_added = added.size();
+    unsigned long  n_added = added.size();
+    OwnedParticles next;
+    if (given)
+      {
+        // Every owned particle must be in the new set (by id); the others are new.
+        std::unordered_map<std::int64_t, std::size_t> old_of;
+        old_of.reserve(own_hi - own_lo);
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          old_of.emplace(ids[i], i);
+        std::size_t kept = 0;
+        for (const auto id : added_ids)
+          kept += old_of.count(id);
+        if (kept != own_hi - own_lo)
+          throw std::logic_error("peridynamics: adopt dropped " + std::to_string(own_hi - own_lo - kept) +
+                                 " owned particles (a particle set may only grow)");
+        n_added         = added.size() - kept;
+        next.particles  = added;
+        next.ids        = added_ids;
+        for (std::size_t k = 0; k < added.size(); ++k)
+          for (int d = 0; d < 3; ++d)
+            next.keys.push_back(added.position(k)[d]);
+        for (std::size_t i = own_lo; i < own_hi; ++i)
+          for (int d = 0; d < 3; ++d)
+            keys.push_back(d == 0 ? p.x[i] : d == 1 ? p.y[i] : p.z[i]);
+      }
     if (halo)
       n_added = halo->sum(n_added);
-    OwnedParticles next = morton_partition(comm, all, all_ids, cfg.delta, &keys, weighted ? &weights : nullptr);
+    if (!given)
+      next = morton_partition(comm, all, all_ids, cfg.delta, &keys, weighted ? &weights : nullptr);
     std::vector<std::int64_t>().swap(weights);
     all = Particles();
     std::vector<std::int64_t>().swap(all_ids);
@@ -161,7 +196,7 @@ namespace shard::pd
     unsigned long                  leaving = 0;
     for (std::size_t i = own_lo; i < own_hi; ++i)
       {
-        const int to = halo ? next.owner(Eigen::Vector3d(keys[3 * (i - own_lo)], keys[3 * (i - own_lo) + 1],
+        const int to = given ? me : halo ? next.owner(Eigen::Vector3d(keys[3 * (i - own_lo)], keys[3 * (i - own_lo) + 1],
                                                          keys[3 * (i - own_lo) + 2]),
                                          ids[i]) :
                               0;
@@ -260,6 +295,11 @@ namespace shard::pd
           if (!is_owned(i))
             fields.unpack(FieldRole::state, i, all_records.data() + i * record);
       }
+
+    // beta came back with the records (a coupled system): the stabilisation it scales.
+    if (!beta.empty())
+      for (std::size_t i = 0; i < p.size(); ++i)
+        scale_stabilisation(i);
 
     // The contact list of the new set, from the positions of the last build (the new particles':
     // their current ones).

@@ -428,16 +428,7 @@ namespace shard::pd
             if (m.law)
               m.law->initialise(state.data() + i * state_stride);
           }
-        if (force_of(i).state_based)
-          {
-            if (m.stabilisation == Stabilisation::silling)
-              stab_vector[i] = m.stabilisation_coefficient * bond_scale[i];
-            else if (m.stabilisation == Stabilisation::hourglass)
-              {
-                stab_axial[i]  = m.stabilisation_coefficient * bond_scale[i];
-                has_hourglass = has_hourglass || stab_axial[i] != 0;
-              }
-          }
+        scale_stabilisation(i);
         // Initial weighted volume (for phi).
         double w0 = 0;
         for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
@@ -457,6 +448,21 @@ namespace shard::pd
             condition_particles[c].push_back(i);
         if (conditions[c].type != ParticleCondition::Type::fixed && !conditions[c].value)
           throw std::invalid_argument("particle condition '" + conditions[c].name + "' has no value");
+      }
+  }
+
+  void
+  PeridynamicSystem::scale_stabilisation(const std::size_t i)
+  {
+    if (!force_of(i).state_based)
+      return;
+    const auto &m = models[model_index[i]];
+    if (m.stabilisation == Stabilisation::silling)
+      stab_vector[i] = m.stabilisation_coefficient * bond_scale[i] * energy_weight(i);
+    else if (m.stabilisation == Stabilisation::hourglass)
+      {
+        stab_axial[i] = m.stabilisation_coefficient * bond_scale[i] * energy_weight(i);
+        has_hourglass = has_hourglass || m.stabilisation_coefficient * bond_scale[i] != 0;
       }
   }
 
@@ -623,11 +629,9 @@ namespace shard::pd
   }
 
   void
-  PeridynamicSystem::set_blending(std::vector<double> beta_, std::vector<std::uint8_t> tied_)
+  PeridynamicSystem::check_blending(const std::vector<double> &beta_, const std::vector<std::uint8_t> &tied_) const
   {
     const std::size_t n = p.size();
-    if (!beta.empty())
-      throw std::logic_error("peridynamics: set_blending called twice (it scales the stabilisation)");
     if (beta_.size() != n || tied_.size() != n)
       throw std::invalid_argument("peridynamics: blending weights for " + std::to_string(beta_.size()) +
                                   " particles, expected " + std::to_string(n));
@@ -641,19 +645,60 @@ namespace shard::pd
                                       force_of(i).model->name());
         if (!tied_[i] && beta_[i] < 1)
           throw std::invalid_argument("peridynamics: a particle with beta < 1 must be tied to the elements");
-        if (has_correspondence)
-          stab_vector[i] *= beta_[i], stab_axial[i] *= beta_[i];
       }
+  }
+
+  void
+  PeridynamicSystem::set_blending(std::vector<double> beta_, std::vector<std::uint8_t> tied_)
+  {
+    if (!beta.empty())
+      throw std::logic_error("peridynamics: set_blending called twice (reblend changes the weights)");
+    check_blending(beta_, tied_);
+    const std::size_t n = p.size();
     beta = std::move(beta_);
     tied = std::move(tied_);
     weight_correction.assign(n, 0.0);
+    for (std::size_t i = 0; i < n; ++i)
+      scale_stabilisation(i);
     // Fields from now on (the registry sizes, reorders and packs them with the others). beta is
-    // set-up data of the coupled model (a function of the geometry); the tied flags and the
-    // weight corrections are state: cell roles can change during a run (CoupledSystem::rebuild),
-    // and a checkpoint must give them back.
-    fields.add("beta", beta, 1, FieldRole::reference, 1.0);
+    // state since the core can grow (reblend), the tied flags and the weight corrections since
+    // cell roles can change during a run (CoupledSystem::rebuild): a checkpoint, an adoption
+    // (adopt) and a restart must give them back.
+    fields.add("beta", beta, 1, FieldRole::state, 1.0);
     fields.add("tied", tied, 1, FieldRole::state, 0.0);
     fields.add("weight correction", weight_correction, 1, FieldRole::state, 0.0);
+  }
+
+  void
+  PeridynamicSystem::reblend(std::vector<double> beta_, std::vector<std::uint8_t> tied_)
+  {
+    if (beta.empty())
+      throw std::logic_error("peridynamics: reblend before set_blending");
+    check_blending(beta_, tied_);
+    // Move-assigned into the members: the registry holds references to these vector objects.
+    beta = std::move(beta_);
+    tied = std::move(tied_);
+    for (std::size_t i = 0; i < p.size(); ++i)
+      scale_stabilisation(i);
+  }
+
+  void
+  PeridynamicSystem::start_deformed(const std::size_t i, const Eigen::Matrix3d &F, const double dt)
+  {
+    const auto &m = models[model_index[i]];
+    if (!force_of(i).uses_law || !m.law)
+      return;
+    if (!(F.determinant() > 0))
+      throw std::domain_error("peridynamics: start_deformed with det F <= 0");
+    std::vector<double> scratch(state_stride);
+    double             *s = state.data() + i * state_stride;
+    m.law->initialise(s);
+    Matrix3d F_end = F;
+    if (cfg.dimension == 2 && cfg.plane_stress)
+      F_end(2, 2) = plane_stress_update(m, Matrix3d::Identity(), F, 1.0, dt, s, scratch.data());
+    else
+      materials::objective_update(*m.law, m.rotation, Matrix3d::Identity(), F, dt, s, s, scratch.data());
+    mat(Fdef, i) = F_end;
   }
 
   void

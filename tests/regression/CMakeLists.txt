@@ -228,6 +228,12 @@ shard_regression(coupled_bar_2d INPUT ${IN}/coupled_bar_2d.prm EXIT 0
                  REGEX "particles +240 \\(208 tied.*mass +1\\.884 kg" OPTIONS -DCHECK_OUTPUT_FOLDER=out)
 shard_regression(coupled_repartition INPUT ${IN}/coupled_repartition.prm EXIT 2
                  REGEX "Peridynamics/repartition distance'?: migration is for 'Problem/model = pd'")
+shard_regression(coupled_core_everywhere INPUT ${IN}/coupled_core_everywhere.prm EXIT 2
+                 REGEX "Coupling'?: the core and its layer leave no cell to the elements")
+shard_regression(coupled_adaptivity_margin INPUT ${IN}/coupled_adaptivity_margin.prm EXIT 2
+                 REGEX "Coupling/adaptivity margin'?: expected auto or a length of at least 0 m, got -1e-3")
+shard_regression(coupled_adaptivity_no_criterion INPUT ${IN}/coupled_adaptivity_no_criterion.prm EXIT 2
+                 REGEX "Coupling/adaptivity'?: adaptivity = true with every criterion off")
 shard_regression(coupled_rebalance INPUT ${IN}/coupled_rebalance.prm EXIT 2
                  REGEX "Peridynamics/rebalance imbalance'?: rebalancing is for 'Problem/model = pd'")
 # Rebalancing (issue 14): a threshold at or below 1, and no steps between the checks.
@@ -242,7 +248,7 @@ shard_regression(coupled_core_outside INPUT ${IN}/coupled_core_outside.prm EXIT 
 shard_regression(coupled_coarse_mesh INPUT ${IN}/coupled_coarse_mesh.prm EXIT 2
                  REGEX "Mesh'?: cells of .* coarser than the layer")
 shard_regression(coupled_material_core INPUT ${IN}/coupled_material_core.prm EXIT 0
-                 REGEX "particles +7680 \\(0 tied.*mass +0\\.007536 kg")
+                 REGEX "particles +2360 \\(.*mass +5\\.275 kg")
 shard_regression(coupled_material_missing INPUT ${IN}/coupled_material_missing.prm EXIT 2
                  REGEX "Coupling/material ids'?: no cell of the mesh has one of these material ids")
 shard_regression(coupled_boundary_on_core INPUT ${IN}/coupled_boundary_on_core.prm EXIT 2

@@ -41,6 +41,8 @@ shard_compare_ranks(coupled_impact ranks_coupled_impact.prm coupled)
 shard_compare_ranks(coupled_empty_rank ranks_coupled_empty_rank.prm coupled)
 shard_compare_ranks(coupled_work ranks_coupled_work.prm coupled "" ON)
 shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
+# Growth of the core (issue 15): the core grows on both rank counts at the same steps.
+shard_compare_ranks(coupled_growth ranks_coupled_growth.prm coupled)
 
 # V12 (issue 14): checkpoint and restart. shard_restart(name input first "seconds" steps total
 # side other_side [first_log]): the run stopped at step `steps` on `first` ranks, continued to step `total` on
@@ -87,6 +89,9 @@ shard_restart(pd_migration_2 ranks_ceramic_migration.prm 2 "2;3" 300 523 bodies.
 shard_restart(pd_rebalance_2 ranks_pd_rebalance.prm 2 "2;3" 50 80 bodies.csv "" "rebalance   step")
 shard_restart(coupled_1 restart_coupled_impact.prm 1 1 66 80 probes.csv "")
 shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv probes.csv "partition   by work")
+# A grown core (issue 15): checkpoint at step 155, between the growths of steps 150 and 160; the
+# restart fills the region of the grown core (growth.txt), so it continues bit for bit.
+shard_restart(coupled_growth_1 ranks_coupled_growth.prm 1 1 155 178 "probes.csv;region.csv" "")
 add_test(NAME validation.v12_refusals
   COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
@@ -182,3 +187,10 @@ add_test(NAME validation.study
          COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/study_end_time.prm
                  -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/study -P ${CMAKE_CURRENT_SOURCE_DIR}/study.cmake)
 set_tests_properties(validation.study PROPERTIES LABELS "validation" PROCESSORS 2)
+
+# Growth of the core (issue 15): an elastic pulse through a core that grows ahead of it, against
+# the static core it reaches (reflection <= 1 %, the booked energy balance 1e-3, the same region).
+add_test(NAME validation.growth_pulse
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/growth_pulse.py --shard $<TARGET_FILE:shard>
+                 --inputs ${CMAKE_CURRENT_SOURCE_DIR}/inputs --workdir ${CMAKE_CURRENT_BINARY_DIR}/growth_pulse)
+set_tests_properties(validation.growth_pulse PROPERTIES LABELS "validation")

@@ -55,6 +55,9 @@ namespace shard::coupling
   {
     pd::Shape core;          ///< the peridynamic core (beta = 1), unless `cells` is set
     std::shared_ptr<const BoxUnion> cells; ///< a core of mesh cells (material ids)
+    /// What the core grew by during the run (Coupling/adaptivity): the core is the union of the
+    /// above and these boxes. Its reach must cover the layer and the skirt.
+    std::shared_ptr<const BoxUnion> grown;
     double    width = 0;     ///< of the layer outside the core [m]
     Profile   profile = Profile::cubic;
 

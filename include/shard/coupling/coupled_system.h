@@ -43,7 +43,9 @@
 
 #include <deal.II/grid/tria.h>
 
+#include <array>
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 namespace shard::coupling
@@ -60,6 +62,9 @@ namespace shard::coupling
     Blending                  blending;
     pd::Particles             particles;
     std::vector<unsigned int> host_cell;   ///< active cell index of each particle
+    /// Stable identity of each particle: its lattice index packed (lattice_id), the same in every
+    /// fill of the mesh (a grown core keeps its particles' ids); projectiles from projectile_id_base.
+    std::vector<std::int64_t> ids;
     std::vector<double>       beta;        ///< per particle
     std::vector<std::uint8_t> cell_in_layer; ///< per active cell: a vertex has beta < 1
     std::vector<std::uint8_t> fe_cell;     ///< per active cell: 1 FE cell, 0 PD cell (after assign_roles)
@@ -90,6 +95,12 @@ namespace shard::coupling
   /// (its binary form), so the set does not depend on the partition (collective on a distributed
   /// mesh: the claims of the cells at the partition boundary are gathered); each cell's volume is
   /// shared by the points it keeps. Only cells with a lattice point in the region take part.
+  /// The identity of the lattice point of integer index (i, j, k) from the mesh's lower corner:
+  /// 26 bits per axis in 2D, 17 in 3D (std::invalid_argument beyond: the mesh spans too many
+  /// lattice spacings). Below projectile_id_base.
+  std::int64_t lattice_id(const std::array<long long, 3> &index, int dim);
+  inline constexpr std::int64_t projectile_id_base = std::int64_t(1) << 52;
+
   template <int dim>
   BlendedRegion fill_blended_region(const dealii::Triangulation<dim> &tria, const Blending &blending, double dx,
                                     double thickness, int body, double skirt);
@@ -131,7 +142,19 @@ namespace shard::coupling
     /// equations of the nodes away from the change still hold as they did); CorrectionScope::all
     /// solves over all tied particles from w = beta V, as a fresh set-up does. Particles freed
     /// keep the field's u, v at the end of the step; newly tied ones follow the field.
-    RebuildReport rebuild(const BlendedRegion &region, CorrectionScope scope = CorrectionScope::changed_cells);
+    /// `touched` (per active cell, read on the owned cells; growth of the core, issue 15): the
+    /// particle system was rebuilt since the tie (PeridynamicSystem::adopt: new particles, new
+    /// beta), and the tied particles of these cells have their weights solved for again as
+    /// those of the changed cells; the step's field was given to the tied particles before the
+    /// adoption (sync_tied), so the rebuild does not read the old tie.
+    RebuildReport rebuild(const BlendedRegion &region, CorrectionScope scope = CorrectionScope::changed_cells,
+                          const std::vector<std::uint8_t> *touched = nullptr);
+    /// The field at the tied particles now (u, v; ghosts updated; collective), before the particle
+    /// system is rebuilt (growth).
+    void sync_tied();
+    /// Called at the end of every step (finish_step, dt > 0) with its end time and length: the
+    /// coupled model's growth of the core (which may rebuild this system).
+    void set_step_hook(std::function<void(double, double)> hook) { step_hook = std::move(hook); }
 
     /// After the particle system's state was read from a checkpoint (collective; before the far
     /// field's vectors are, since they have the saved dofs): the cell roles of its tied flags
@@ -181,6 +204,8 @@ namespace shard::coupling
     double subtracted_energy() const { return fe_subtracted; }
     /// u_h at tied particle k's reference point, from the current FE field (for tests).
     Eigen::Vector3d interpolated_displacement(std::size_t k) const;
+    /// F_h = I + grad u_h at tied particle k's reference point (2D: F_zz = 1).
+    Eigen::Matrix3d interpolated_deformation_gradient(std::size_t k) const;
     std::int32_t    tied_particle(std::size_t k) const { return tied_index[k]; }
     /// The subtraction weight w_k of tied particle k (beta V, corrected when consistent) [m^3].
     double          subtraction_weight(std::size_t k) const { return weight[k]; }
@@ -209,6 +234,7 @@ namespace shard::coupling
     PhaseTimes                                   times;
 
     bool consistent = true;
+    std::function<void(double, double)> step_hook;
     /// The tie of the tied particles of `region` (the constructor's and rebuild's).
     void build_tie(const BlendedRegion &region);
     /// `changed` (per active cell, read on the owned cells; nullptr: every tied particle is

@@ -122,6 +122,9 @@ namespace shard::fem
     void   finish_step(double t, double dt) override;
     bool   state_is_finite() const override;
     time::Energies energies() const override { return current_energies; }
+    /// The energies of the current u, v and the last force evaluation (finish_step computes
+    /// them; call after a change of roles and a new force evaluation between steps; collective).
+    void           refresh_energies();
 
     /// Write the current fields (displacement, velocity, stress, von Mises, pressure, material
     /// id, rank) as VTU (one rank) or VTU pieces and a PVTU record (several ranks), each file
@@ -137,6 +140,9 @@ namespace shard::fem
     /// Whether probe p lies in a cell with elements (false: its values are zeros, for the caller
     /// to fill; the same on every rank).
     bool probe_in_element(unsigned int p) const { return probes.at(p).in_element; }
+    /// The stress at the centre of each locally owned element cell, Voigt xx, yy, zz, xy, yz, xz
+    /// [Pa], by active cell index (NaN elsewhere); u's ghosts must be current.
+    std::vector<std::array<double, 6>> cell_centre_stresses() const;
     /// Change the cell roles of a far field built with them, between steps (collective; the mesh
     /// is unchanged). The dofs, constraints, MatrixFree object, operator, lumped mass, boundary
     /// lists and probes are set up again. A node that had a dof keeps its u, v, a and last applied

@@ -152,6 +152,17 @@ namespace shard::io
     bool        consistent  = true;    ///< correct the subtraction weights (patch test)
     bool        partition_by_work = true;  ///< p4est cell weights from the elements and particles of a cell
     std::vector<unsigned int> material_ids; ///< core.kind == "material": the core's cells
+    /// Growth of the core during the run (issue 15; docs/theory.md Sec. 16).
+    struct Adaptivity
+    {
+      bool         enabled           = false;
+      unsigned int interval          = 20;  ///< steps between checks
+      double       tension_fraction  = 0.5; ///< of the law's tensile limit (JH-2 T); 0 = off
+      double       strength_fraction = 0.5; ///< of the intact yield strength at the cell's pressure; 0 = off
+      double       stress            = 0;   ///< any material: max principal or equivalent stress [Pa]; 0 = off
+      double       damage_distance   = 2;   ///< damaged particles this close to the core's edge [horizons]; 0 = off
+      double       margin            = -1;  ///< around the flagged cells [m]; < 0: automatic
+    } adaptivity;
   };
 
   struct ProbeInput

@@ -119,6 +119,10 @@ namespace shard::materials
     double damage(const double *state) const override;
     double yield_strength(const double *state) const override;
     double bulking_pressure(const double *state) const override;
+    /// T [Pa].
+    double tensile_limit() const override { return p.tensile_strength; }
+    /// sigma_HEL sigma_i*(P) (JH 1994 eq. 2, rate factor 1) [Pa].
+    double intact_yield_strength(double pressure) const override { return sigma_hel_ * intact_strength(pressure); }
 
     const Jh2Parameters &parameters() const { return p; }
 

@@ -58,6 +58,8 @@ namespace shard::materials
     double wave_speed(const double *) const override;
     double equivalent_plastic_strain(const double *state) const override { return state[eq_plastic_strain_slot]; }
     double yield_strength(const double *state) const override { return state[yield_slot]; }
+    /// A, the initial yield stress (no strain, rate or thermal terms) [Pa].
+    double intact_yield_strength(double) const override { return p.A; }
 
     /// sigma_y(eps_p, eps_dot, T) of Johnson & Cook 1983 [Pa].
     double flow_stress(double eps_p, double strain_rate, double temperature) const;

@@ -74,6 +74,12 @@ namespace shard::materials
     virtual double damage(const double *) const;                    ///< [-]
     virtual double yield_strength(const double *) const;            ///< [Pa]
     virtual double bulking_pressure(const double *) const;          ///< [Pa]
+
+    /// Strengths of the intact material at rest, for the coupled core's growth criterion
+    /// (Coupling/adaptivity; NaN where a law has none): the largest hydrostatic tension [Pa],
+    /// and the equivalent stress at which it yields at pressure P with the rate term off [Pa].
+    virtual double tensile_limit() const;
+    virtual double intact_yield_strength(double pressure) const;
   };
 
   /// von Mises equivalent stress sqrt(3/2 s:s).

@@ -316,10 +316,20 @@ namespace shard::pd
     /// particles start with their fields' initial values and an intact family, then
     /// `initialise(i)` is called for each owned new one (local index i) to set its u, v, a or law
     /// state; the ghosts then get their owners' state, and the contact list is rebuilt. Returns
-    /// the number of particles added over all ranks. Not in a coupled system yet (beta and the
-    /// tie are set once: std::logic_error).
+    /// the number of particles added over all ranks. Not in a coupled system (its partition is
+    /// the mesh's: std::logic_error; it grows by adopt).
     std::size_t insert(const Particles &added, const std::vector<std::int64_t> &added_ids,
                        const std::function<void(std::size_t)> &initialise = {});
+    /// Adoption (collective, between steps; the coupled model's growth, issue 15): this rank's
+    /// owned particles become exactly `owned` with their stable ids, in that order, without a
+    /// new partition (the coupled model's partition is the mesh's: a particle stays with the rank
+    /// of its host cell). Every existing owned particle must be among them (std::logic_error
+    /// otherwise) and keeps its state, its broken bonds and, in a coupled system, its beta and
+    /// tied flag; the others are new and start as insert's do (`initialise(i)` for each). The
+    /// rebuild is insert's: halo, families and derived fields as a system built from `owned`.
+    /// Returns the particles added over all ranks.
+    std::size_t adopt(const Particles &owned, const std::vector<std::int64_t> &owned_ids,
+                      const std::function<void(std::size_t)> &initialise = {});
     /// Migration (collective, between steps): the same rebuild with the particles ordered along
     /// the Morton curve of their current positions (ties by id), so that every rank owns a compact
     /// region of the current configuration and the same count (n r / p), or with rebalancing the
@@ -397,6 +407,17 @@ namespace shard::pd
     /// freed keeps its u, v and a; a newly tied one is overwritten by the tie. Local indices,
     /// ghosts included.
     void   set_tied(std::vector<std::uint8_t> tied);
+    /// New blending weights and tied flags after the core grew (coupled model, between steps,
+    /// after adopt; set_blending's checks). beta scales the stabilisation again. Local indices,
+    /// ghosts included.
+    void   reblend(std::vector<double> beta, std::vector<std::uint8_t> tied);
+    /// Start owned correspondence particle i deformed by F from the reference state: the law's
+    /// initial state, then one objective increment from I to F over `dt` (a mean strain rate; the
+    /// elastic stress and energy of an elastic response, zero plastic strain and damage), F as
+    /// the last deformation gradient. A particle inserted into a strained body (growth of the
+    /// coupled core: F from the element field at the particle). Nothing for a bond-based
+    /// particle; std::domain_error if det F <= 0.
+    void   start_deformed(std::size_t i, const Eigen::Matrix3d &F, double dt);
     bool   is_tied(std::size_t i) const { return !tied.empty() && tied[i] != 0; }
     /// The coupled model's correction of tied particle i's subtraction weight, w_i = beta_i V_i +
     /// dw_i [m^3] (coupling::CoupledSystem, its consistency correction): kept here as a state
@@ -499,7 +520,8 @@ namespace shard::pd
     {
       reference, ///< the reference positions (set-up, insertion)
       current,   ///< x + u (migration)
-      stored     ///< partition_key as it is (a restart restores the last partition)
+      stored,    ///< partition_key as it is (a restart restores the last partition)
+      given      ///< no partition: `added` is this rank's whole owned set, in order (adopt)
     };
     enum class PartitionSplit
     {
@@ -559,6 +581,10 @@ namespace shard::pd
     /// Every field of a new layout at its initial value, then the derived fields and the shape
     /// tensors of the owned particles, and the particle-set lists.
     void   initialise_particles();
+    /// The stabilisation coefficients of local particle i from its material, times its beta.
+    void   scale_stabilisation(std::size_t i);
+    /// set_blending's and reblend's checks of beta and tied for the local particles.
+    void   check_blending(const std::vector<double> &beta, const std::vector<std::uint8_t> &tied) const;
     double halo_width() const;
     void   rebuild_shape(std::size_t i);
     void   correspondence_kinematics(double dt, const std::uint8_t *selected);
