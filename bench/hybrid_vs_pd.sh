@@ -35,16 +35,8 @@ done
 
 # shellcheck source=bench/common.sh
 . "$root/bench/common.sh"
-for m in $models; do : > "$work/${m}_wall"; : > "$work/${m}_loop"; done
-: > "$work/loads"
-for r in $(seq "$repeats"); do
-  for m in $models; do
-    echo "load $(cut -d' ' -f1 /proc/loadavg) before the $m run $r" >> "$work/loads"
-    t0=$(now); "$shard" run "$work/$m.prm" > "$work/$m.log" 2>&1 || { cat "$work/$m.log" >&2; exit 1; }; t1=$(now)
-    calc "$t1 - $t0" >> "$work/${m}_wall"
-    json "$work/${m}_out/run.json" time_stepping >> "$work/${m}_loop"
-  done
-done
+# shellcheck disable=SC2086 # the model names are words
+run_alternating "$shard" "$work" "$repeats" $models
 pw=$(median < "$work/pd_wall"); pl=$(median < "$work/pd_loop")
 pb=$(last_col "$work/pd_out/history.csv" region_broken_bonds)
 pdf=$(last_col "$work/pd_out/history.csv" region_damaged_fraction)

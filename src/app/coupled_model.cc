@@ -18,6 +18,8 @@
 #include <shard/io/mesh.h>
 #include <shard/io/output.h>
 #include <shard/io/particle_output.h>
+#include <shard/pd/force_model.h>
+#include <shard/pd/halo.h>
 #include <shard/materials/material.h>
 
 #include <deal.II/base/mpi.h>
@@ -34,6 +36,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <set>
 #include <sstream>
 #include <unordered_map>
 
@@ -115,9 +118,16 @@ namespace shard::app
 
         build_particles();
         if (n_element_cells() == 0)
-          throw InputError(file, "Coupling",
-                           "the core and its layer leave no cell to the elements (every cell is peridynamic): use "
-                           "Problem/model = pd, or a smaller core");
+          {
+            if (restart.empty() || !input.coupling.adaptivity.enabled)
+              throw InputError(file, "Coupling",
+                               "the core and its layer leave no cell to the elements (every cell is peridynamic): use "
+                               "Problem/model = pd, or a smaller core");
+            // A grown core that covers the mesh: the checkpoint's roles follow (restore_roles); the
+            // far field is built with elements everywhere until then.
+            region.set_roles(std::vector<std::uint8_t>(tria.n_active_cells(), 1), *pd_system);
+            pd_system->set_tied(region.tied);
+          }
         collective_check(comm, [this] { check_boundaries_on_elements(); });
         // PD cells get no elements (FE_Nothing): no dofs, mass or stiffness there.
         field = std::make_unique<fem::ElasticFarField<dim>>(
@@ -282,8 +292,14 @@ namespace shard::app
       save_checkpoint(const std::string &folder) override
       {
         pd_system->save_checkpoint(folder);
-        if (input.coupling.adaptivity.enabled && dealii::Utilities::MPI::this_mpi_process(comm) == 0)
-          save_growth(folder + "/growth.txt");
+        if (input.coupling.adaptivity.enabled)
+          {
+            bool ok = true;
+            if (dealii::Utilities::MPI::this_mpi_process(comm) == 0)
+              ok = save_growth(folder + "/growth.txt");
+            if (dealii::Utilities::MPI::logical_or(!ok, comm)) // the same error on every rank
+              throw OutputError("cannot write " + folder + "/growth.txt");
+          }
         return field->save_checkpoint(checkpoint_mesh_file(folder));
       }
       void
@@ -332,7 +348,16 @@ namespace shard::app
         coupled.reset(); // it refers to the particles
         history.reset();
         pd_system.reset();
+        // The uninterrupted run was partitioned once, from the deck's region: a grown core's weights
+        // would give another partition.
+        const auto grown = blending.grown;
+        if (grown)
+          {
+            blending.grown.reset();
+            fill_region();
+          }
         balance.before = partition_by_work();
+        blending.grown = grown;
         fill_region();
         field->finish_repartition();
         build_particles();
@@ -436,11 +461,7 @@ namespace shard::app
         field->add_cell_output("beta", beta_output());
         field->add_cell_output("fe_cell", role_output());
 
-        double free_mass = 0;
-        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
-          if (!pd_system->is_tied(i))
-            free_mass += pd_system->mass(i);
-        mass        = field->total_mass() + dealii::Utilities::MPI::sum(free_mass, comm);
+        mass        = total_mass();
         n_particles = pd_system->global_size();
         n_tied      = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
         n_hanging   = dealii::Utilities::MPI::sum(coupled->n_hanging(), comm);
@@ -550,6 +571,7 @@ namespace shard::app
         double        conversion_energy = 0;
         double        wave_speed        = 0; ///< the largest longitudinal speed of the materials [m/s]
         bool          covered           = false; ///< the core reached every cell (warned once)
+        double        mesh_extent       = 0;     ///< the diagonal of the mesh's bounding box [m]
         std::map<unsigned int, std::shared_ptr<const materials::Material>> laws; ///< by material id
         std::vector<std::array<Vector3d, 2>> loaded; ///< bounding boxes of the cells with a loaded face (replicated)
       } growth;
@@ -592,6 +614,29 @@ namespace shard::app
       void
       set_up_growth(const std::string &restart)
       {
+        // Every material of the mesh's cells may receive particles in the layer (beta < 1): its
+        // force model must support blending, checked now (a growth on some ranks only could not
+        // report it).
+        {
+          std::vector<unsigned int> ids;
+          for (const auto &cell : tria.active_cell_iterators())
+            if (cell->is_locally_owned() && std::find(ids.begin(), ids.end(), cell->material_id()) == ids.end())
+              ids.push_back(cell->material_id());
+          double     stiffest = 0;
+          const auto models   = pd_material_models(input, stiffest);
+          for (const auto &part : dealii::Utilities::MPI::all_gather(comm, ids))
+            for (const auto id : part)
+              for (const auto &m : models)
+                if (m.id == static_cast<int>(id) && !pd::create_force_model(m.force_model)->supports_blending())
+                  throw InputError(input.file, "Material " + std::to_string(id) + "/Peridynamics/model",
+                                   "Coupling/adaptivity can put any mesh cell into the layer, and " + m.force_model +
+                                     " particles cannot be blended (beta < 1): expected correspondence");
+        }
+        {
+          Vector3d lo, hi;
+          mesh_box(lo, hi);
+          growth.mesh_extent = (hi - lo).norm();
+        }
         for (const auto &m : input.materials)
           {
             growth.laws[m.id] = make_law(m, input.file);
@@ -642,7 +687,9 @@ namespace shard::app
           blending.grown = std::make_shared<coupling::BoxUnion>(growth.boxes, blending.width + input.peridynamics.delta());
       }
 
-      void
+      /// Rank 0: growth.txt of a checkpoint folder (the driver makes the folder atomic). False if
+      /// it could not be written.
+      bool
       save_growth(const std::string &file) const
       {
         std::ostringstream out;
@@ -654,8 +701,7 @@ namespace shard::app
           out << b[0][0] << " " << b[0][1] << " " << b[0][2] << " " << b[1][0] << " " << b[1][1] << " " << b[1][2] << "\n";
         std::ofstream f(file);
         f << out.str();
-        if (!f.flush())
-          throw std::runtime_error("cannot write " + file);
+        return static_cast<bool>(f.flush());
       }
 
       /// The integrator's end of step (CoupledSystem's hook): a growth check every interval.
@@ -680,12 +726,12 @@ namespace shard::app
         const double T        = law != growth.laws.end() ? law->second->tensile_limit() : std::numeric_limits<double>::quiet_NaN();
         const double Y = law != growth.laws.end() ? law->second->intact_yield_strength(pressure) : std::numeric_limits<double>::quiet_NaN();
         return (a.stress > 0 && (largest >= a.stress || mises >= a.stress)) ||
-               (a.tension_fraction > 0 && std::isfinite(T) && largest >= a.tension_fraction * T) ||
-               (a.strength_fraction > 0 && std::isfinite(Y) && mises >= a.strength_fraction * Y);
+               (a.tension_fraction > 0 && std::isfinite(T) && T > 0 && largest >= a.tension_fraction * T) ||
+               (a.strength_fraction > 0 && std::isfinite(Y) && Y > 0 && mises >= a.strength_fraction * Y);
       }
 
-      /// The boxes this rank's cells ask the core to grow by, one per flagged cell (so their number
-      /// is bounded by the cells'): an element cell whose centre stress passes the test (stressed),
+      /// The boxes this rank's cells ask the core to grow by (per voxel of flagged cells, below):
+      /// an element cell whose centre stress passes the test (stressed),
       /// a cell holding a free particle of the target whose stress passes it (the stress in the
       /// core's PD cells, as it nears the core's edge from inside), and, widened by the damage
       /// distance, a cell holding a damaged particle (a broken bond or law damage). Each box is
@@ -723,29 +769,50 @@ namespace shard::app
                   flag[c] |= by_damage;
               }
           }
+        // The flagged cells by voxels of edge g (half the margin, at least a cell): one box per
+        // occupied voxel and kind, the voxel widened by the margin (and the damage distance) plus
+        // the largest flagged cell's size, so that it holds every flagged cell's widened box. The
+        // boxes stay few however fine the mesh (a box per cell made 30,000 boxes on a refined plate,
+        // and a fill of the region scanned them all).
+        double extent = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (flag[cell->active_cell_index()])
+            {
+              const auto bb = cell->bounding_box();
+              for (unsigned int d = 0; d < dim; ++d)
+                extent = std::max(extent, bb.upper_bound(d) - bb.lower_bound(d));
+            }
+        const double g = std::max(0.5 * margin, extent);
+        std::set<std::array<long long, 4>> voxels; // index, kind
+        for (const auto &cell : tria.active_cell_iterators())
+          if (const auto f = flag[cell->active_cell_index()])
+            {
+              std::array<long long, 4> key{{0, 0, 0, f & by_damage ? 1 : 0}};
+              for (unsigned int d = 0; d < dim; ++d)
+                key[d] = static_cast<long long>(std::floor(cell->center()[d] / g));
+              voxels.insert(key);
+            }
         std::vector<double> mine;
         const double        reach = a.damage_distance * input.peridynamics.delta();
-        for (const auto &cell : tria.active_cell_iterators())
+        for (const auto &key : voxels)
           {
-            const auto f = flag[cell->active_cell_index()];
-            if (!f)
-              continue;
-            const double widen = margin + (f & by_damage ? reach : 0.0);
-            const auto   bb    = cell->bounding_box();
-            Vector3d     lo = Vector3d::Zero(), hi = Vector3d::Zero();
+            const double widen = margin + extent + (key[3] ? reach : 0.0);
+            std::array<Vector3d, 2> box{{Vector3d::Zero(), Vector3d::Zero()}};
             for (unsigned int d = 0; d < dim; ++d)
-              lo[d] = bb.lower_bound(d) - widen, hi[d] = bb.upper_bound(d) + widen;
+              box[0][d] = key[d] * g - widen, box[1][d] = (key[d] + 1) * g + widen;
+            if (!clip_box(box, growth.loaded, blending.width * (1 + 1e-9)))
+              continue;
             bool inside = true;
             for (unsigned int k = 0; k < (1u << dim) && inside; ++k)
               {
                 Vector3d x = Vector3d::Zero();
                 for (unsigned int d = 0; d < dim; ++d)
-                  x[d] = (k >> d) & 1 ? hi[d] : lo[d];
+                  x[d] = box[(k >> d) & 1][d];
                 inside = blending.distance(x) <= 0;
               }
             if (!inside)
               for (int d = 0; d < 3; ++d)
-                mine.push_back(lo[d]), mine.push_back(hi[d]);
+                mine.push_back(box[0][d]), mine.push_back(box[1][d]);
           }
         return mine;
       }
@@ -761,15 +828,15 @@ namespace shard::app
       {
         const auto  &a      = input.coupling.adaptivity;
         const double delta  = input.peridynamics.delta();
-        const double margin = a.margin >= 0 ? a.margin : growth.wave_speed * a.interval * dt + blending.width + delta;
+        // (no farther than the mesh's extent: a box beyond it adds nothing)
+        const double margin = std::min(a.margin >= 0 ? a.margin : growth.wave_speed * a.interval * dt + blending.width + delta,
+                                       growth.mesh_extent);
         std::vector<std::array<Vector3d, 2>> added;
+        std::set<std::array<double, 6>>      seen; // two ranks can flag the same voxel
         for (const auto &part : dealii::Utilities::MPI::all_gather(comm, flagged_boxes(margin)))
           for (std::size_t q = 0; q + 5 < part.size(); q += 6)
-            {
-              std::array<Vector3d, 2> box{{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}};
-              if (clip_box(box, growth.loaded, blending.width * (1 + 1e-9)))
-                added.push_back(box);
-            }
+            if (seen.insert(std::array<double, 6>{{part[q], part[q + 1], part[q + 2], part[q + 3], part[q + 4], part[q + 5]}}).second)
+              added.push_back({{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}});
         if (added.empty())
           return;
         const double e_before = coupled->energies().total();
@@ -816,6 +883,29 @@ namespace shard::app
         if (dealii::Utilities::MPI::logical_or(!same, comm))
           pd_system->adopt(region.particles, region.ids);
         region.localise(*pd_system);
+        {
+          // The weights of a tied particle depend on its neighbours' beta and family too: the
+          // element cells of the particles bonded to a new or changed one are touched as well (a
+          // PD cell has no weights; marking one put the nodes of its faces into the solve, whose
+          // least squares then diverged on the plate impact of bench/adaptive_vs_static.sh).
+          std::vector<double> changed(pd_system->size(), 0.0);
+          for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+            {
+              const auto it = old_beta.find(pd_system->particle_id(i));
+              changed[i]    = it == old_beta.end() || it->second != region.beta[i] ? 1.0 : 0.0;
+            }
+          if (pd_system->distributed())
+            pd_system->decomposition()->exchange({{changed.data(), nullptr, 1}});
+          const auto &fam = pd_system->families();
+          for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+            if (const auto c = region.host_cell[i]; c != coupling::BlendedRegion::no_cell && !touched[c] && roles[c])
+              for (auto b = fam.offsets[i]; b < fam.offsets[i + 1]; ++b)
+                if (changed[fam.neighbours[b]] != 0)
+                  {
+                    touched[c] = 1;
+                    break;
+                  }
+        }
         region.set_roles(roles, *pd_system);
         pd_system->reblend(region.beta, region.tied);
         coupled->rebuild(region, coupling::CorrectionScope::changed_cells, &touched);
@@ -870,6 +960,7 @@ namespace shard::app
         n_particles = pd_system->global_size();
         n_tied      = dealii::Utilities::MPI::sum(coupled->n_tied(), comm);
         bonds       = pd_system->totals().bonds;
+        mass        = total_mass();
         probe_particle.clear();
         add_region_row(t);
         const double stable = coupled->stable_time_step();
@@ -878,6 +969,17 @@ namespace shard::app
                                " s is below the step in use " + number_text(dt) +
                                " s (a material of the new cells is stiffer): lower Time/safety factor or start "
                                "with those cells in the core");
+      }
+
+      /// The elements' mass and the free particles' (collective) [kg].
+      double
+      total_mass() const
+      {
+        double free_mass = 0;
+        for (std::size_t i = pd_system->owned_begin(); i < pd_system->owned_end(); ++i)
+          if (!pd_system->is_tied(i))
+            free_mass += pd_system->mass(i);
+        return field->total_mass() + dealii::Utilities::MPI::sum(free_mass, comm);
       }
 
       /// Cells with elements (FE cells) over the ranks (collective).

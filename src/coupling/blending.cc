@@ -87,7 +87,11 @@ namespace shard::coupling
             if (it == grid.end())
               continue;
             for (const auto n : it->second)
-              d = std::min(d, (boxes[n][0] - x).cwiseMax(x - boxes[n][1]).cwiseMax(0.0).norm());
+              {
+                d = std::min(d, (boxes[n][0] - x).cwiseMax(x - boxes[n][1]).cwiseMax(0.0).norm());
+                if (d <= 0)
+                  return 0.0; // inside a box: most queries of a grown core end here
+              }
           }
     return d;
   }

@@ -774,11 +774,20 @@ namespace shard::coupling
     cgls.setTolerance(1e-12);
     cgls.setMaxIterations(5000);
     cgls.compute(B);
-    const Eigen::VectorXd dw = cgls.solve(rhs);
-    corr.iterations          = static_cast<unsigned int>(cgls.iterations());
+    Eigen::VectorXd dw = cgls.solve(rhs);
+    corr.iterations    = static_cast<unsigned int>(cgls.iterations());
     corr.rows     = n_rows;
     corr.columns  = n_columns;
     corr.residual = rhs.norm() > 0 ? (B * dw - rhs).norm() / rhs.norm() : 0.0;
+    // A solve that ends worse than no correction (CGLS lost its way: seen after a growth of the
+    // plate impact's core, residual 1.03 and corrections of 4e10 volumes after 5000 iterations)
+    // is dropped: the weights stay as they were (the same decision on every rank: every rank
+    // solves the same gathered system).
+    if (!(corr.residual <= 1.0) || !dw.allFinite())
+      {
+        dw.setZero();
+        corr.residual = 1.0;
+      }
     // w = beta V + dw, the correction dw kept with the particle (a state field of the particle
     // system: a checkpoint restores it, and w from it, bit for bit).
     auto  &correction = pd.weight_corrections();

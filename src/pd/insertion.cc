@@ -300,6 +300,12 @@ namespace shard::pd
     if (!beta.empty())
       for (std::size_t i = 0; i < p.size(); ++i)
         scale_stabilisation(i);
+    // An adoption is followed by the coupled model's weight correction, which reads K: the shape
+    // tensors of the families that changed now, not at the next step.
+    if (given)
+      for (std::size_t i = own_lo; i < own_hi; ++i)
+        if (dirty[i])
+          rebuild_shape(i);
 
     // The contact list of the new set, from the positions of the last build (the new particles':
     // their current ones).

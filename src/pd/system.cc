@@ -688,16 +688,24 @@ namespace shard::pd
     const auto &m = models[model_index[i]];
     if (!force_of(i).uses_law || !m.law)
       return;
-    if (!(F.determinant() > 0))
-      throw std::domain_error("peridynamics: start_deformed with det F <= 0");
     std::vector<double> scratch(state_stride);
     double             *s = state.data() + i * state_stride;
     m.law->initialise(s);
+    if (!(F.determinant() > 0))
+      return; // an inverted element: the particle starts at rest in the reference state
     Matrix3d F_end = F;
-    if (cfg.dimension == 2 && cfg.plane_stress)
-      F_end(2, 2) = plane_stress_update(m, Matrix3d::Identity(), F, 1.0, dt, s, scratch.data());
-    else
-      materials::objective_update(*m.law, m.rotation, Matrix3d::Identity(), F, dt, s, s, scratch.data());
+    try
+      {
+        if (cfg.dimension == 2 && cfg.plane_stress)
+          F_end(2, 2) = plane_stress_update(m, Matrix3d::Identity(), F, 1.0, dt, s, scratch.data());
+        else
+          materials::objective_update(*m.law, m.rotation, Matrix3d::Identity(), F, dt, s, s, scratch.data());
+      }
+    catch (const std::domain_error &)
+      {
+        m.law->initialise(s);
+        F_end.setIdentity();
+      }
     mat(Fdef, i) = F_end;
   }
 

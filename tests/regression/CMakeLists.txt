@@ -230,6 +230,8 @@ shard_regression(coupled_repartition INPUT ${IN}/coupled_repartition.prm EXIT 2
                  REGEX "Peridynamics/repartition distance'?: migration is for 'Problem/model = pd'")
 shard_regression(coupled_core_everywhere INPUT ${IN}/coupled_core_everywhere.prm EXIT 2
                  REGEX "Coupling'?: the core and its layer leave no cell to the elements")
+shard_regression(coupled_adaptivity_pmb INPUT ${IN}/coupled_adaptivity_pmb.prm EXIT 2
+                 REGEX "Material 2/Peridynamics/model'?: Coupling/adaptivity can put any mesh cell into the layer")
 shard_regression(coupled_adaptivity_margin INPUT ${IN}/coupled_adaptivity_margin.prm EXIT 2
                  REGEX "Coupling/adaptivity margin'?: expected auto or a length of at least 0 m, got -1e-3")
 shard_regression(coupled_adaptivity_no_criterion INPUT ${IN}/coupled_adaptivity_no_criterion.prm EXIT 2

@@ -92,6 +92,10 @@ shard_restart(coupled_2 restart_coupled_impact.prm 2 "2;3" 66 80 probes.csv prob
 # A grown core (issue 15): checkpoint at step 155, between the growths of steps 150 and 160; the
 # restart fills the region of the grown core (growth.txt), so it continues bit for bit.
 shard_restart(coupled_growth_1 ranks_coupled_growth.prm 1 1 155 178 "probes.csv;region.csv" "")
+# On 2 ranks with the partition by work: the restart partitions by the deck's region, as the run did
+# at its start (not by the grown core's), so 2 -> 2 continues bit for bit.
+shard_restart(coupled_growth_2 ranks_coupled_growth.prm 2 "2;3" 155 178 "probes.csv;region.csv" "probes.csv;region.csv"
+              "partition   by work")
 add_test(NAME validation.v12_refusals
   COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
@@ -188,9 +192,13 @@ add_test(NAME validation.study
                  -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/study -P ${CMAKE_CURRENT_SOURCE_DIR}/study.cmake)
 set_tests_properties(validation.study PROPERTIES LABELS "validation" PROCESSORS 2)
 
-# Growth of the core (issue 15): an elastic pulse through a core that grows ahead of it, against
-# the static core it reaches (reflection <= 1 %, the booked energy balance 1e-3, the same region).
-add_test(NAME validation.growth_pulse
-         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/growth_pulse.py --shard $<TARGET_FILE:shard>
-                 --inputs ${CMAKE_CURRENT_SOURCE_DIR}/inputs --workdir ${CMAKE_CURRENT_BINARY_DIR}/growth_pulse)
-set_tests_properties(validation.growth_pulse PROPERTIES LABELS "validation")
+# Growth of the core (issue 15), tests/validation/growth.py: an elastic pulse through a core that
+# grows ahead of it (reflection <= 1 %, the booked energy balance 1e-3, the static core's region),
+# and a plate impact grown from a small core (broken bonds and damaged particles within 5 % of the
+# large static core's).
+foreach(case pulse impact)
+  add_test(NAME validation.growth_${case}
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/growth.py --case ${case} --shard $<TARGET_FILE:shard>
+                   --inputs ${CMAKE_CURRENT_SOURCE_DIR}/inputs --workdir ${CMAKE_CURRENT_BINARY_DIR}/growth_${case})
+  set_tests_properties(validation.growth_${case} PROPERTIES LABELS "validation")
+endforeach()

@@ -416,7 +416,8 @@ namespace shard::pd
     /// elastic stress and energy of an elastic response, zero plastic strain and damage), F as
     /// the last deformation gradient. A particle inserted into a strained body (growth of the
     /// coupled core: F from the element field at the particle). Nothing for a bond-based
-    /// particle; std::domain_error if det F <= 0.
+    /// particle; the reference state if det F <= 0 (an inverted element). Throws nothing of its
+    /// own (the coupled model calls it on some ranks only).
     void   start_deformed(std::size_t i, const Eigen::Matrix3d &F, double dt);
     bool   is_tied(std::size_t i) const { return !tied.empty() && tied[i] != 0; }
     /// The coupled model's correction of tied particle i's subtraction weight, w_i = beta_i V_i +

@@ -304,6 +304,8 @@ namespace shard::pd
                 continue;
               }
           }
+        if (!(dt > 0) && plane_stress)
+          F(2, 2) = fzz_old; // no step: the thickness stretch stays (a force evaluation between steps)
         mat(Fdef, i) = F;
         e_stab += e_i;
         damage_now[i]        = law_damage(i);
