@@ -865,10 +865,11 @@ namespace shard::io
                         "bench/pd_cost.cc), instead of the number of cells; false: by cells. A restart moves to the "
                         "same weighted partition after reading the checkpoint (bit for bit on the same rank count)");
       prm.declare_entry("adaptivity", "false", Patterns::Bool(),
-                        "Grow the peridynamic core during the run: every 'adaptivity interval' steps the element "
-                        "cells whose stress nears the strength of their material, and the cells of damaged "
-                        "particles near the core's edge, join the core with a margin around them; their lattice "
-                        "points get particles (state from the element strain), the layer moves outwards "
+                        "Grow the peridynamic core during the run: every 'adaptivity interval' steps the cells "
+                        "whose stress nears the strength of their material (the elements' centre stress, the "
+                        "free particles' stress in PD cells) and the cells of damaged particles join the core "
+                        "with a margin around them; their lattice points get particles (state from the element "
+                        "strain), the layer moves outwards, the conversion energy is booked in history.csv "
                         "(docs/theory.md Sec. 16)");
       prm.declare_entry("adaptivity interval", "20", Patterns::Integer(1),
                         "Steps between two growth checks [-]");
@@ -883,8 +884,9 @@ namespace shard::io
                         "A cell joins when its largest principal stress or its von Mises stress reaches this value, "
                         "for any material (elastic ones have no strength); 0 = off [Pa]");
       prm.declare_entry("adaptivity damage distance", "2", Patterns::Double(0, max_double),
-                        "A damaged particle (a broken bond or law damage) closer than this to the core's edge "
-                        "makes its cell join; 0 = off [horizons]");
+                        "A cell holding a damaged particle (a broken bond or law damage) joins the core, its box "
+                        "widened by this distance as well as the margin, so that the damage keeps this far from "
+                        "the core's edge; 0 = off [horizons]");
       prm.declare_entry("adaptivity margin", "auto", Patterns::Anything(),
                         "Distance around the joining cells that joins with them; auto = the longitudinal wave "
                         "speed times the check interval's duration plus the layer width plus one horizon, so that "
