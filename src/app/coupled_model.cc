@@ -32,7 +32,6 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <cstdio>
 #include <fstream>
 #include <iostream>
 #include <limits>
@@ -576,6 +575,17 @@ namespace shard::app
         std::vector<std::array<Vector3d, 2>> loaded; ///< bounding boxes of the cells with a loaded face (replicated)
       } growth;
 
+      /// The boxes of every rank's `mine` (per box and axis: lower, upper) on every rank (collective).
+      std::vector<std::array<Vector3d, 2>>
+      gathered_boxes(const std::vector<double> &mine) const
+      {
+        std::vector<std::array<Vector3d, 2>> boxes;
+        for (const auto &part : dealii::Utilities::MPI::all_gather(comm, mine))
+          for (std::size_t q = 0; q + 5 < part.size(); q += 6)
+            boxes.push_back({{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}});
+        return boxes;
+      }
+
       /// Cut `box` back so that it keeps `gap` from each box of `keep_off` (along the axis and side
       /// that cost the least); false if nothing is left. The core then never comes within the
       /// layer width of a cell with a loaded face: the layer stays in elements before it.
@@ -653,9 +663,7 @@ namespace shard::app
               for (unsigned int d = 0; d < 3; ++d)
                 mine.push_back(d < dim ? bb.lower_bound(d) : 0.0), mine.push_back(d < dim ? bb.upper_bound(d) : 0.0);
             }
-        for (const auto &part : dealii::Utilities::MPI::all_gather(comm, mine))
-          for (std::size_t q = 0; q + 5 < part.size(); q += 6)
-            growth.loaded.push_back({{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}});
+        growth.loaded = gathered_boxes(mine);
         if (restart.empty())
           return;
         const std::string file = restart + "/growth.txt";
@@ -833,10 +841,9 @@ namespace shard::app
                                        growth.mesh_extent);
         std::vector<std::array<Vector3d, 2>> added;
         std::set<std::array<double, 6>>      seen; // two ranks can flag the same voxel
-        for (const auto &part : dealii::Utilities::MPI::all_gather(comm, flagged_boxes(margin)))
-          for (std::size_t q = 0; q + 5 < part.size(); q += 6)
-            if (seen.insert(std::array<double, 6>{{part[q], part[q + 1], part[q + 2], part[q + 3], part[q + 4], part[q + 5]}}).second)
-              added.push_back({{Vector3d(part[q], part[q + 2], part[q + 4]), Vector3d(part[q + 1], part[q + 3], part[q + 5])}});
+        for (const auto &box : gathered_boxes(flagged_boxes(margin)))
+          if (seen.insert(std::array<double, 6>{{box[0][0], box[0][1], box[0][2], box[1][0], box[1][1], box[1][2]}}).second)
+            added.push_back(box);
         if (added.empty())
           return;
         const double e_before = coupled->energies().total();
