@@ -32,6 +32,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <limits>
@@ -86,6 +87,8 @@ namespace shard::app
           set_up_growth(restart);
 
         fill_region();
+        if (input.coupling.adaptivity.enabled && input.coupling.adaptivity.refinement)
+          refine_at_set_up();
         // The layer must span at least one element: cells that hold particles are no wider than it.
         std::vector<bool> hosts(tria.n_active_cells(), false);
         std::size_t       in_cells = 0;
@@ -102,7 +105,11 @@ namespace shard::app
         if (widest > blending.width * (1 + 1e-9))
           throw InputError(file, "Mesh",
                            "cells of " + number_text(widest) + " m in the blended region are coarser than the layer (" +
-                             number_text(blending.width) + " m, 'Coupling/layer width' horizons): refine the mesh there");
+                             number_text(blending.width) + " m, 'Coupling/layer width' horizons): refine the mesh there" +
+                             (input.coupling.adaptivity.enabled && input.coupling.adaptivity.refinement ?
+                                " (Coupling/adaptivity refinement refines no cell with a loaded face: keep the core a "
+                                "layer width and a horizon from such a coarse cell)" :
+                                ""));
 
         // The partition balances the work, not the cells: a cell with particles costs far more per
         // step than one with elements only. On a fresh run the mesh is partitioned again with cell
@@ -159,7 +166,7 @@ namespace shard::app
           add_region_row(0.0);
       }
 
-      time::ExplicitSystem &system() override { return *coupled; }
+      time::ExplicitSystem &system() override { return stepper; }
 
       void
       report(std::ostream &log) const override
@@ -227,24 +234,31 @@ namespace shard::app
                 "  \"growth\": {\"events\": " + std::to_string(growth.events) + ", \"converted_cells\": " +
                   std::to_string(growth.converted_cells) + ", \"particles_added\": " +
                   std::to_string(growth.particles_added) + ", \"conversion_energy\": " +
-                  number_text(growth.conversion_energy) + "},\n" :
+                  number_text(growth.conversion_energy) + ", \"refinements\": " + std::to_string(growth.refinements) +
+                  ", \"refined_cells\": " + std::to_string(growth.refined_cells) + ", \"refinement_energy\": " +
+                  number_text(growth.refinement_energy) + ", \"rebalances\": " + std::to_string(growth.rebalances) +
+                  ", \"rebalance_energy\": " + number_text(growth.rebalance_energy) + "},\n" :
                 std::string())
           << region_json(*history);
-        const auto &p = coupled->phase_times();
-        j << "  \"phases\": {\"pd_forces\": " << p.pd << ", \"fe_forces\": " << p.fe << ", \"tie\": " << p.tie
-          << ", \"consistency_correction\": " << p.correction << "},\n";
+        const auto &now = coupled->phase_times(), &past = earlier_phases;
+        j << "  \"phases\": {\"pd_forces\": " << now.pd + past.pd << ", \"fe_forces\": " << now.fe + past.fe
+          << ", \"tie\": " << now.tie + past.tie << ", \"consistency_correction\": " << now.correction + past.correction
+          << "},\n";
       }
 
       /// The particle system's columns; with adaptivity, the growth's: cells converted so far,
       /// particles and bonds now, the energy the conversions changed (E after - E before, summed:
-      /// total_energy - conversion_energy is what an elastic run conserves), and the tied
-      /// particles with a broken bond (the margin must keep them at 0).
+      /// total_energy - conversion_energy is what an elastic run conserves; refinements and
+      /// rebalances book theirs there too), the tied particles with a broken bond (the margin must
+      /// keep them at 0), the cells refined ahead of the core so far, and the linear momentum of
+      /// the whole model (the rebalances depend on the rank count: run.json has them).
       std::vector<std::string>
       history_columns() const override
       {
         auto c = history->columns();
         if (input.coupling.adaptivity.enabled)
-          c.insert(c.end(), {"converted_cells", "particles", "bonds", "conversion_energy", "damaged_tied"});
+          c.insert(c.end(), {"converted_cells", "particles", "bonds", "conversion_energy", "damaged_tied", "refined_cells",
+                             "momentum_x", "momentum_y", "momentum_z"});
         return c;
       }
       std::vector<double>
@@ -258,7 +272,13 @@ namespace shard::app
               damaged += pd_system->is_tied(i) && pd_system->local_damage(i) > 0 ? 1 : 0;
             v.insert(v.end(), {static_cast<double>(growth.converted_cells), static_cast<double>(n_particles),
                                static_cast<double>(history->last().bonds), growth.conversion_energy,
-                               static_cast<double>(dealii::Utilities::MPI::sum(damaged, comm))});
+                               static_cast<double>(dealii::Utilities::MPI::sum(damaged, comm)),
+                               static_cast<double>(growth.refined_cells)});
+            // The nodes' (their lumped mass carries the tied particles') and the free particles' and
+            // rigid bodies': what a conversion or a refinement must not change.
+            const auto     nodes = field->momentum();
+            const Vector3d P     = pd_system->momentum() + Vector3d(nodes[0], nodes[1], nodes[2]);
+            v.insert(v.end(), {P[0], P[1], P[2]});
           }
         return v;
       }
@@ -347,12 +367,18 @@ namespace shard::app
         coupled.reset(); // it refers to the particles
         history.reset();
         pd_system.reset();
-        // The uninterrupted run was partitioned once, from the deck's region: a grown core's weights
-        // would give another partition.
+        // The uninterrupted run's partition came from the cell work of the region of its first
+        // growth.partition_boxes boxes (the deck's region, or the one of its last refinement or
+        // rebalance): the whole grown core's weights would give another partition.
         const auto grown = blending.grown;
-        if (grown)
+        if (grown && growth.partition_boxes < growth.boxes.size())
           {
-            blending.grown.reset();
+            blending.grown = growth.partition_boxes == 0 ? nullptr :
+                                                           std::make_shared<coupling::BoxUnion>(
+                                                             std::vector<std::array<Vector3d, 2>>(
+                                                               growth.boxes.begin(),
+                                                               growth.boxes.begin() + static_cast<long>(growth.partition_boxes)),
+                                                             blending.width + input.peridynamics.delta());
             fill_region();
           }
         balance.before = partition_by_work();
@@ -448,8 +474,6 @@ namespace shard::app
           {
             throw InputError(input.file, "Mesh", e.what());
           }
-        if (input.coupling.adaptivity.enabled)
-          coupled->set_step_hook([this](const double t, const double dt) { after_step(t, dt); });
       }
 
       /// The cell outputs, totals and history of a built model.
@@ -567,12 +591,18 @@ namespace shard::app
       {
         std::vector<std::array<Vector3d, 2>> boxes;
         unsigned long steps = 0, events = 0, converted_cells = 0, particles_added = 0;
-        double        conversion_energy = 0;
+        unsigned long refinements = 0, refined_cells = 0, rebalances = 0;
+        /// The boxes (a prefix of `boxes`) of the region whose cell work made the current partition
+        /// (0: the deck's region): a restart partitions by it, as the run did.
+        std::size_t   partition_boxes = 0;
+        double        conversion_energy = 0; ///< of conversions, refinements and rebalances [J]
+        double        refinement_energy = 0, rebalance_energy = 0; ///< their shares (run.json)
         double        wave_speed        = 0; ///< the largest longitudinal speed of the materials [m/s]
         bool          covered           = false; ///< the core reached every cell (warned once)
         double        mesh_extent       = 0;     ///< the diagonal of the mesh's bounding box [m]
         std::map<unsigned int, std::shared_ptr<const materials::Material>> laws; ///< by material id
         std::vector<std::array<Vector3d, 2>> loaded; ///< bounding boxes of the cells with a loaded face (replicated)
+        std::vector<std::array<Vector3d, 2>> loaded_coarse; ///< of those wider than the layer
       } growth;
 
       /// The boxes of every rank's `mine` (per box and axis: lower, upper) on every rank (collective).
@@ -655,15 +685,20 @@ namespace shard::app
             if (K > 0 && G > 0 && rho > 0)
               growth.wave_speed = std::max(growth.wave_speed, std::sqrt((K + 4.0 * G / 3.0) / rho));
           }
-        std::vector<double> mine;
+        // Cells with a loaded face are never refined: a coarse one (wider than the layer, the
+        // set-up's rule) can hold no particle, so the growth keeps the layer and the skirt (a
+        // horizon) from it.
+        std::vector<double> fine, coarse;
         for (const auto &cell : tria.active_cell_iterators())
           if (cell->is_locally_owned() && loaded_cell(cell))
             {
-              const auto bb = cell->bounding_box();
+              const auto bb   = cell->bounding_box();
+              auto      &mine = cell->diameter() / std::sqrt(3.0) > blending.width * (1 + 1e-9) ? coarse : fine;
               for (unsigned int d = 0; d < 3; ++d)
                 mine.push_back(d < dim ? bb.lower_bound(d) : 0.0), mine.push_back(d < dim ? bb.upper_bound(d) : 0.0);
             }
-        growth.loaded = gathered_boxes(mine);
+        growth.loaded        = gathered_boxes(fine);
+        growth.loaded_coarse = gathered_boxes(coarse);
         if (restart.empty())
           return;
         const std::string file = restart + "/growth.txt";
@@ -679,10 +714,17 @@ namespace shard::app
           return end != word.c_str() && *end == '\0' && std::isfinite(x);
         };
         double values[6] = {0, 0, 0, 0, 0, 0};
-        bool   ok        = std::getline(in, line) && line == "shard growth 1" &&
+        // Version 1 (before the refinement ahead of the core) has no refinement line.
+        const bool first = std::getline(in, line) && (line == "shard growth 1" || line == "shard growth 2");
+        bool       ok    = first &&
                   static_cast<bool>(in >> growth.steps >> growth.events >> growth.converted_cells >>
                                     growth.particles_added) &&
-                  number(growth.conversion_energy) && static_cast<bool>(in >> n) && n < (std::size_t(1) << 32);
+                  (line == "shard growth 1" || static_cast<bool>(in >> growth.refinements >> growth.refined_cells >>
+                                                                 growth.rebalances >> growth.partition_boxes)) &&
+                  number(growth.conversion_energy) &&
+                  (line == "shard growth 1" || (number(growth.refinement_energy) && number(growth.rebalance_energy))) &&
+                  static_cast<bool>(in >> n) && n < (std::size_t(1) << 32) &&
+                  growth.partition_boxes <= n;
         for (std::size_t b = 0; b < n && ok; ++b)
           {
             for (double &x : values)
@@ -701,9 +743,12 @@ namespace shard::app
       save_growth(const std::string &file) const
       {
         std::ostringstream out;
-        out << "shard growth 1\n"
+        out << "shard growth 2\n"
             << growth.steps << " " << growth.events << " " << growth.converted_cells << " " << growth.particles_added << "\n"
-            << std::hexfloat << growth.conversion_energy << "\n"
+            << growth.refinements << " " << growth.refined_cells << " " << growth.rebalances << " "
+            << growth.partition_boxes << "\n"
+            << std::hexfloat << growth.conversion_energy << " " << growth.refinement_energy << " "
+            << growth.rebalance_energy << "\n"
             << growth.boxes.size() << "\n";
         for (const auto &b : growth.boxes)
           out << b[0][0] << " " << b[0][1] << " " << b[0][2] << " " << b[1][0] << " " << b[1][1] << " " << b[1][2] << "\n";
@@ -808,7 +853,8 @@ namespace shard::app
             std::array<Vector3d, 2> box{{Vector3d::Zero(), Vector3d::Zero()}};
             for (unsigned int d = 0; d < dim; ++d)
               box[0][d] = key[d] * g - widen, box[1][d] = (key[d] + 1) * g + widen;
-            if (!clip_box(box, growth.loaded, blending.width * (1 + 1e-9)))
+            if (!clip_box(box, growth.loaded, blending.width * (1 + 1e-9)) ||
+                !clip_box(box, growth.loaded_coarse, (blending.width + input.peridynamics.delta()) * (1 + 1e-9)))
               continue;
             bool inside = true;
             for (unsigned int k = 0; k < (1u << dim) && inside; ++k)
@@ -846,6 +892,16 @@ namespace shard::app
             added.push_back(box);
         if (added.empty())
           return;
+        if (a.refinement)
+          {
+            // The cells the grown core will fill, and those a margin beyond (the next growths'),
+            // are refined first, on the current region; the boxes stay valid (they are geometry).
+            std::vector<std::array<Vector3d, 2>> zone = added;
+            for (auto &box : zone)
+              box[0].array() -= margin, box[1].array() += margin;
+            if (flag_coarse_cells(zone) > 0)
+              rebuild_model(&zone, t, dt);
+          }
         const double e_before = coupled->energies().total();
         coupled->sync_tied();
         // The current particles' beta by id (owned), and the current roles.
@@ -956,6 +1012,186 @@ namespace shard::app
         growth.converted_cells += dealii::Utilities::MPI::sum(converted, comm);
         growth.particles_added += dealii::Utilities::MPI::sum(n_new, comm);
         finish_growth(t, dt);
+        if (a.rebalance > 0 && input.coupling.partition_by_work && dealii::Utilities::MPI::n_mpi_processes(comm) > 1 &&
+            work_spread() > a.rebalance)
+          {
+            rebuild_model(nullptr, t, dt);
+            ++growth.rebalances;
+          }
+      }
+
+      // ---- Refinement ahead of the core and rebalancing (Coupling/adaptivity; Sec. 16) --------
+
+      /// A cell wider than the refinement's target: its largest edge (of its bounding box) above
+      /// Coupling/adaptivity cell size, by default the layer width (then the set-up's rule, the
+      /// diameter over sqrt 3 no wider than the layer, holds after refinement).
+      bool
+      too_coarse(const typename dealii::Triangulation<dim>::active_cell_iterator &cell) const
+      {
+        const double target = input.coupling.adaptivity.cell_size > 0 ? input.coupling.adaptivity.cell_size : blending.width;
+        const auto   bb     = cell->bounding_box();
+        double       edge   = 0;
+        for (unsigned int d = 0; d < dim; ++d)
+          edge = std::max(edge, bb.upper_bound(d) - bb.lower_bound(d));
+        return edge > target * (1 + 1e-9);
+      }
+
+      /// Set the refine flag of this rank's cells that are too coarse and hold a particle of the
+      /// current region, or reach within the layer width and a horizon of a box of `zone` (their
+      /// bounding boxes overlap); never a cell with a loaded face (its condition's nodes stay).
+      /// Returns the number flagged over the ranks (collective).
+      unsigned long
+      flag_coarse_cells(const std::vector<std::array<Vector3d, 2>> &zone)
+      {
+        std::vector<std::uint8_t> hosts(tria.n_active_cells(), 0);
+        for (const auto c : region.host_cell)
+          if (c != coupling::BlendedRegion::no_cell)
+            hosts[c] = 1;
+        const double  reach = blending.width + input.peridynamics.delta();
+        unsigned long n     = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          {
+            if (!cell->is_locally_owned() || !too_coarse(cell) || loaded_cell(cell))
+              continue;
+            bool near = hosts[cell->active_cell_index()] != 0;
+            const auto bb = cell->bounding_box();
+            for (std::size_t b = 0; b < zone.size() && !near; ++b)
+              {
+                bool overlap = true;
+                for (unsigned int d = 0; d < dim; ++d)
+                  overlap = overlap && bb.lower_bound(d) <= zone[b][1][d] + reach && bb.upper_bound(d) >= zone[b][0][d] - reach;
+                near = overlap;
+              }
+            if (near)
+              cell->set_refine_flag(), ++n;
+          }
+        return dealii::Utilities::MPI::sum(n, comm);
+      }
+
+      /// At set-up (no state yet): halve the cells of the region that are too coarse until none is
+      /// (collective).
+      void
+      refine_at_set_up()
+      {
+        for (unsigned int round = 0; flag_coarse_cells({}) > 0; ++round)
+          {
+            if (round == max_refinement_rounds)
+              throw InputError(input.file, "Coupling/adaptivity refinement",
+                               "the cells of the core are still wider than the layer after " +
+                                 std::to_string(max_refinement_rounds) + " halvings: the mesh is far too coarse for " +
+                                 "the lattice (or the layer too thin)");
+            tria.execute_coarsening_and_refinement();
+            fill_region();
+          }
+      }
+      static constexpr unsigned int max_refinement_rounds = 12;
+
+      /// Build the model again on a refined or repartitioned mesh, between two steps (collective).
+      /// The particle system is saved as a checkpoint to a temporary folder of the output folder;
+      /// the far field's u, v, a and applied force go with their cells (deal.II's SolutionTransfer:
+      /// on refined cells the field is the same function, so the elements' momentum is kept);
+      /// with `zone`, the flagged cells are refined (one level per round, flagged again by
+      /// flag_coarse_cells on `zone` until none is), the partition following the cell work when
+      /// the run partitions by work; without, the mesh is partitioned by work (a rebalance). The
+      /// region, particles and tie are built as at a restart and the checkpoint read back; the
+      /// weights are the saved ones (the refined cells hold no tied particle, and the hanging
+      /// nodes' constraints keep the coarse hat functions at the tied cells' nodes). The energy the
+      /// far field's lumped mass changes is booked with the conversions.
+      void
+      rebuild_model(const std::vector<std::array<Vector3d, 2>> *zone, const double t, const double dt)
+      {
+        const double      e_before = coupled->energies().total();
+        const std::string folder   = input.output_folder + "/.shard_rebuild";
+        const bool        root     = dealii::Utilities::MPI::this_mpi_process(comm) == 0;
+        std::string       error;
+        if (root)
+          {
+            std::error_code ec;
+            std::filesystem::remove_all(folder, ec);
+            if (!std::filesystem::create_directories(folder, ec) || ec)
+              error = "cannot make the temporary folder " + folder + (ec ? ": " + ec.message() : "");
+          }
+        if (const auto message = dealii::Utilities::MPI::broadcast(comm, error, 0); !message.empty())
+          throw OutputError(message);
+        pd_system->save_checkpoint(folder);
+        MPI_Barrier(comm); // every rank's file is written before any is read
+        const bool weighted = input.coupling.partition_by_work && dealii::Utilities::MPI::n_mpi_processes(comm) > 1;
+        field->prepare_repartition();
+        const auto &phases = coupled->phase_times();
+        earlier_phases.pd += phases.pd, earlier_phases.fe += phases.fe, earlier_phases.tie += phases.tie;
+        earlier_phases.correction += phases.correction;
+        coupled.reset(); // they refer to the particles
+        history.reset();
+        pd_system.reset();
+        if (zone)
+          for (unsigned int round = 0;; ++round)
+            {
+              // Refined cells hold no particle of the current region: their children weigh as
+              // element cells.
+              const auto                   work = cell_work();
+              boost::signals2::connection connection;
+              if (weighted)
+                connection = tria.signals.weight.connect(
+                  [&work](const typename dealii::Triangulation<dim>::cell_iterator &cell,
+                          const typename dealii::Triangulation<dim>::CellStatus status) -> unsigned int {
+                    return status != dealii::Triangulation<dim>::CELL_REFINE && cell->is_active() ?
+                             work[cell->active_cell_index()] :
+                             element_cell_cost;
+                  });
+              unsigned long flagged = 0;
+              for (const auto &cell : tria.active_cell_iterators())
+                flagged += cell->is_locally_owned() && cell->refine_flag_set() ? 1 : 0;
+              growth.refined_cells += dealii::Utilities::MPI::sum(flagged, comm);
+              tria.execute_coarsening_and_refinement();
+              connection.disconnect();
+              fill_region(); // the far field's set-up reads the region's cell roles (none yet: weight 1)
+              field->finish_repartition();
+              if (round + 1 == max_refinement_rounds || flag_coarse_cells(*zone) == 0)
+                break;
+              field->prepare_repartition();
+            }
+        else
+          {
+            partition_by_work();
+            fill_region();
+            field->finish_repartition();
+          }
+        growth.partition_boxes = growth.boxes.size();
+        build_particles();
+        {
+          // The roles came with the far field's cells (children take their parent's).
+          std::vector<std::uint8_t> roles = region.fe_cell;
+          for (const auto &cell : field->get_dof_handler().active_cell_iterators())
+            if (cell->is_locally_owned())
+              roles[cell->active_cell_index()] = field->is_element_cell(cell) ? 1 : 0;
+          region.set_roles(roles, *pd_system);
+          pd_system->set_tied(region.tied);
+        }
+        build_coupling();
+        finish_set_up();
+        pd_system->load_checkpoint(folder);
+        restore_roles(folder);
+        MPI_Barrier(comm); // every rank has read every file
+        if (root)
+          {
+            std::error_code ec;
+            std::filesystem::remove_all(folder, ec); // a leftover is harmless: the next rebuild clears it
+          }
+        if (zone)
+          ++growth.refinements;
+        balance.after = work_spread();
+        coupled->resume(t, zone != nullptr);
+        field->refresh_energies();
+        const double change = coupled->energies().total() - e_before;
+        growth.conversion_energy += change;
+        (zone ? growth.refinement_energy : growth.rebalance_energy) += change;
+        history->values(); // its last() figures, for run.json
+        const double stable = coupled->stable_time_step();
+        if (stable < dt * (1 - 1e-12))
+          throw NumericalError("the refined mesh's stable time step " + number_text(stable) +
+                               " s is below the step in use " + number_text(dt) +
+                               " s: lower Time/safety factor, or start with a mesh as fine as the layer width "
+                               "near the core");
       }
 
       /// The totals, outputs and checks after a growth.
@@ -1052,6 +1288,36 @@ namespace shard::app
       } balance;
       std::size_t                                      n_particles = 0, n_tied = 0, n_hanging = 0; ///< over the ranks
       unsigned long                                    pre_cracked = 0; ///< bonds cut by the pre-cracks
+      typename coupling::CoupledSystem<dim>::PhaseTimes earlier_phases; ///< of the systems rebuild_model replaced
+
+      /// What the integrator advances: the coupled system of the moment (a refinement or a
+      /// rebalance builds it again between two steps, so the integrator cannot hold it), and with
+      /// adaptivity the growth check at the end of a step.
+      class Stepper : public time::ExplicitSystem
+      {
+      public:
+        explicit Stepper(CoupledModel &m)
+          : model(m)
+        {}
+        double stable_time_step() const override { return model.coupled->stable_time_step(); }
+        void   kick(const double h) override { model.coupled->kick(h); }
+        void   apply_kinematic_conditions(const double t, const double dt) override { model.coupled->apply_kinematic_conditions(t, dt); }
+        void   drift(const double dt) override { model.coupled->drift(dt); }
+        void   update_ghosts() override { model.coupled->update_ghosts(); }
+        void   compute_accelerations(const double t) override { model.coupled->compute_accelerations(t); }
+        void
+        finish_step(const double t, const double dt) override
+        {
+          model.coupled->finish_step(t, dt);
+          if (dt > 0 && model.input.coupling.adaptivity.enabled)
+            model.after_step(t, dt);
+        }
+        bool           state_is_finite() const override { return model.coupled->state_is_finite(); }
+        time::Energies energies() const override { return model.coupled->energies(); }
+
+      private:
+        CoupledModel &model;
+      } stepper{*this};
 
       /// Each material's elastic constants and density for the elements: an inelastic law (JH-2,
       /// Johnson-Cook) gives its reference moduli, the far field stays elastic.

@@ -2,14 +2,13 @@
 
 #include <shard/base/errors.h>
 #include <shard/base/format.h>
+#include <shard/base/memory.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <ostream>
 #include <sstream>
-#include <sys/resource.h>
-#include <unistd.h>
 
 namespace shard::app
 {
@@ -17,12 +16,12 @@ namespace shard::app
   {
     // Bytes per item from peak resident memory over runs of growing size on one rank
     // (bench/memory.sh; docs/performance.md "Memory"): correspondence + JH-2 particles cost
-    // ~1500 B and ~12 B per bond, Q1 cells with the assembled operator ~7000-8300 B, the
-    // process ~170-190 MB before any of them. Rounded up: an estimate to refuse the impossible,
-    // not a bound to the byte.
+    // ~1500 B and ~12 B per bond, Q1 cells with the assembled operator ~7000-8300 B
+    // (shard::bytes_per_mesh_cell), the process ~170-190 MB before any of them. Rounded up: an
+    // estimate to refuse the impossible, not a bound to the byte.
     constexpr double bytes_per_particle = 2000;
     constexpr double bytes_per_bond     = 16;
-    constexpr double bytes_per_cell     = 10000;
+    constexpr double bytes_per_cell     = bytes_per_mesh_cell;
     constexpr double bytes_base         = 180e6;
 
     double
@@ -96,29 +95,6 @@ namespace shard::app
       const std::string path = !m.file.empty() && m.file.front() == '/' ? m.file : in.folder + "/" + m.file;
       const auto size = std::filesystem::file_size(path, ec);
       return ec ? 0 : static_cast<double>(size) / 40;
-    }
-
-    double
-    available_bytes(const MPI_Comm comm)
-    {
-      const double pages = static_cast<double>(::sysconf(_SC_PHYS_PAGES));
-      const double page  = static_cast<double>(::sysconf(_SC_PAGESIZE));
-      double       bytes = pages > 0 && page > 0 ? pages * page : 0;
-      // Ranks on this node share its memory.
-      MPI_Comm node;
-      MPI_Comm_split_type(comm, MPI_COMM_TYPE_SHARED, 0, MPI_INFO_NULL, &node);
-      int on_node = 1;
-      MPI_Comm_size(node, &on_node);
-      MPI_Comm_free(&node);
-      bytes /= std::max(1, on_node);
-      for (const int resource : {RLIMIT_AS, RLIMIT_DATA})
-        {
-          struct rlimit limit = {};
-          if (::getrlimit(resource, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY)
-            bytes = bytes > 0 ? std::min(bytes, static_cast<double>(limit.rlim_cur)) :
-                                static_cast<double>(limit.rlim_cur);
-        }
-      return bytes;
     }
 
     std::string
@@ -195,7 +171,7 @@ namespace shard::app
     // Particles, bonds and cells are split over the ranks (pd/halo.h; the ghosts not counted).
     e.bytes = bytes_base + bytes_per_particle * e.particles / ranks + bytes_per_bond * e.bonds / ranks +
               bytes_per_cell * e.cells / ranks;
-    e.available = available_bytes(comm);
+    e.available = available_bytes_per_rank(comm);
     return e;
   }
 

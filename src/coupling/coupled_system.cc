@@ -976,12 +976,19 @@ namespace shard::coupling
 
   template <int dim>
   void
+  CoupledSystem<dim>::resume(const double t, const bool far_field)
+  {
+    gather_tied_forces();
+    if (far_field)
+      fe.compute_accelerations(t);
+  }
+
+  template <int dim>
+  void
   CoupledSystem<dim>::finish_step(const double t, const double dt)
   {
     fe.finish_step(t, dt);
     pd.finish_step(t, dt);
-    if (step_hook && dt > 0)
-      step_hook(t, dt);
   }
 
   template <int dim>

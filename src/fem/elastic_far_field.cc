@@ -1107,6 +1107,13 @@ namespace shard::fem
     set_up_again();
     read_state(dof_handler, comm, {{&u, &v, &a, &f_applied_old}},
                [this](std::vector<VectorType *> &targets) { carried->transfer->interpolate(targets); });
+    // The applied force is assembled with the constraints (nothing at hanging dofs); on refined
+    // cells the interpolation would put a share there. (At a new node of a refined cell with a
+    // loaded face it gives the mean of its parents' nodal forces for the next step's work
+    // increment; the coupled model refines no such cell.)
+    hanging_constraints.set_zero(f_applied_old);
+    // The internal force of the carried u on this mesh: the strain energy reads it (refresh_energies).
+    op->apply(f_internal, u);
     carried.reset();
     cell_outputs.clear();
   }
@@ -1143,6 +1150,23 @@ namespace shard::fem
   {
     // Each node carries its mass once per component.
     return mass.l1_norm() / dim;
+  }
+
+  template <int dim>
+  std::array<double, 3>
+  ElasticFarField<dim>::momentum() const
+  {
+    std::array<double, 3> p{{0, 0, 0}};
+    for (unsigned int d = 0; d < dim; ++d)
+      {
+        ComponentMask mask(dim, false);
+        mask.set(d, true);
+        for (const auto g : DoFTools::extract_dofs(dof_handler, mask))
+          p[d] += mass[g] * v[g];
+      }
+    std::array<double, 3> total{{0, 0, 0}};
+    Utilities::MPI::sum(ArrayView<const double>(p.data(), 3), comm, ArrayView<double>(total.data(), 3));
+    return total;
   }
 
   template <int dim>

@@ -891,6 +891,22 @@ namespace shard::io
                         "Distance around the joining cells that joins with them; auto = the longitudinal wave "
                         "speed times the check interval's duration plus the layer width plus one horizon, so that "
                         "what triggered the growth cannot reach the layer before the next check [m]");
+      prm.declare_entry("adaptivity refinement", "true", Patterns::Bool(),
+                        "Refine the mesh ahead of the core (p4est, deal.II's SolutionTransfer): at set-up and "
+                        "before each growth, cells that will hold particles (those within the layer width and a "
+                        "horizon of the core, or of a growth's boxes widened by the margin) are halved until no "
+                        "wider than the layer, so that the far field can start coarse; false: such a cell is an "
+                        "error at set-up and left coarse in a growth (docs/theory.md Sec. 16)");
+      prm.declare_entry("adaptivity cell size", "auto", Patterns::Anything(),
+                        "With 'adaptivity refinement': the largest edge of a cell that holds particles after "
+                        "refinement; auto = the layer width (the least the layer needs: it spans an element); "
+                        "smaller gives the core peridynamic cells sooner (a cell loses its elements once its "
+                        "particles and their families are inside the core) [m]");
+      prm.declare_entry("adaptivity rebalance", "1.2", Patterns::Double(0, max_double),
+                        "On several ranks with 'partition by work': after a growth whose largest over mean rank "
+                        "work exceeds this, the mesh is partitioned again by work and the model moved to it "
+                        "(through a temporary checkpoint in the output folder; the state is carried exactly); "
+                        "0 = never [-]");
       prm.leave_subsection();
     }
 
@@ -1622,6 +1638,19 @@ namespace shard::io
         a.strength_fraction = coupling.real("adaptivity strength fraction");
         a.stress            = coupling.real("adaptivity stress");
         a.damage_distance   = coupling.real("adaptivity damage distance");
+        a.refinement        = coupling.flag("adaptivity refinement");
+        if (const std::string size = coupling.text("adaptivity cell size"); size != "auto")
+          {
+            const double h = to_double(size, file, "Coupling/adaptivity cell size");
+            if (!(h > 0))
+              throw InputError(file, "Coupling/adaptivity cell size", "expected auto or a length above 0 m, got " + size);
+            a.cell_size = h;
+          }
+        a.rebalance         = coupling.real("adaptivity rebalance");
+        if (a.rebalance > 0 && a.rebalance < 1)
+          throw InputError(file, "Coupling/adaptivity rebalance",
+                           "expected 0 (never) or a work spread of at least 1 (largest over mean rank work), got " +
+                             coupling.text("adaptivity rebalance"));
         const std::string margin = coupling.text("adaptivity margin");
         if (margin != "auto")
           {

@@ -1,4 +1,6 @@
 #include <shard/base/errors.h>
+#include <shard/base/format.h>
+#include <shard/base/memory.h>
 #include <shard/io/gmsh_check.h>
 #include <shard/io/mesh.h>
 
@@ -181,6 +183,30 @@ namespace shard::io
         return;
       }
     tria.refine_global(input.mesh.global_refinements);
+    if (input.mesh.local_refinements > 0)
+      {
+        // Each round turns a selected cell into 2^dim (children keep the material id and lie in
+        // their parent: the selection only shrinks, at a box's edge): about this many cells at
+        // most (the 2:1 balance adds a layer at the edge), refused before they are made if the
+        // ranks cannot hold them (a deck asking for 12 rounds hung in the mesh set-up).
+        double selected = 0;
+        for (const auto &cell : tria.active_cell_iterators())
+          if (cell->is_locally_owned() && selected_for_refinement<dim>(input.mesh, cell))
+            ++selected;
+        const MPI_Comm comm  = tria.get_communicator();
+        const double   ranks = Utilities::MPI::n_mpi_processes(comm);
+        selected             = Utilities::MPI::sum(selected, comm);
+        const double cells   = static_cast<double>(tria.n_global_active_cells()) +
+                             selected * (std::pow(2.0, dim * static_cast<double>(input.mesh.local_refinements)) - 1);
+        const double available = available_bytes_per_rank(comm);
+        if (available > 0 && cells / ranks * bytes_per_mesh_cell > available)
+          throw InputError(input.file, "Mesh/local refinements",
+                           std::to_string(input.mesh.local_refinements) + " rounds of " +
+                             std::to_string(static_cast<long long>(selected)) + " selected cells would make up to " +
+                             number_text(cells, 3) + " cells, about " + number_text(cells / ranks * bytes_per_mesh_cell / 1e9, 3) +
+                             " GB per rank of the " + number_text(available / 1e9, 3) +
+                             " GB it can have: fewer local refinements, a smaller refined region or more ranks");
+      }
     for (unsigned int r = 0; r < input.mesh.local_refinements; ++r)
       {
         for (auto &cell : tria.active_cell_iterators())

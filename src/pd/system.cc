@@ -306,7 +306,7 @@ namespace shard::pd
     fields.add("u", u, R::state);
     fields.add("v", v, R::state);
     fields.add("a", a, R::state); // the first half kick after a restart uses a_n
-    fields.add("f", f, R::scratch);
+    fields.add("f", f, R::state); // the coupled model's tie reads the forces after a rebuild between steps
     fields.add("model_index", model_index, 1, R::derived);
     fields.add("density", rho, 1, R::derived);
     fields.add("bond_scale", bond_scale, 1, R::derived);

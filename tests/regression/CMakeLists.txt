@@ -153,6 +153,8 @@ shard_regression(generator_cylinder COMMAND check INPUT ${IN}/generator_cylinder
                  REGEX "mesh +3200 cells, 3D.*mass +0\\.12016[0-9]* kg")
 shard_regression(refine_material COMMAND check INPUT ${IN}/refine_material.prm EXIT 0
                  REGEX "mesh +400 cells, 2D.*mass +5\\.275 kg")
+shard_regression(refine_material_too_many COMMAND check INPUT ${IN}/refine_material_too_many.prm EXIT 2
+                 REGEX "Mesh/local refinements'?: 12 rounds of 80 selected cells would make up to 1\\.34e\\+09 cells")
 # A probe outside the mesh is an input error.
 shard_regression(probe_outside COMMAND check INPUT ${IN}/probe_outside.prm EXIT 2
                  REGEX "Probe far/location.*outside the mesh")
@@ -236,6 +238,13 @@ shard_regression(coupled_adaptivity_margin INPUT ${IN}/coupled_adaptivity_margin
                  REGEX "Coupling/adaptivity margin'?: expected auto or a length of at least 0 m, got -1e-3")
 shard_regression(coupled_adaptivity_no_criterion INPUT ${IN}/coupled_adaptivity_no_criterion.prm EXIT 2
                  REGEX "Coupling/adaptivity'?: adaptivity = true with every criterion off")
+# Refinement ahead of the core (issue 15): bad keys, and a coarse cell with a loaded face in the region.
+shard_regression(coupled_adaptivity_rebalance INPUT ${IN}/coupled_adaptivity_rebalance.prm EXIT 2
+                 REGEX "Coupling/adaptivity rebalance'?: expected 0 \\(never\\) or a work spread of at least 1.*got 0\\.5")
+shard_regression(coupled_adaptivity_cell_size INPUT ${IN}/coupled_adaptivity_cell_size.prm EXIT 2
+                 REGEX "Coupling/adaptivity cell size'?: expected auto or a length above 0 m, got 0")
+shard_regression(coupled_adaptivity_loaded_coarse INPUT ${IN}/coupled_adaptivity_loaded_coarse.prm EXIT 2
+                 REGEX "Mesh'?: cells of 0\\.004 m in the blended region are coarser than the layer.*refines no cell with a loaded face")
 shard_regression(coupled_rebalance INPUT ${IN}/coupled_rebalance.prm EXIT 2
                  REGEX "Peridynamics/rebalance imbalance'?: rebalancing is for 'Problem/model = pd'")
 # Rebalancing (issue 14): a threshold at or below 1, and no steps between the checks.

@@ -43,11 +43,14 @@ shard_compare_ranks(coupled_work ranks_coupled_work.prm coupled "" ON)
 shard_compare_ranks(coupled_face_points ranks_coupled_face_points.prm coupled)
 # Growth of the core (issue 15): the core grows on both rank counts at the same steps.
 shard_compare_ranks(coupled_growth ranks_coupled_growth.prm coupled)
+# Refinement ahead of the core and rebalancing (issue 15): the 2-rank run rebalances.
+shard_compare_ranks(coupled_refine ranks_coupled_refine.prm coupled rebalances)
 
 # V12 (issue 14): checkpoint and restart. shard_restart(name input first "seconds" steps total
-# side other_side [first_log]): the run stopped at step `steps` on `first` ranks, continued to step `total` on
+# side other_side [first_log [same]]): the run stopped at step `steps` on `first` ranks, continued to step `total` on
 # each rank count of `seconds`, against the uninterrupted run (bit-identical on `first` ranks for
-# history.csv and `side`, 1e-10 on another for history.csv and `other_side`).
+# history.csv and `side`, or within `same` of each column's scale if given; 1e-10 on another for
+# history.csv and `other_side`).
 function(shard_restart name input first seconds steps total side other_side)
   string(LENGTH "${steps}" digits)
   math(EXPR pad "10 - ${digits}")
@@ -55,6 +58,10 @@ function(shard_restart name input first seconds steps total side other_side)
   set(first_log "")
   if(ARGC GREATER 8)
     set(first_log "${ARGV8}")
+  endif()
+  set(same 0)
+  if(ARGC GREATER 9)
+    set(same "${ARGV9}")
   endif()
   set(test validation.v12_${name})
   set(labels validation)
@@ -69,7 +76,7 @@ function(shard_restart name input first seconds steps total side other_side)
             -DMPIEXEC=${SHARD_MPIEXEC} "-DMPIEXEC_FLAGS=${SHARD_MPIEXEC_FLAGS}"
             -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/${input} -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_${name}
             -DFIRST=${first} "-DSECOND=${seconds}" -DSTEPS=${steps} -DSTEPS_PADDED=${zeros}${steps} -DTOTAL=${total}
-            "-DSIDE=${side}" "-DSIDE_OTHER_RANKS=${other_side}" "-DFIRST_LOG=${first_log}"
+            "-DSIDE=${side}" "-DSIDE_OTHER_RANKS=${other_side}" "-DFIRST_LOG=${first_log}" -DSAME=${same}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/restart.cmake)
   set_tests_properties(${test} PROPERTIES LABELS "${labels}" PROCESSORS ${procs})
 endfunction()
@@ -96,6 +103,15 @@ shard_restart(coupled_growth_1 ranks_coupled_growth.prm 1 1 155 178 "probes.csv;
 # at its start (not by the grown core's), so 2 -> 2 continues bit for bit.
 shard_restart(coupled_growth_2 ranks_coupled_growth.prm 2 "2;3" 155 178 "probes.csv;region.csv" "probes.csv;region.csv"
               "partition   by work")
+# Refined ahead of the core (the mesh of the checkpoint is the refined one) and, on 2 ranks,
+# rebalanced at step 150: checkpoint at step 155, before the growth of step 160. The restart
+# partitions by the region of the last rebalance (growth.txt), as the run was. Not bit for bit on
+# the same rank count: deal.II numbers the cells a run refines in the order it made them, and the
+# mesh a restart loads (p4est) in tree order, so the sums over cells and dofs run in another order
+# (1.6e-15 measured; 1e-12 asserted).
+shard_restart(coupled_refine_1 ranks_coupled_refine.prm 1 1 155 188 "probes.csv;region.csv" "" "" 1e-12)
+shard_restart(coupled_refine_2 ranks_coupled_refine.prm 2 "2;3" 155 188 "probes.csv;region.csv" "probes.csv;region.csv" ""
+              1e-12)
 add_test(NAME validation.v12_refusals
   COMMAND ${CMAKE_COMMAND} -DSHARD=$<TARGET_FILE:shard> -DINPUT=${CMAKE_CURRENT_SOURCE_DIR}/inputs/ranks_pd_impact.prm
           -DWORKDIR=${CMAKE_CURRENT_BINARY_DIR}/v12_refusals -DSTEPS=50 -DSTEPS_PADDED=0000000050
@@ -195,8 +211,10 @@ set_tests_properties(validation.study PROPERTIES LABELS "validation" PROCESSORS 
 # Growth of the core (issue 15), tests/validation/growth.py: an elastic pulse through a core that
 # grows ahead of it (reflection <= 1 %, the booked energy balance 1e-3, the static core's region),
 # and a plate impact grown from a small core (broken bonds and damaged particles within 5 % of the
-# large static core's).
-foreach(case pulse impact)
+# large static core's); the pulse on a far field that starts coarse and is refined ahead of the core
+# (the pre-refined mesh's run reproduced), and a free plate whose core grows and whose cells are
+# refined while they move (momentum 1e-10, the booked energy balance 1e-3).
+foreach(case pulse impact refinement momentum)
   add_test(NAME validation.growth_${case}
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/growth.py --case ${case} --shard $<TARGET_FILE:shard>
                    --inputs ${CMAKE_CURRENT_SOURCE_DIR}/inputs --workdir ${CMAKE_CURRENT_BINARY_DIR}/growth_${case})

@@ -1,7 +1,7 @@
 // Compare two CSV tables written by Shard, cell by cell: |a - b| <= tol * scale, where scale is
 // the largest magnitude in the column's group over both files. A group is one physical
 // quantity: the components of displacement (ux, uy, uz), of velocity (vx, vy, vz), of stress
-// (sxx ... sxz), and all energies and work (*_energy, *_work); any other column is its own
+// (sxx ... sxz), of momentum (momentum_*), and all energies and work (*_energy, *_work); any other column is its own
 // group. A component that is zero in theory (uy in a uniaxial bar) is thus compared against
 // the size of the quantity, not against its own round-off. Text cells must match exactly.
 // Prints the largest relative difference; exit 0 if within tol, 1 otherwise, 2 on bad input.
@@ -23,6 +23,8 @@ namespace
     };
     if (ends_with("_energy") || ends_with("_work"))
       return "energy";
+    if (column.compare(0, 9, "momentum_") == 0)
+      return "momentum";
     if ((column.size() == 2 && (column[0] == 'u' || column[0] == 'v')) || (column.size() == 3 && column[0] == 's'))
       return column.substr(0, 1);
     return column;

@@ -1,12 +1,12 @@
 # V11: run INPUT with 1 and with 2 MPI ranks and compare the tables to 1e-10 relative.
 # FE runs (default): history.csv and probes.csv, and the 2-rank run wrote a .pvtu record.
-# -DMODEL=pd (Problem/model = pd): history.csv (and with -DPOSITIVE=key a positive value of key in
-# the 2-rank run.json); bodies.csv is compared for information only (a
+# -DMODEL=pd (Problem/model = pd): history.csv; bodies.csv is compared for information only (a
 # body's summed internal force is round-off around zero, so its relative difference means
 # nothing); the 2-rank run wrote one particle piece per rank and a .vtm that lists both.
 # -DMODEL=coupled (Problem/model = coupled): history.csv and probes.csv; the 2-rank run wrote a
 # .pvtu record of the mesh and a particle piece per rank, listed with it in the .vtm, and its last
 # snapshot holds as many particles as the 1-rank one (each particle written once, by its owner).
+# -DPOSITIVE=key (any model): a positive value of key in the 2-rank run.json.
 # -DTHIRD=ON: the input runs on 3 ranks as well and its history.csv is compared with the 1-rank one.
 # -DREBALANCE=ON (with Peridynamics/rebalance imbalance): the run log of every multi-rank run
 # reports at least one rebalance, each from an imbalance above the threshold to one below it.
@@ -141,14 +141,6 @@ elseif(MODEL STREQUAL "pd")
       message(FATAL_ERROR "history.csv differs between 1 and 3 ranks")
     endif()
   endif()
-  # -DPOSITIVE=key: the 2-rank run.json has "key": N with N > 0 (migration: migrated_particles).
-  if(POSITIVE)
-    file(READ ${two}/run.json json)
-    if(NOT json MATCHES "\"${POSITIVE}\": ([0-9]+)" OR CMAKE_MATCH_1 EQUAL 0)
-      message(FATAL_ERROR "the 2-rank run.json has no positive ${POSITIVE}:\n${json}")
-    endif()
-    message("${POSITIVE} on 2 ranks: ${CMAKE_MATCH_1}")
-  endif()
   execute_process(COMMAND ${COMPARE} ${one}/bodies.csv ${two}/bodies.csv 1e-10 OUTPUT_VARIABLE out ERROR_VARIABLE out)
   message("bodies.csv (information): ${out}")
   check_pieces(FILES particles_0000_r0000.vtp particles_0000_r0001.vtp solution_0000.vtm
@@ -156,4 +148,13 @@ elseif(MODEL STREQUAL "pd")
 else()
   compare_tables(history.csv probes.csv)
   check_pieces(FILES solution_00000.pvtu)
+endif()
+# -DPOSITIVE=key: the 2-rank run.json has "key": N with N > 0 (migration: migrated_particles; the
+# coupled model's growth: rebalances).
+if(POSITIVE)
+  file(READ ${two}/run.json json)
+  if(NOT json MATCHES "\"${POSITIVE}\": ([0-9]+)" OR CMAKE_MATCH_1 EQUAL 0)
+    message(FATAL_ERROR "the 2-rank run.json has no positive ${POSITIVE}:\n${json}")
+  endif()
+  message("${POSITIVE} on 2 ranks: ${CMAKE_MATCH_1}")
 endif()

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Growth of the peridynamic core (issue 15): a grown core against the static core it must reproduce.
 
-usage: growth.py --case pulse|impact --shard SHARD --inputs DIR --workdir DIR
+usage: growth.py --case pulse|impact|refinement|momentum --shard SHARD --inputs DIR --workdir DIR
 
 pulse: inputs/growth_bar.prm (an elastic pulse enters a steel bar whose core starts at x in [4, 16]
   mm and grows ahead of it) against inputs/growth_bar_static.prm (the core it reaches, static):
@@ -22,7 +22,24 @@ impact: inputs/growth_impact.prm (a steel cylinder at 300 m/s into an AlN plate 
   damaged fraction: the two runs hold different particle sets, and the particles outside either
   core are undamaged elements).
 
-Both cases: damaged_tied 0 in every row of the grown run (the margin keeps the damage away from
+refinement: inputs/growth_bar_coarse.prm (the pulse of 'pulse' on a far field of 4 mm cells, refined
+  ahead of the growing core to 2 mm) against inputs/growth_bar_prerefined.prm (the same mesh refined
+  beyond x = 4 mm before the run, no refinement during it): the refinement must change nothing but
+  when the cells were halved, so
+  region        every row of region.csv but the dofs (PD cells, particles, tied particles, bonds)
+                equals the reference's, and the last row's dofs too (the same final mesh);
+  pulse         max |v_x| difference at the probes 'before' (12 mm) and 'after' (48 mm) <= 1e-3
+                of the incident peak, and max |E - E_ref| over the history rows <= 1e-6 W;
+  refined       the coarse run refined cells during the run (refined_cells > 0), the reference none.
+
+momentum: inputs/growth_free_plate.prm (a free 2D plate, a velocity bump spreading; the core grows
+  and its cells are refined ahead of it while they move): nothing acts on the plate, so
+  momentum       max |P(t) - P(0)| / |P(0)| over the rows <= 1e-10 (history momentum_x, _y);
+  balance        max |E(t) - E_conv(t) - E(0)| / E(0) <= 1e-3 (E = total_energy, E_conv the booked
+                 conversion_energy, conversions and refinements);
+  and cells were refined and converted during the run.
+
+All cases: damaged_tied 0 in every row of the grown run (the margin keeps the damage away from
 the layer), and the core grew. Exits 1 if a target is missed.
 """
 import argparse
@@ -103,6 +120,63 @@ def pulse(a, failures):
         failures.append("the grown region differs from the static core's")
 
 
+def refinement(a, failures):
+    ref = run(a.shard, os.path.join(a.inputs, "growth_bar_prerefined.prm"), a.workdir)
+    coarse = run(a.shard, os.path.join(a.inputs, "growth_bar_coarse.prm"), a.workdir)
+    hc = grew(coarse, failures)
+    hr = read(os.path.join(ref, "history.csv"))
+    rc, rr = read(os.path.join(coarse, "region.csv")), read(os.path.join(ref, "region.csv"))
+    keys = ("pd_cells", "particles", "tied_particles", "bonds")
+    same = len(rc) == len(rr) and all(int(float(x[k])) == int(float(y[k])) for x, y in zip(rc, rr) for k in keys)
+    dofs = (int(float(rc[0]["dofs"])), int(float(rc[-1]["dofs"])), int(float(rr[0]["dofs"])), int(float(rr[-1]["dofs"])))
+    print(f"region.csv: {len(rc)} and {len(rr)} rows, PD cells, particles, tied, bonds "
+          f"{'equal in every row' if same else 'DIFFER'}; dofs {dofs[0]} -> {dofs[1]} (coarse start), "
+          f"{dofs[2]} -> {dofs[3]} (pre-refined)")
+    if not same:
+        failures.append("the refined run's region differs from the pre-refined run's")
+    if dofs[1] != dofs[3]:
+        failures.append(f"the final meshes differ: {dofs[1]} and {dofs[3]} dofs")
+    refined, refined_ref = int(float(hc[-1]["refined_cells"])), int(float(hr[-1]["refined_cells"]))
+    print(f"cells refined during the run: {refined} (coarse start), {refined_ref} (pre-refined)")
+    if refined <= 0 or refined_ref != 0:
+        failures.append(f"refined cells {refined} and {refined_ref}: expected > 0 and 0")
+    for name in ("before", "after"):
+        pc, pr = probe(coarse, name), probe(ref, name)
+        if len(pc) != len(pr) or not pr:
+            failures.append(f"probe {name}: rows differ ({len(pc)} and {len(pr)})")
+            continue
+        d = max(abs(x[1] - y[1]) for x, y in zip(pc, pr)) / max(abs(v) for _, v in pr)
+        print(f"probe {name}: max |v_x - v_x(pre-refined)| / peak = {d:.2e} (target <= 1e-3)")
+        if not d <= 1e-3:
+            failures.append(f"probe {name} differs by {d:.2e} of the peak")
+    W = max(abs(float(r["external_work"])) for r in hr)
+    e = max(abs(float(x["total_energy"]) - float(y["total_energy"])) for x, y in zip(hc, hr)) / W
+    print(f"energy: max |E - E(pre-refined)| = {e:.2e} W (target <= 1e-6), W = {W:.4e} J")
+    if len(hc) != len(hr) or not e <= 1e-6:
+        failures.append(f"energy differs by {e:.2e} W (rows {len(hc)} and {len(hr)})")
+
+
+def momentum(a, failures):
+    grown = run(a.shard, os.path.join(a.inputs, "growth_free_plate.prm"), a.workdir)
+    h = grew(grown, failures)
+    p0 = [float(h[0]["momentum_" + c]) for c in "xy"]
+    size = sum(x * x for x in p0) ** 0.5
+    drift = max(sum((float(r["momentum_" + c]) - p) ** 2 for c, p in zip("xy", p0)) ** 0.5 for r in h) / size
+    e0 = float(h[0]["total_energy"])
+    balance = max(abs(float(r["total_energy"]) - float(r["conversion_energy"]) - e0) for r in h) / e0
+    refined = int(float(h[-1]["refined_cells"]))
+    print(f"momentum: |P(0)| = {size:.6e} kg m/s, max |P(t) - P(0)| / |P(0)| = {drift:.2e} (target <= 1e-10)")
+    print(f"energy: E(0) = {e0:.6e} J, booked conversion and refinement energy "
+          f"{float(h[-1]['conversion_energy']) / e0:.3e} E(0), balance {balance:.2e} E(0) (target <= 1e-3)")
+    print(f"cells refined during the run: {refined}")
+    if not drift <= 1e-10:
+        failures.append(f"momentum drifts by {drift:.2e}")
+    if not balance <= 1e-3:
+        failures.append(f"energy balance {balance:.2e} > 1e-3")
+    if refined <= 0:
+        failures.append("no cell was refined during the run")
+
+
 def impact(a, failures):
     static = run(a.shard, os.path.join(a.inputs, "growth_impact_static.prm"), a.workdir)
     grown = run(a.shard, os.path.join(a.inputs, "growth_impact.prm"), a.workdir)
@@ -128,7 +202,7 @@ def impact(a, failures):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--case", choices=("pulse", "impact"), required=True)
+    ap.add_argument("--case", choices=("pulse", "impact", "refinement", "momentum"), required=True)
     ap.add_argument("--shard", required=True)
     ap.add_argument("--inputs", required=True)
     ap.add_argument("--workdir", required=True)
@@ -136,7 +210,7 @@ def main():
     shutil.rmtree(a.workdir, ignore_errors=True)
     os.makedirs(a.workdir)
     failures = []
-    (pulse if a.case == "pulse" else impact)(a, failures)
+    {"pulse": pulse, "impact": impact, "refinement": refinement, "momentum": momentum}[a.case](a, failures)
     for f in failures:
         print("FAIL: " + f)
     return 1 if failures else 0

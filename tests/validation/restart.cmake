@@ -6,7 +6,8 @@
 # The continued run's tables (history.csv and SIDE, appended to the first part's) must be
 # bit-identical to the reference on FIRST ranks, and within 1e-10 of each column's scale on
 # another rank count (V11's tolerance: another partition sums in another order; history.csv and
-# SIDE_OTHER_RANKS). The checkpoint folder keeps at most two checkpoints.
+# SIDE_OTHER_RANKS); with SAME (a tolerance), within it on FIRST ranks instead of bit-identical.
+# The checkpoint folder keeps at most two checkpoints.
 file(REMOVE_RECURSE ${WORKDIR})
 file(MAKE_DIRECTORY ${WORKDIR}/reference ${WORKDIR}/parts)
 
@@ -76,7 +77,14 @@ foreach(second IN LISTS SECOND)
     set(tables history.csv ${SIDE_OTHER_RANKS})
   endif()
   foreach(table ${tables})
-    if(FIRST EQUAL second)
+    if(FIRST EQUAL second AND SAME)
+      execute_process(COMMAND ${COMPARE} ${reference}/${table} ${continued}/${table} ${SAME}
+                      RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE out)
+      message("${table} (${FIRST} rank(s), restart at step ${STEPS}): ${out}")
+      if(NOT rc EQUAL 0)
+        message(FATAL_ERROR "${table} differs after the restart by more than ${SAME}")
+      endif()
+    elseif(FIRST EQUAL second)
       execute_process(COMMAND ${CMAKE_COMMAND} -E compare_files ${reference}/${table} ${continued}/${table}
                       RESULT_VARIABLE rc)
       if(NOT rc EQUAL 0)

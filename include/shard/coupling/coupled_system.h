@@ -152,10 +152,14 @@ namespace shard::coupling
     /// The field at the tied particles now (u, v; ghosts updated; collective), before the particle
     /// system is rebuilt (growth).
     void sync_tied();
-    /// Called at the end of every step (finish_step, dt > 0) with its end time and length: the
-    /// coupled model's growth of the core (which may rebuild this system).
-    void set_step_hook(std::function<void(double, double)> hook) { step_hook = std::move(hook); }
-
+    /// After a system built again between two steps and given the state of the end of the last
+    /// one (the coupled model's refinement and rebalancing: the particles from a checkpoint, the far
+    /// field's vectors carried with their cells; collective): the tie's nodal forces and the
+    /// subtracted FE energy from the particles' forces of that step, without a new force pass (it
+    /// would read the end-of-step velocity where the step read the mid-step one). With
+    /// `far_field`, the far field's accelerations at t are evaluated again (its mesh changed, so
+    /// the carried ones are not its M^-1 f); otherwise the carried ones are kept.
+    void resume(double t, bool far_field);
     /// After the particle system's state was read from a checkpoint (collective; before the far
     /// field's vectors are, since they have the saved dofs): the cell roles of its tied flags
     /// (the particles of an FE cell are tied, those of a PD cell free; a cell without particles
@@ -234,7 +238,6 @@ namespace shard::coupling
     PhaseTimes                                   times;
 
     bool consistent = true;
-    std::function<void(double, double)> step_hook;
     /// The tie of the tied particles of `region` (the constructor's and rebuild's).
     void build_tie(const BlendedRegion &region);
     /// `changed` (per active cell, read on the owned cells; nullptr: every tied particle is

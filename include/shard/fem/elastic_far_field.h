@@ -170,6 +170,9 @@ namespace shard::fem
 
     /// Sum over ranks of the lumped mass of component 0 (equals the body's mass) [kg].
     double total_mass() const;
+    /// Linear momentum of the nodes, sum of lumped mass times velocity per component [kg m/s]
+    /// (collective; hanging dofs carry no mass).
+    std::array<double, 3> momentum() const;
     /// Smallest cell diameter over ranks [m].
     double minimum_cell_size() const { return h_min; }
 

@@ -162,6 +162,9 @@ namespace shard::io
       double       stress            = 0;   ///< any material: max principal or equivalent stress [Pa]; 0 = off
       double       damage_distance   = 2;   ///< damaged particles this close to the core's edge [horizons]; 0 = off
       double       margin            = -1;  ///< around the flagged cells [m]; < 0: automatic
+      bool         refinement        = true; ///< refine cells about to hold particles (to cell_size)
+      double       cell_size         = -1;  ///< their largest edge after refinement [m]; < 0: the layer width
+      double       rebalance         = 1.2; ///< repartition after a growth above this work spread; 0 = never
     } adaptivity;
   };
 
