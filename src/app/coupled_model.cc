@@ -385,9 +385,19 @@ namespace shard::app
         blending.grown = grown;
         fill_region();
         field->finish_repartition();
+        build_from_checkpoint(folder);
+        balance.after = work_spread();
+      }
+
+      /// On a far field moved to another mesh or partition (its vectors carried, the region
+      /// filled for it): the particles, tie and totals built as at a restart, and the particle
+      /// checkpoint in `folder` read back (collective).
+      void
+      build_from_checkpoint(const std::string &folder)
+      {
         build_particles();
-        // The roles came with the far field's cells: the region and tied flags take them before the
-        // tie is built.
+        // The roles came with the far field's cells (a refined cell's children take their
+        // parent's): the region and tied flags take them before the tie is built.
         std::vector<std::uint8_t> roles = region.fe_cell;
         bool                      differ = false;
         for (const auto &cell : field->get_dof_handler().active_cell_iterators())
@@ -406,7 +416,6 @@ namespace shard::app
         finish_set_up();
         pd_system->load_checkpoint(folder);
         restore_roles(folder);
-        balance.after = work_spread();
       }
 
       /// The region of this rank's cells, from the lattice, and on the last rank the projectiles.
@@ -1095,8 +1104,11 @@ namespace shard::app
       /// the run partitions by work; without, the mesh is partitioned by work (a rebalance). The
       /// region, particles and tie are built as at a restart and the checkpoint read back; the
       /// weights are the saved ones (the refined cells hold no tied particle, and the hanging
-      /// nodes' constraints keep the coarse hat functions at the tied cells' nodes). The energy the
-      /// far field's lumped mass changes is booked with the conversions.
+      /// nodes' constraints keep the coarse hat functions at the tied cells' nodes). No force pass
+      /// follows (CoupledSystem::resume: the tie's forces from the saved particle forces, the far
+      /// field's accelerations again only on a refined mesh), so a rebalance changes nothing but
+      /// the order of sums. The energy the far field's lumped mass changes is booked with the
+      /// conversions (run.json: refinement_energy, rebalance_energy).
       void
       rebuild_model(const std::vector<std::array<Vector3d, 2>> *zone, const double t, const double dt)
       {
@@ -1157,20 +1169,7 @@ namespace shard::app
             field->finish_repartition();
           }
         growth.partition_boxes = growth.boxes.size();
-        build_particles();
-        {
-          // The roles came with the far field's cells (children take their parent's).
-          std::vector<std::uint8_t> roles = region.fe_cell;
-          for (const auto &cell : field->get_dof_handler().active_cell_iterators())
-            if (cell->is_locally_owned())
-              roles[cell->active_cell_index()] = field->is_element_cell(cell) ? 1 : 0;
-          region.set_roles(roles, *pd_system);
-          pd_system->set_tied(region.tied);
-        }
-        build_coupling();
-        finish_set_up();
-        pd_system->load_checkpoint(folder);
-        restore_roles(folder);
+        build_from_checkpoint(folder);
         MPI_Barrier(comm); // every rank has read every file
         if (root)
           {
