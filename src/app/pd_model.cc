@@ -19,6 +19,7 @@
 #include <shard/materials/linear_elastic.h>
 #include <shard/materials/material_library.h>
 #include <shard/pd/partition.h>
+#include <shard/pd/halo.h>
 #include <shard/pd/precrack.h>
 #include <shard/pd/system.h>
 
@@ -499,7 +500,7 @@ Expressions::operator()(const Vector3d &x, const double t) const
     std::vector<std::string> c{"contact_energy", "dissipated_energy", "broken_bonds", "broken_bond_fraction",
                                "damaged_fraction", "fragments"};
     if (has_region())
-      c.insert(c.end(), {"region_broken_bonds", "region_damaged_fraction"});
+      c.insert(c.end(), {"region_broken_bonds", "region_damaged_fraction", "region_damage_front"});
     if (system.settings().repartition_distance > 0)
       c.push_back("repartitions"); // the same on any rank count (the particles moved are in run.json)
     return c;
@@ -520,11 +521,55 @@ Expressions::operator()(const Vector3d &x, const double t) const
         if (layout != system.layout_version())
           make_mask(); // the particles were renumbered (migration)
         part = system.totals(&mask);
-        v.insert(v.end(), {static_cast<double>(part.broken_bonds), part.damaged_fraction});
+        front = damage_front();
+        v.insert(v.end(), {static_cast<double>(part.broken_bonds), part.damaged_fraction, front});
       }
     if (system.settings().repartition_distance > 0)
       v.push_back(static_cast<double>(system.repartitions()));
     return v;
+  }
+
+  double
+  PdHistory::damage_front() const
+  {
+    // From the region's centre line (cylinder: its axis; sphere: its centre; box: its centre), in
+    // the reference configuration; damaged as for damaged_fraction (phi > 1e-12, a broken bond).
+    const auto     &p = system.particles();
+    const auto     &fam = system.families();
+    const Vector3d  box_centre = 0.5 * (region.lower + region.upper);
+    double          farthest   = 0;
+    for (std::size_t i = system.owned_begin(); i < system.owned_end(); ++i)
+      {
+        if (!mask[i] || !(system.local_damage(i) > 1e-12))
+          continue;
+        bool broken = false;
+        for (auto b = fam.offsets[i]; b < fam.offsets[i + 1] && !broken; ++b)
+          broken = fam.bond_state[b] == 0;
+        if (!broken)
+          continue;
+        const Vector3d x = p.position(i);
+        double         r = 0;
+        switch (region.kind)
+          {
+            case pd::Shape::Kind::cylinder:
+              {
+                const Vector3d d = x - region.centre;
+                r                = (d - d.dot(region.axis) * region.axis).norm();
+                break;
+              }
+            case pd::Shape::Kind::sphere:
+              r = (x - region.centre).norm();
+              break;
+            case pd::Shape::Kind::box:
+              r = (x - box_centre).norm();
+              break;
+          }
+        farthest = std::max(farthest, r);
+      }
+    if (const auto *halo = system.decomposition())
+      if (MPI_Allreduce(MPI_IN_PLACE, &farthest, 1, MPI_DOUBLE, MPI_MAX, halo->communicator()) != MPI_SUCCESS)
+        throw std::runtime_error("history: MPI_Allreduce of the damage front failed");
+    return farthest;
   }
 
   std::string
@@ -534,7 +579,8 @@ Expressions::operator()(const Vector3d &x, const double t) const
       return "";
     std::ostringstream j;
     j << "  \"region_broken_bonds\": " << h.last_region().broken_bonds << ",\n"
-      << "  \"region_damaged_fraction\": " << h.last_region().damaged_fraction << ",\n";
+      << "  \"region_damaged_fraction\": " << h.last_region().damaged_fraction << ",\n"
+      << "  \"region_damage_front\": " << h.last_front() << ",\n";
     return j.str();
   }
 

@@ -78,6 +78,9 @@ namespace shard::app
     std::vector<double>      values() const; ///< collective
     const pd::Totals        &last() const { return all; }        ///< of the last values() call
     const pd::Totals        &last_region() const { return part; } ///< likewise, over the region
+    /// Likewise: the distance of the farthest damaged particle of the region from its centre line
+    /// (a cylinder's axis, a sphere's or a box's centre) [m]; the history's region_damage_front.
+    double                   last_front() const { return front; }
     bool                     has_region() const { return with_region; }
 
   private:
@@ -88,7 +91,9 @@ namespace shard::app
     mutable std::vector<std::uint8_t> mask; ///< per local particle: in the damage region (empty: none)
     mutable unsigned long             layout = 0; ///< the system's layout_version when mask was made
     mutable pd::Totals                all, part;
+    mutable double                    front = 0;
     void                              make_mask() const;
+    double                            damage_front() const; ///< collective
   };
 
   /// The region figures of the last history row as JSON members ("" without a region).

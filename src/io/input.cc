@@ -835,7 +835,9 @@ namespace shard::io
       declare_shape(prm, "none|box|cylinder|sphere", "none",
                     "region whose particles (by their reference position) the history columns region_broken_bonds "
                     "and region_damaged_fraction count, e.g. the core of a coupled run and the same volume of an "
-                    "all-PD twin; none: no such columns");
+                    "all-PD twin, and region_damage_front measures: the distance of its farthest damaged particle "
+                    "(a broken bond) from its centre line (a cylinder's axis, a sphere's or a box's centre) [m]; "
+                    "none: no such columns");
       prm.leave_subsection();
       prm.leave_subsection();
     }

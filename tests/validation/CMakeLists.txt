@@ -220,3 +220,10 @@ foreach(case pulse impact refinement momentum)
                    --inputs ${CMAKE_CURRENT_SOURCE_DIR}/inputs --workdir ${CMAKE_CURRENT_BINARY_DIR}/growth_${case})
   set_tests_properties(validation.growth_${case} PROPERTIES LABELS "validation")
 endforeach()
+
+# The history's damage front (region_damage_front, issue 15's study metric): a notched plate at
+# rest against a direct enumeration of the lattice pairs the notch cuts.
+add_test(NAME validation.damage_front
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/damage_front.py --shard $<TARGET_FILE:shard>
+                 --input ${CMAKE_CURRENT_SOURCE_DIR}/inputs/damage_front.prm --workdir ${CMAKE_CURRENT_BINARY_DIR}/damage_front)
+set_tests_properties(validation.damage_front PROPERTIES LABELS "validation")
