@@ -87,7 +87,9 @@ namespace shard::app
           set_up_growth(restart);
 
         fill_region();
-        if (input.coupling.adaptivity.enabled && input.coupling.adaptivity.refinement)
+        // (A restart's mesh is the checkpoint's, refined as the run left it: refining it now would
+        // leave the saved vectors without their cells.)
+        if (input.coupling.adaptivity.enabled && input.coupling.adaptivity.refinement && restart.empty())
           refine_at_set_up();
         // The layer must span at least one element: cells that hold particles are no wider than it.
         std::vector<bool> hosts(tria.n_active_cells(), false);

@@ -84,7 +84,8 @@ namespace shard::app
                         "empty = study/<study file name>");
       prm.declare_entry("combine", "product", Patterns::Selection("product|zip"),
                         "product: every combination of the parameters' values (the first parameter varies "
-                        "slowest); zip: the k-th value of each parameter together (lists of one length)");
+                        "slowest; a list repeats no value); zip: the k-th value of each parameter together (lists of one "
+                        "length; a list may repeat a value, two runs may not be the same)");
       prm.declare_entry("jobs", "1", Patterns::Integer(1, 256),
                         "Runs at once (shard study --jobs N overrides); each takes 'ranks per run' processes");
       prm.declare_entry("ranks per run", "1", Patterns::Integer(1, 65536), "MPI ranks of each run");
@@ -290,7 +291,9 @@ namespace shard::app
             throw InputError(file, section, "a Parameter's name holds no comma, quote or '|' (it heads a column of runs.csv)");
           if (p.values.empty() || std::any_of(p.values.begin(), p.values.end(), [](const std::string &v) { return v.empty(); }))
             throw InputError(file, section + "/values", "expected one or more values separated by '" + separator + "', none empty");
-          for (std::size_t a = 0; a < p.values.size(); ++a)
+          // A product repeats no value of a list; a zip may (its runs are the columns of the
+          // lists, checked in make_runs).
+          for (std::size_t a = 0; a < p.values.size() && s.combine != "zip"; ++a)
             for (std::size_t b = a + 1; b < p.values.size(); ++b)
               if (p.values[a] == p.values[b])
                 throw InputError(file, section + "/values", "the value '" + p.values[a] + "' is given twice");
@@ -403,6 +406,13 @@ namespace shard::app
               throw InputError(s.file, "Parameter " + p.name + "/values",
                                "combine = zip needs lists of one length: " + std::to_string(p.values.size()) + " values, the first parameter has " +
                                  std::to_string(count));
+          for (std::size_t a = 0; a < count; ++a)
+            for (std::size_t b = a + 1; b < count; ++b)
+              if (std::all_of(s.parameters.begin(), s.parameters.end(),
+                              [&](const Parameter &p) { return p.values[a] == p.values[b]; }))
+                throw InputError(s.file, "Parameter " + s.parameters.front().name + "/values",
+                                 "combine = zip: runs " + std::to_string(a + 1) + " and " + std::to_string(b + 1) +
+                                   " have the same values");
         }
       else
         for (const auto &p : s.parameters)

@@ -113,6 +113,10 @@ shard_regression(study_no_parameter COMMAND study INPUT ${IN}/study_no_parameter
                  REGEX "at least one 'subsection Parameter <name>'")
 shard_regression(study_zip_lengths COMMAND study INPUT ${IN}/study_zip_lengths.prm EXIT 2
                  REGEX "Parameter end/values.*combine = zip needs lists of one length")
+shard_regression(study_zip_same_run COMMAND study INPUT ${IN}/study_zip_same_run.prm EXIT 2
+                 REGEX "Parameter density/values.*combine = zip: runs 1 and 2 have the same values")
+shard_regression(study_zip_repeats COMMAND "study --dry-run" INPUT ${IN}/study_zip_repeats.prm EXIT 0
+                 REGEX "2 runs of .*tiny_box\\.prm.*dry run     the decks are written and valid")
 shard_regression(study_unknown_study_key COMMAND study INPUT ${IN}/study_unknown_study_key.prm EXIT 2
                  REGEX "Line <5> of file <.*study_unknown_study_key\\.prm>: No entry with name <metric>")
 shard_regression(study_duplicate_value COMMAND study INPUT ${IN}/study_duplicate_value.prm EXIT 2
