@@ -104,7 +104,9 @@ namespace shard::app
                         "empty after the run's end) [s]");
       prm.declare_entry("refinement parameter", "", Anything(),
                         "The Parameter the convergence table refines: a size (lattice spacing, mesh size), "
-                        "positive, finer when smaller; empty = no convergence table");
+                        "positive, finer when smaller; the runs are grouped by the other Parameters, except those "
+                        "that take one value per size (they change with it, e.g. a zipped body position that "
+                        "follows the lattice); empty = no convergence table");
       prm.leave_subsection();
       for (const auto &name : parameters)
         {
@@ -842,12 +844,24 @@ namespace shard::app
       if (s.refinement == Study::no_refinement)
         return out;
       const std::size_t r = s.refinement;
+      // A parameter whose value follows the refinement parameter's (one value per size over the
+      // runs: a zipped key that must change with the size, such as a body's place on the lattice)
+      // refines with it; the others split the runs into groups.
+      std::vector<bool> follows(s.parameters.size(), false);
+      for (std::size_t k = 0; k < s.parameters.size(); ++k)
+        if (k != r)
+          {
+            std::map<std::string, std::string> value_of;
+            follows[k] = std::all_of(runs.begin(), runs.end(), [&](const Run &run) {
+              return value_of.emplace(run.values[r], run.values[k]).first->second == run.values[k];
+            });
+          }
       std::map<std::string, std::vector<const Run *>> groups; // by the other parameters' values
       for (const auto &run : runs)
         {
           std::string key;
           for (std::size_t k = 0; k < s.parameters.size(); ++k)
-            if (k != r)
+            if (k != r && !follows[k])
               key += (key.empty() ? "" : "; ") + s.parameters[k].name + " = " + run.values[k];
           groups[key].push_back(&run);
         }
